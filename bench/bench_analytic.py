@@ -6,8 +6,8 @@ The trial: 60 s closed loop (joint PD with gravity compensation), platform tilt 
   sign of its hip-row centrifugal term corrected, erratum E2, so that both integrate the same physics),
   integrated by ``scipy.integrate.solve_ivp`` (RK45, ``max_step`` 1 ms), the controller inside the
   right-hand side;
-* ours, single: :func:`posturob_mj.analytic_sim.simulate` (fixed-step RK4 on Python floats);
-* ours, batch: :func:`posturob_mj.analytic_sim.rk4_batch` on 256 trials at once (amplitudes 0.5 to 2 deg,
+* ours, single: :func:`posturob_mj.simulation.analytic_engine.simulate` (fixed-step RK4 on Python floats);
+* ours, batch: :func:`posturob_mj.simulation.analytic_engine.rk4_batch` on 256 trials at once (amplitudes 0.5 to 2 deg,
   frequencies 0.1 to 0.5 Hz), vectorized over trials.
 
 Accuracy: each run's state against a tight reference (DOP853, rtol = atol = 1e-12); the target is
@@ -26,13 +26,13 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from posturob_mj import analytic
-from posturob_mj.analytic_sim import rk4_batch, simulate
-from posturob_mj.controllers import JointPD
-from posturob_mj.disturbance import Disturbance
-from posturob_mj.parameters import Parameters
-from posturob_mj.seed import mfile_derived
-from posturob_mj.stimuli import Sine
+from posturob_mj.control.controllers import JointPD
+from posturob_mj.physics import analytic
+from posturob_mj.physics.parameters import Parameters
+from posturob_mj.physics.seed import mfile_derived
+from posturob_mj.simulation.analytic_engine import rk4_batch, simulate
+from posturob_mj.stimuli.disturbance import Disturbance
+from posturob_mj.stimuli.waveforms import Sine
 
 
 def naive_sfunction_rhs(p: Parameters, controller: JointPD, tilt: Sine):
@@ -47,19 +47,37 @@ def naive_sfunction_rhs(p: Parameters, controller: JointPD, tilt: Sine):
         Th1, Th1d, Th1dd, Xdd, Fe = m.pos[0], m.vel[0], m.acc[0], 0.0, 0.0
         Th2, Th3, Th2d, Th3d = x
         Tl, Tt = controller.continuous_torques(np.array(x), Th1)
-        a = np.array([[I2 + I3 + m2 * l2**2 + m3 * (L2**2 + l3**2 + 2 * L2 * l3 * np.cos(Th3 + phi3)),
-                       I3 + m3 * l3**2 + m3 * L2 * l3 * np.cos(Th3 + phi3)],
-                      [I3 + m3 * l3**2 + m3 * L2 * l3 * np.cos(Th3 + phi3), I3 + m3 * l3**2]])
-        b = np.array([
-            m3 * L2 * l3 * np.sin(Th3 + phi3) * (Th3d**2 + 2 * Th1d * Th3d + 2 * Th2d * Th3d)
-            + M2 * l2 * np.sin(Th1 + Th2 + phi2) + M3 * (L2 * np.sin(Th1 + Th2) + l3 * np.sin(Th1 + Th2 + Th3 + phi3))
-            + Tl - (m2 * l2 * np.cos(Th1 + Th2 + phi2) + m3 * L2 * np.cos(Th1 + Th2)
-                    + m3 * l3 * np.cos(Th1 + Th2 + Th3 + phi3)) * Xdd
-            - (I2 + I3 + m2 * l2**2 + m3 * (L2**2 + l3**2 + 2 * L2 * l3 * np.cos(Th3 + phi3))) * Th1dd
-            + (L2 * np.cos(Th1 + Th2) + Le * np.cos(Th1 + Th2 + Th3)) * Fe,
-            -m3 * L2 * l3 * np.sin(Th3 + phi3) * (Th1d + Th2d)**2 + M3 * l3 * np.sin(Th1 + Th2 + Th3 + phi3) + Tt
-            - m3 * l3 * np.cos(Th1 + Th2 + Th3 + phi3) * Xdd
-            - (m3 * L2 * l3 * np.cos(Th3 + phi3) + I3 + m3 * l3**2) * Th1dd + Le * np.cos(Th1 + Th2 + Th3) * Fe])
+        a = np.array(
+            [
+                [
+                    I2 + I3 + m2 * l2**2 + m3 * (L2**2 + l3**2 + 2 * L2 * l3 * np.cos(Th3 + phi3)),
+                    I3 + m3 * l3**2 + m3 * L2 * l3 * np.cos(Th3 + phi3),
+                ],
+                [I3 + m3 * l3**2 + m3 * L2 * l3 * np.cos(Th3 + phi3), I3 + m3 * l3**2],
+            ]
+        )
+        b = np.array(
+            [
+                m3 * L2 * l3 * np.sin(Th3 + phi3) * (Th3d**2 + 2 * Th1d * Th3d + 2 * Th2d * Th3d)
+                + M2 * l2 * np.sin(Th1 + Th2 + phi2)
+                + M3 * (L2 * np.sin(Th1 + Th2) + l3 * np.sin(Th1 + Th2 + Th3 + phi3))
+                + Tl
+                - (
+                    m2 * l2 * np.cos(Th1 + Th2 + phi2)
+                    + m3 * L2 * np.cos(Th1 + Th2)
+                    + m3 * l3 * np.cos(Th1 + Th2 + Th3 + phi3)
+                )
+                * Xdd
+                - (I2 + I3 + m2 * l2**2 + m3 * (L2**2 + l3**2 + 2 * L2 * l3 * np.cos(Th3 + phi3))) * Th1dd
+                + (L2 * np.cos(Th1 + Th2) + Le * np.cos(Th1 + Th2 + Th3)) * Fe,
+                -m3 * L2 * l3 * np.sin(Th3 + phi3) * (Th1d + Th2d) ** 2
+                + M3 * l3 * np.sin(Th1 + Th2 + Th3 + phi3)
+                + Tt
+                - m3 * l3 * np.cos(Th1 + Th2 + Th3 + phi3) * Xdd
+                - (m3 * L2 * l3 * np.cos(Th3 + phi3) + I3 + m3 * l3**2) * Th1dd
+                + Le * np.cos(Th1 + Th2 + Th3) * Fe,
+            ]
+        )
         c = np.linalg.inv(a) @ b
         return [Th2d, Th3d, c[0], c[1]]
 
@@ -68,14 +86,15 @@ def naive_sfunction_rhs(p: Parameters, controller: JointPD, tilt: Sine):
 
 def reference(p, controller, tilt, duration, t_eval):
     """Tight-tolerance reference: DOP853 on the package's own derivatives."""
+
     def rhs(t, x):
         m = tilt(np.array([t]))
         th1, th1d, th1dd = m.pos[0], m.vel[0], m.acc[0]
         tau = controller.continuous_torques(np.array(x), th1)
         u = [tau[0], tau[1], 0.0, th1, th1d, th1dd, 0.0]
         return analytic.derivatives(p, x, u)
-    sol = solve_ivp(rhs, (0, duration), [0, 0, 0, 0], method="DOP853", rtol=1e-12, atol=1e-12,
-                    t_eval=t_eval)
+
+    sol = solve_ivp(rhs, (0, duration), [0, 0, 0, 0], method="DOP853", rtol=1e-12, atol=1e-12, t_eval=t_eval)
     return sol.y.T
 
 
@@ -96,8 +115,9 @@ def main(argv=None) -> int:
     ref = reference(p, ctrl, tilt, T, t_eval)
 
     t0 = time.perf_counter()
-    sol = solve_ivp(naive_sfunction_rhs(p, ctrl, tilt), (0, T), [0, 0, 0, 0], method="RK45",
-                    max_step=1e-3, t_eval=t_eval)
+    sol = solve_ivp(
+        naive_sfunction_rhs(p, ctrl, tilt), (0, T), [0, 0, 0, 0], method="RK45", max_step=1e-3, t_eval=t_eval
+    )
     wall_naive = time.perf_counter() - t0
     err_naive = np.abs(sol.y.T[:, :2] - ref[:, :2]).max()
 

@@ -5,7 +5,7 @@ recording included.
 
 * bare: ``for k in range(n): mj_step(m, d)`` on the very model the engine compiled (joint PD inside MuJoCo),
   ctrl set once: the floor for this model and step;
-* engine, controller inside MuJoCo: :func:`posturob_mj.mujoco_sim.simulate` with a :class:`JointPD`
+* engine, controller inside MuJoCo: :func:`posturob_mj.simulation.mujoco_engine.simulate` with a :class:`JointPD`
   (actuator gains and gravity compensation, platform drive precomputed, run by MuJoCo's C rollout) and the
   whole trajectory record built; target <= 1.5x the bare loop's wall time;
 * engine, Python controller: the same PD with a 1-sample sensory delay, which makes it a sampled Python
@@ -24,10 +24,10 @@ import time
 import mujoco
 import numpy as np
 
-from posturob_mj.controllers import JointPD
-from posturob_mj.disturbance import Disturbance
-from posturob_mj.mujoco_sim import Engine
-from posturob_mj.stimuli import Sine
+from posturob_mj.control.controllers import JointPD
+from posturob_mj.simulation.mujoco_engine import Engine
+from posturob_mj.stimuli.disturbance import Disturbance
+from posturob_mj.stimuli.waveforms import Sine
 
 
 def main(argv=None) -> int:
@@ -70,13 +70,19 @@ def main(argv=None) -> int:
 
     print(f"trial: {T:g} s at 1 kHz, contact foot, tilt sine 1 deg 0.2 Hz, recording included")
     print(f"{'run':<40}{'wall [s]':>10}{'x bare':>9}{'real-time x':>13}")
-    for name, w in (("bare mj_step loop", w_bare), ("engine, controller inside MuJoCo", w_in),
-                    ("engine, Python controller every step", w_py)):
+    for name, w in (
+        ("bare mj_step loop", w_bare),
+        ("engine, controller inside MuJoCo", w_in),
+        ("engine, Python controller every step", w_py),
+    ):
         print(f"{name:<40}{w:>10.3f}{w / w_bare:>9.2f}{T / w:>13.1f}")
     ratio = w_in / w_bare
-    print(f"controller inside MuJoCo: {ratio:.2f}x bare (target <= 1.5x) {'PASS' if ratio <= 1.5 else 'FAIL'}")
-    print(f"Python controller overhead: {(w_py - w_bare) / n * 1e6:.1f} us per step "
-          f"({w_py / w_bare:.2f}x bare)")
+    print(
+        f"controller inside MuJoCo: {ratio:.2f}x bare (target <= 1.5x) {'PASS' if ratio <= 1.5 else 'FAIL'}"
+    )
+    print(
+        f"Python controller overhead: {(w_py - w_bare) / n * 1e6:.1f} us per step ({w_py / w_bare:.2f}x bare)"
+    )
     print(f"platform tracking error (max): {tr.meta['platform_tracking_error_max']}")
     return 0 if ratio <= 1.5 else 1
 

@@ -2,7 +2,7 @@
 
 The trial: a 60 s MuJoCo run at 1 kHz, foot in contact mode, joint PD with gravity compensation (inside
 MuJoCo), platform tilt sine of 1 deg (0.017 rad) at 0.5 Hz. Its wall time is the reference; then
-:func:`posturob_mj.replay.record` writes the ``.rrd`` of that trajectory with every sample
+:func:`posturob_mj.replay.recording.record` writes the ``.rrd`` of that trajectory with every sample
 (``pose_stride=1``) and, for information, with ``--pose-stride``. Target (replay issue, point 3): record
 <= 10 % of the simulation's wall time.
 
@@ -22,11 +22,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from posturob_mj.controllers import JointPD
-from posturob_mj.disturbance import Disturbance
-from posturob_mj.mujoco_sim import simulate
-from posturob_mj.replay import record
-from posturob_mj.stimuli import Sine
+from posturob_mj.control.controllers import JointPD
+from posturob_mj.replay.recording import record
+from posturob_mj.simulation.mujoco_engine import simulate
+from posturob_mj.stimuli.disturbance import Disturbance
+from posturob_mj.stimuli.waveforms import Sine
 
 TARGET_RATIO = 0.10
 
@@ -65,20 +65,28 @@ def main(argv: list[str] | None = None) -> int:
             t_stride.append(_timed(lambda: record(tr, out, overwrite=True, pose_stride=args.pose_stride))[0])
             size_s = out.stat().st_size
 
-    print(f"simulate: {args.duration:g} s contact-mode MuJoCo run, {len(tr)} samples: "
-          f"best {min(t_sim):.3f} s, median {statistics.median(t_sim):.3f} s wall ({repeat} runs)")
-    print(f"record (pose_stride=1):  best {min(t_rec):.3f} s, median {statistics.median(t_rec):.3f} s, "
-          f"first {t_rec[0]:.3f} s; {size / 1e6:.1f} MB")
+    print(
+        f"simulate: {args.duration:g} s contact-mode MuJoCo run, {len(tr)} samples: "
+        f"best {min(t_sim):.3f} s, median {statistics.median(t_sim):.3f} s wall ({repeat} runs)"
+    )
+    print(
+        f"record (pose_stride=1):  best {min(t_rec):.3f} s, median {statistics.median(t_rec):.3f} s, "
+        f"first {t_rec[0]:.3f} s; {size / 1e6:.1f} MB"
+    )
     print(f"record (pose_stride={args.pose_stride}): best {min(t_stride):.3f} s; {size_s / 1e6:.1f} MB")
     ratio = min(t_rec) / min(t_sim)
     verdict = "PASS" if ratio <= TARGET_RATIO else "FAIL"
     median = statistics.median(t_rec) / statistics.median(t_sim)
     # CPU time (all threads; rerun encodes in a thread of its own) says how much work it is, whatever
     # else the machine is doing; the wall time also depends on a free second core.
-    print(f"CPU time: simulate best {min(c_sim):.3f} s, record best {min(c_rec):.3f} s "
-          f"(ratio {min(c_rec) / min(c_sim):.3f})")
-    print(f"ratio record / simulate (best of each) = {ratio:.3f}, median of each = {median:.3f} "
-          f"(target <= {TARGET_RATIO:.2f}): {verdict}")
+    print(
+        f"CPU time: simulate best {min(c_sim):.3f} s, record best {min(c_rec):.3f} s "
+        f"(ratio {min(c_rec) / min(c_sim):.3f})"
+    )
+    print(
+        f"ratio record / simulate (best of each) = {ratio:.3f}, median of each = {median:.3f} "
+        f"(target <= {TARGET_RATIO:.2f}): {verdict}"
+    )
     return 0 if verdict == "PASS" else 1
 
 

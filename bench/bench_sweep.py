@@ -3,7 +3,7 @@
 The trial (experiments issue, point 6): ``tilt_prts`` (contact foot, COMTEST PRTS tilt) cut to 10 s
 simulated, its joint PD given a 10 ms sensory delay (so it runs as a sampled Python controller called
 every step, as delayed, human-like controllers do: ~0.4 s of CPU a trial), swept over 64 tilt amplitudes
-from 0.5 to 2 deg peak to peak. The same sweep (:func:`posturob_mj.sweep.run`) runs
+from 0.5 to 2 deg peak to peak. The same sweep (:func:`posturob_mj.experiments.sweep.run`) runs
 
 * in this process (``workers=1``): the single-thread throughput;
 * on 2 processes (``workers=2``, a ``forkserver`` process pool): its wall time includes starting the pool
@@ -23,8 +23,8 @@ import sys
 
 import numpy as np
 
-from posturob_mj import sweep
-from posturob_mj.scenario import Scenario, resolve
+from posturob_mj.experiments import sweep
+from posturob_mj.experiments.scenario import Scenario, resolve
 
 TARGET = 1.7
 
@@ -34,13 +34,18 @@ def main(argv=None) -> int:
     ap.add_argument("--trials", type=int, default=64, help="variants in the sweep (default 64)")
     ap.add_argument("--duration", type=float, default=10.0, help="simulated time of a trial [s] (default 10)")
     ap.add_argument("--workers", type=int, default=2, help="processes of the parallel sweep (default 2)")
-    ap.add_argument("--delay", type=float, default=0.01,
-                    help="the joint PD's sensory delay [s] (default 0.01; 0 runs it inside MuJoCo, ~0.25 s "
-                         "of CPU a trial, where the pool's start, ~1.3 s, weighs more)")
+    ap.add_argument(
+        "--delay",
+        type=float,
+        default=0.01,
+        help="the joint PD's sensory delay [s] (default 0.01; 0 runs it inside MuJoCo, ~0.25 s "
+        "of CPU a trial, where the pool's start, ~1.3 s, weighs more)",
+    )
     args = ap.parse_args(argv)
 
     base = Scenario.from_toml(resolve("tilt_prts")).with_overrides(
-        {"duration_s": args.duration, "controller.sensory_delay_s": args.delay})
+        {"duration_s": args.duration, "controller.sensory_delay_s": args.delay}
+    )
     amplitudes = tuple(float(a) for a in np.round(np.linspace(0.5, 2.0, args.trials), 6))
     sw = sweep.Sweep(base, sweep.Grid(("stimulus.tilt.amplitude_deg",), (amplitudes,)))
     sw.validate()
@@ -57,8 +62,10 @@ def main(argv=None) -> int:
     rate_n = args.trials / many.wall_time_s
     ratio = rate_n / rate1
     sim = sum(x.figures["simulated_s"] or 0.0 for x in one.variants)
-    print(f"trial: tilt_prts, {args.duration:g} s simulated at 1 kHz, contact foot, joint PD with "
-          f"{args.delay * 1e3:g} ms sensory delay; {args.trials} trials ({sim:g} s simulated in all)")
+    print(
+        f"trial: tilt_prts, {args.duration:g} s simulated at 1 kHz, contact foot, joint PD with "
+        f"{args.delay * 1e3:g} ms sensory delay; {args.trials} trials ({sim:g} s simulated in all)"
+    )
     print(f"{'run':<28}{'wall [s]':>10}{'trials/s':>10}{'real-time x':>13}{'cores got':>11}")
     for name, r, rate in (("1 process", one, rate1), (f"{many.workers} processes", many, rate_n)):
         # cores got: the runs' CPU time over the wall time; below 1 (or 2) when others share the machine
@@ -66,11 +73,15 @@ def main(argv=None) -> int:
         print(f"{name:<28}{r.wall_time_s:>10.2f}{rate:>10.2f}{sim / r.wall_time_s:>13.1f}{cores:>11.2f}")
     print(f"same figures in both: {'yes' if same else 'NO'}")
     if load > 0.5:
-        print(f"warning: the machine was busy before the bench (load average {load:.2f}); other "
-              f"processes share the cores, so the ratio understates the sweep's")
+        print(
+            f"warning: the machine was busy before the bench (load average {load:.2f}); other "
+            f"processes share the cores, so the ratio understates the sweep's"
+        )
     ok = same and ratio >= TARGET
-    print(f"{many.workers} processes: {ratio:.2f}x the single-thread throughput (target >= {TARGET}x) "
-          f"{'PASS' if ok else 'FAIL'}")
+    print(
+        f"{many.workers} processes: {ratio:.2f}x the single-thread throughput (target >= {TARGET}x) "
+        f"{'PASS' if ok else 'FAIL'}"
+    )
     return 0 if ok else 1
 
 

@@ -3,11 +3,11 @@
 Runs COMTEST's tilt test at its stimulus amplitudes (0.5, 1, 2, 4, 8 deg peak to peak; COMTEST's
 80-state PRTS, 20 s cycles, 3 cycles, the first skipped by the analysis) and analyses each run through
 COMTEST's own path: the centre-of-mass sway written as COMTEST's input file (``com.csv``: the COM angle
-[deg] at 100 Hz, :func:`posturob_mj.results.comtest_csv`), read back and analysed by
-:func:`posturob_mj.comtest.prts_indicators` (COMTEST mode, which reproduces COMTEST's Octave code). For
+[deg] at 100 Hz, :func:`posturob_mj.experiments.results.comtest_csv`), read back and analysed by
+:func:`posturob_mj.analysis.comtest.prts_indicators` (COMTEST mode, which reproduces COMTEST's Octave code). For
 each run it prints the FRF gain and phase per COMTEST bin and the human-likeness score, and, from the
 trajectory itself, how far the simulated FRF is from the linearized closed loop's prediction
-(:mod:`posturob_mj.prediction`): where they part, the run left the linear range.
+(:mod:`posturob_mj.analysis.prediction`): where they part, the run left the linear range.
 
 Controllers: the scenario default is the stiff joint PD without delays; the issue asks for the
 independent-channel controller if it is the default, else the joint PD with human-like delays, so the
@@ -39,7 +39,7 @@ CONTROLLERS = ("joint_pd_delayed", "independent_channel")
 
 def _controller_table(name: str) -> dict:
     """The scenario's [controller] table of a controller, every field explicit."""
-    from posturob_mj.controllers import IndependentChannel, JointPD
+    from posturob_mj.control.controllers import IndependentChannel, JointPD
 
     ctrl = JointPD.delayed() if name == "joint_pd_delayed" else IndependentChannel()
     kind = "joint_pd" if name == "joint_pd_delayed" else "independent_channel"
@@ -52,13 +52,22 @@ def _controller_table(name: str) -> dict:
 
 
 def _scenario(controller: str, engine: str, amplitude_deg: float):
-    from posturob_mj.scenario import Scenario
+    from posturob_mj.experiments.scenario import Scenario
 
     data = {
         "name": f"hl_{controller}_{engine}_{amplitude_deg:g}",
-        "duration_s": 64.0, "dt_s": 0.001, "engine": engine,
-        "stimulus": {"tilt": {"type": "prts", "preset": "comtest", "amplitude_deg": amplitude_deg,
-                              "cycles": 3, "t0_s": 1.985}},      # ideal onset 2.01 s = 1.97 s + 40 ms
+        "duration_s": 64.0,
+        "dt_s": 0.001,
+        "engine": engine,
+        "stimulus": {
+            "tilt": {
+                "type": "prts",
+                "preset": "comtest",
+                "amplitude_deg": amplitude_deg,
+                "cycles": 3,
+                "t0_s": 1.985,
+            }
+        },  # ideal onset 2.01 s = 1.97 s + 40 ms
         "controller": _controller_table(controller),
     }
     if engine == "mujoco":
@@ -68,25 +77,40 @@ def _scenario(controller: str, engine: str, amplitude_deg: float):
 
 def one_run(job: tuple[str, str, float]) -> dict:
     """Run one case and analyse it; everything returned is plain data (picklable)."""
-    from posturob_mj import analysis, comtest, prediction, results
+    from posturob_mj.analysis import comtest, prediction
+    from posturob_mj.analysis import report as analysis
+    from posturob_mj.experiments import results
 
     controller, engine, amp = job
     scen = _scenario(controller, engine, amp)
-    from posturob_mj.trajectory import DivergenceError
+    from posturob_mj.simulation.trajectory import DivergenceError
 
     t0 = time.perf_counter()
     try:
         traj = scen.run().trajectory
     except DivergenceError as err:
-        return {"controller": controller, "engine": engine, "amplitude_deg": amp,
-                "wall_s": time.perf_counter() - t0,
-                "events": [], "fell_at_s": None, "liftoff_s": 0, "error": str(err).splitlines()[0]}
+        return {
+            "controller": controller,
+            "engine": engine,
+            "amplitude_deg": amp,
+            "wall_s": time.perf_counter() - t0,
+            "events": [],
+            "fell_at_s": None,
+            "liftoff_s": 0,
+            "error": str(err).splitlines()[0],
+        }
     wall = time.perf_counter() - t0
     kinds = sorted({e.kind for e in traj.events})
-    out = {"controller": controller, "engine": engine, "amplitude_deg": amp, "wall_s": wall,
-           "events": kinds, "fell_at_s": next((e.time for e in traj.events if e.kind == "fall"), None),
-           "liftoff_s": sum(1 for e in traj.events if e.kind in ("toe_liftoff", "heel_liftoff")),
-           "com_ptp_deg": float(np.degrees(np.ptp(traj.com_angle)))}
+    out = {
+        "controller": controller,
+        "engine": engine,
+        "amplitude_deg": amp,
+        "wall_s": wall,
+        "events": kinds,
+        "fell_at_s": next((e.time for e in traj.events if e.kind == "fall"), None),
+        "liftoff_s": sum(1 for e in traj.events if e.kind in ("toe_liftoff", "heel_liftoff")),
+        "com_ptp_deg": float(np.degrees(np.ptp(traj.com_angle))),
+    }
     # COMTEST's path: the file COMTEST reads, read back, COMTEST's analysis.
     with tempfile.TemporaryDirectory() as tmp:
         csv = Path(tmp) / "com.csv"
@@ -97,17 +121,26 @@ def one_run(job: tuple[str, str, float]) -> dict:
     except ValueError as err:
         out["error"] = str(err).splitlines()[0]
         return out
-    out.update(freq_hz=ind.result.freq_hz.tolist(), h=ind.result.h.tolist(),
-               coherence=ind.result.frf.coherence.tolist(), score=ind.score,
-               h_per_deg=ind.frf_per_deg.tolist())
+    out.update(
+        freq_hz=ind.result.freq_hz.tolist(),
+        h=ind.result.h.tolist(),
+        coherence=ind.result.frf.coherence.tolist(),
+        score=ind.score,
+        h_per_deg=ind.frf_per_deg.tolist(),
+    )
     # The run's own FRF against the linear model's, at COMTEST's bins.
     info = analysis.stimulus_info(scen.disturbance.tilt, "tilt")
     est = analysis.trajectory_frf(traj, "com_angle", info=info)
     loop = prediction.closed_loop(scen.controller.build(), traj.params, dt=traj.dt)
     pred = analysis.predicted_frf(traj, "com_angle", info=info, loop=loop)
     agree = prediction.compare(est, pred)
-    out.update(own_h=est.h.tolist(), own_coherence=est.coherence.tolist(), pred_h=pred.tolist(),
-               gain_ratio=agree.gain_ratio.tolist(), phase_diff_deg=agree.phase_diff_deg.tolist())
+    out.update(
+        own_h=est.h.tolist(),
+        own_coherence=est.coherence.tolist(),
+        pred_h=pred.tolist(),
+        gain_ratio=agree.gain_ratio.tolist(),
+        phase_diff_deg=agree.phase_diff_deg.tolist(),
+    )
     # The linear model's FRF in COMTEST's units, and its score: what a perfectly linear robot would get.
     out["pred_score"] = comtest.prts_score(pred * amp / analysis.COMTEST_PRTS_PEAK_TO_PEAK)
     return out
@@ -119,8 +152,11 @@ def _fmt_table(rows: list[dict], ref: np.ndarray) -> str:
     if not ok:
         return "(no run completed the PRTS)\n"
     freq = ok[0]["freq_hz"]
-    head = "| f [Hz] | " + " | ".join(f"{r['amplitude_deg']:g} deg: gain, phase" for r in ok) + \
-           " | human ref. mean: gain, phase |"
+    head = (
+        "| f [Hz] | "
+        + " | ".join(f"{r['amplitude_deg']:g} deg: gain, phase" for r in ok)
+        + " | human ref. mean: gain, phase |"
+    )
     sep = "|" + "---|" * (len(ok) + 2)
     lines = [head, sep]
     for i, f in enumerate(freq):
@@ -134,14 +170,19 @@ def _fmt_table(rows: list[dict], ref: np.ndarray) -> str:
 
 
 def _summary_table(rows: list[dict]) -> str:
-    lines = ["| controller | engine | amplitude [deg p-p] | score | model's score | worst gain / phase vs "
-             "model (coh > 0.9) | events | wall [s] |", "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| controller | engine | amplitude [deg p-p] | score | model's score | worst gain / phase vs "
+        "model (coh > 0.9) | events | wall [s] |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         if "h" not in r:
-            lines.append(f"| {r['controller']} | {r['engine']} | {r['amplitude_deg']:g} | - | - | "
-                         f"{r.get('error', '')} (fell at {r['fell_at_s']}) | "
-                         f"{', '.join(r['events']) or 'none'} | "
-                         f"{r['wall_s']:.0f} |")
+            lines.append(
+                f"| {r['controller']} | {r['engine']} | {r['amplitude_deg']:g} | - | - | "
+                f"{r.get('error', '')} (fell at {r['fell_at_s']}) | "
+                f"{', '.join(r['events']) or 'none'} | "
+                f"{r['wall_s']:.0f} |"
+            )
             continue
         coh = np.array(r["own_coherence"])
         g = np.abs(np.array(r["gain_ratio"]) - 1)[coh > 0.9]
@@ -149,9 +190,11 @@ def _summary_table(rows: list[dict]) -> str:
         ev = ", ".join(r["events"]) or "none"
         if r["liftoff_s"]:
             ev += f" ({r['liftoff_s']} lift-offs)"
-        lines.append(f"| {r['controller']} | {r['engine']} | {r['amplitude_deg']:g} | {r['score']:.3f} | "
-                     f"{r['pred_score']:.3f} | {100 * g.max():.1f} % / {p.max():.1f} deg | {ev} | "
-                     f"{r['wall_s']:.0f} |")
+        lines.append(
+            f"| {r['controller']} | {r['engine']} | {r['amplitude_deg']:g} | {r['score']:.3f} | "
+            f"{r['pred_score']:.3f} | {100 * g.max():.1f} % / {p.max():.1f} deg | {ev} | "
+            f"{r['wall_s']:.0f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -194,10 +237,10 @@ def _figure(rows: list[dict], path: Path, ref: np.ndarray, freq: np.ndarray, *, 
     fig.savefig(path, format="png", dpi=90)
 
 
-def prediction_figure(path: Path, *, controller: str = "joint_pd_delayed",
-                      amplitude_deg: float = 8.0) -> str:
+def prediction_figure(path: Path, *, controller: str = "joint_pd_delayed", amplitude_deg: float = 8.0) -> str:
     """Bode plot of one MuJoCo contact run's COM-angle FRF (95 % bands) against the linear model's."""
-    from posturob_mj import analysis, frf, prediction
+    from posturob_mj.analysis import frf, prediction
+    from posturob_mj.analysis import report as analysis
 
     scen = _scenario(controller, "mujoco", amplitude_deg)
     traj = scen.run().trajectory
@@ -206,9 +249,14 @@ def prediction_figure(path: Path, *, controller: str = "joint_pd_delayed",
     loop = prediction.closed_loop(scen.controller.build(), traj.params, dt=traj.dt)
     pred = analysis.predicted_frf(traj, "com_angle", info=info, loop=loop)
     n_lift = sum(1 for e in traj.events if e.kind in ("toe_liftoff", "heel_liftoff"))
-    frf.plot_bode(est, path, predicted=(est.freq_hz, pred), overwrite=True,
-                  title=f"COM angle / tilt, {amplitude_deg:g} deg p-p, contact foot, {n_lift} lift-offs\n"
-                        f"{controller.replace('_', ' ')}; dashed: linear model")
+    frf.plot_bode(
+        est,
+        path,
+        predicted=(est.freq_hz, pred),
+        overwrite=True,
+        title=f"COM angle / tilt, {amplitude_deg:g} deg p-p, contact foot, {n_lift} lift-offs\n"
+        f"{controller.replace('_', ' ')}; dashed: linear model",
+    )
     return f"wrote {path} ({path.stat().st_size / 1024:.0f} kB)"
 
 
@@ -221,7 +269,8 @@ def main(argv=None) -> int:
     ap.add_argument("--figures", type=Path, default=None, help="write bode_human_likeness_<engine>.png here")
     args = ap.parse_args(argv)
 
-    from posturob_mj import analysis, comtest
+    from posturob_mj.analysis import comtest
+    from posturob_mj.analysis import report as analysis
 
     jobs = [(c, e, a) for e in args.engines for c in args.controllers for a in args.amplitudes]
     t0 = time.perf_counter()
@@ -232,11 +281,15 @@ def main(argv=None) -> int:
         rows = [one_run(j) for j in jobs]
     ref = analysis.reference_human_frf()
     q = analysis.typical_human_score()
-    print(f"# Human likeness of PostuRob under COMTEST's PRTS tilt ({len(jobs)} runs, "
-          f"{time.perf_counter() - t0:.0f} s)\n")
-    print(f"Reference humans (COMTEST PRTSinfo.m, EC tilt 1 deg): score median {q[1]:.2f}, "
-          f"90 % within {q[0]:.2f} to {q[2]:.2f}; a zero FRF scores "
-          f"{comtest.prts_score(np.zeros(11)):.2f}.\n")
+    print(
+        f"# Human likeness of PostuRob under COMTEST's PRTS tilt ({len(jobs)} runs, "
+        f"{time.perf_counter() - t0:.0f} s)\n"
+    )
+    print(
+        f"Reference humans (COMTEST PRTSinfo.m, EC tilt 1 deg): score median {q[1]:.2f}, "
+        f"90 % within {q[0]:.2f} to {q[2]:.2f}; a zero FRF scores "
+        f"{comtest.prts_score(np.zeros(11)):.2f}.\n"
+    )
     print(_summary_table(rows))
     for e in args.engines:
         for c in args.controllers:
@@ -248,8 +301,14 @@ def main(argv=None) -> int:
         for e in args.engines:
             sel = [r for r in rows if r["engine"] == e]
             path = args.figures / f"bode_human_likeness_{e}.png"
-            _figure(sel, path, ref, freq, title=f"COMTEST PRTS FRF per deg of tilt, {e} engine "
-                                                f"({'contact' if e == 'mujoco' else 'rigid'} foot)")
+            _figure(
+                sel,
+                path,
+                ref,
+                freq,
+                title=f"COMTEST PRTS FRF per deg of tilt, {e} engine "
+                f"({'contact' if e == 'mujoco' else 'rigid'} foot)",
+            )
             print(f"wrote {path} ({path.stat().st_size / 1024:.0f} kB)")
         if "mujoco" in args.engines:
             print(prediction_figure(args.figures / "bode_prediction_contact_8deg.png"))

@@ -5,7 +5,7 @@
   Source: "Development of a Mathematical Model and Simulation Environment for the Postural Robot
   (PostuRob II)", the model document in ../shared/seeds/ (Figure 1, Section 2.1.2 PostuRob_II_Parameters.m,
   Section 2.5 VRML animation: a box for the foot, cylinders for the leg and the torso). Conventions are those
-  of posturob_mj/analytic.py (module docstring); the numbers are posturob_mj.parameters.Parameters().
+  of posturob_mj/physics/analytic.py (module docstring); the numbers are posturob_mj.physics.parameters.Parameters().
 
   Units: SI (m, kg, s, N, N m), angles in radians.
   Axes: world x forward, z up; every hinge axis is +y. A positive angle is a rotation about +y, which tips a
@@ -17,7 +17,7 @@
   hip (theta3).
 
   Foot mode: this file is the CONTACT mode - the foot has three joints relative to the platform and stands on
-  platform_top through the two contact spheres toe_contact and heel_contact. posturob_mj/model.py builds the
+  platform_top through the two contact spheres toe_contact and heel_contact. posturob_mj/physics/mjcf.py builds the
   RIGID mode (the analytic model's assumption, foot welded to the platform) by deleting the three foot joints,
   the two contact pairs and the foot entries of the keyframe. model.py also rewrites every number that comes
   from Parameters, so edit the parameters there, not here: this file holds the default values.
@@ -188,7 +188,7 @@
          so that with ctrl = acc_cmd + kp pos_cmd + kv vel_cmd,
            A qddot = A [acc_cmd + kp (pos_cmd - q) + kv (vel_cmd - qdot)] - reaction:
          the error e = pos_cmd - q obeys e'' + kv e' + kp e = reaction / A, a critically damped filter of
-         bandwidth f = posturob_mj.model.PLATFORM_DRIVE_HZ = 1 Hz:
+         bandwidth f = posturob_mj.physics.mjcf.PLATFORM_DRIVE_HZ = 1 Hz:
            kp = (2 pi f)^2 = 39.4784176 s^-2,  kv = 2 (2 pi f) = 12.5663706 s^-1.
          (With the feedforward, the tracking of a smooth command does not depend on f; a low f keeps small
          the drive's acceleration ripple within a step, kp v dt/2, that the accelerometer and the foot

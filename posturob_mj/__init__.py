@@ -1,14 +1,20 @@
 """posturob-mj: simulation environment for the PostuRob II postural robot.
 
-The pieces, in the order data flows: :mod:`~posturob_mj.parameters`, :mod:`~posturob_mj.analytic`
-(with :mod:`~posturob_mj.seed`, the document's S-function), :mod:`~posturob_mj.linear`,
-:mod:`~posturob_mj.model` (MJCF from parameters), :mod:`~posturob_mj.analytic_sim` and
-:mod:`~posturob_mj.mujoco_sim` (the two engines), :mod:`~posturob_mj.stimuli`,
-:mod:`~posturob_mj.controllers`, :mod:`~posturob_mj.trajectory` (the one record every later step reads).
+Sub-packages, in the order data flows (each imports only from those before it):
+
+1. :mod:`~posturob_mj.physics` -- parameters, the Lagrangian model, the document's S-function,
+   linearization, the MJCF model;
+2. :mod:`~posturob_mj.stimuli` -- platform tilt and translation, pushes;
+3. :mod:`~posturob_mj.control` -- controllers, their sampled loop and linear forms, stability;
+4. :mod:`~posturob_mj.simulation` -- the two engines, the trajectory record, the cross-check;
+5. :mod:`~posturob_mj.analysis` -- FRFs, COMTEST's indicators, the linear prediction;
+6. :mod:`~posturob_mj.experiments` -- experiment files, events, result folders, sweeps;
+7. :mod:`~posturob_mj.replay` -- rerun recordings;
+8. :mod:`~posturob_mj.cli` -- the ``posturob-mj`` command line.
 """
 
 __version__ = "0.1.0"
 
-from .parameters import Parameters  # noqa: E402
+from posturob_mj.physics.parameters import Parameters  # noqa: E402
 
 __all__ = ["Parameters", "__version__"]

@@ -1,6 +1,6 @@
-"""Analyses of perturbation experiments (posturob_mj.analysis) and ``posturob-mj analyze``.
+"""Analyses of perturbation experiments (posturob_mj.analysis.report) and ``posturob-mj analyze``.
 
-* the FRF layer over posturob_mj.frf on records whose FRF is known exactly;
+* the FRF layer over posturob_mj.analysis.frf on records whose FRF is known exactly;
 * what a stimulus is (period, start, COMTEST preset) from the stimulus objects and from a run's scenario;
 * COMTEST's path: a PostuRob run written as COMTEST's input gives COMTEST the run's own deg/deg FRF
   (units, sign and timing), and COMTEST's reference recording keeps its stored score;
@@ -18,8 +18,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from posturob_mj import analysis, cli, comtest, stimuli
-from posturob_mj.trajectory import Trajectory
+from posturob_mj import cli
+from posturob_mj.analysis import comtest
+from posturob_mj.analysis import report as analysis
+from posturob_mj.simulation.trajectory import Trajectory
+from posturob_mj.stimuli import waveforms as stimuli
 
 PRTS_CSV = "com_PRTS_Sample_np_PF_110208_a1_1_c_z.csv"
 
@@ -72,14 +75,25 @@ def _synthetic(response: np.ndarray, theta1: np.ndarray, dt: float) -> Trajector
     state = np.zeros((n, 4))
     state[:, 0] = response
     com = np.column_stack([np.zeros(n), np.ones(n)])
-    return Trajectory(time=np.arange(n) * dt, state=state, inputs=inputs, outputs=outputs, platform=platform,
-                      platform_command=platform.copy(), com=com, cop=np.zeros(n),
-                      contact=np.ones((n, 2), dtype=bool), foot=np.zeros((n, 3)), meta={"dt": dt})
+    return Trajectory(
+        time=np.arange(n) * dt,
+        state=state,
+        inputs=inputs,
+        outputs=outputs,
+        platform=platform,
+        platform_command=platform.copy(),
+        com=com,
+        cop=np.zeros(n),
+        contact=np.ones((n, 2), dtype=bool),
+        foot=np.zeros((n, 3)),
+        meta={"dt": dt},
+    )
 
 
 # =============================================================================
 # Fixtures
 # =============================================================================
+
 
 @pytest.fixture(scope="module")
 def prts_results(tmp_path_factory) -> Path:
@@ -94,8 +108,10 @@ def prts_results(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def prts_run(prts_results):
     """(trajectory, summary) of :func:`prts_results`."""
-    return (Trajectory.load_npz(prts_results / "trajectory.npz"),
-            json.loads((prts_results / "summary.json").read_text()))
+    return (
+        Trajectory.load_npz(prts_results / "trajectory.npz"),
+        json.loads((prts_results / "summary.json").read_text()),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -113,8 +129,10 @@ def prts_csv() -> Path:
     """COMTEST's reference recording (skipped if the shared data are absent)."""
     path = _shared_comtest_dir() / "prts" / PRTS_CSV
     if not path.is_file() or not (path.parent / "pi_prts_sway.yaml").is_file():
-        pytest.skip(f"COMTEST reference data not found in {path.parent} (set POSTUROB_SHARED to the folder "
-                    f"holding comtest/prts/{PRTS_CSV} and pi_prts_sway.yaml)")
+        pytest.skip(
+            f"COMTEST reference data not found in {path.parent} (set POSTUROB_SHARED to the folder "
+            f"holding comtest/prts/{PRTS_CSV} and pi_prts_sway.yaml)"
+        )
     return path
 
 
@@ -122,8 +140,10 @@ def prts_csv() -> Path:
 # The FRF layer
 # =============================================================================
 
-@pytest.mark.parametrize("gain, delay_s", [(0.7, 0.0), (1.3, 0.120), (0.2, 0.400)],
-                         ids=["no-delay", "120ms", "400ms"])
+
+@pytest.mark.parametrize(
+    "gain, delay_s", [(0.7, 0.0), (1.3, 0.120), (0.2, 0.400)], ids=["no-delay", "120ms", "400ms"]
+)
 def test_trajectory_frf_recovers_a_known_system(gain, delay_s):
     """theta2 = gain * tilt(t - delay) under a sum of sines: the FRF is gain * exp(-2 pi i f delay).
 
@@ -141,7 +161,7 @@ def test_trajectory_frf_recovers_a_known_system(gain, delay_s):
     expected = gain * np.exp(-2j * np.pi * np.array([0.1, 0.3, 0.7]) * delay_s)
     np.testing.assert_allclose(est.freq_hz, [0.1, 0.3, 0.7])
     np.testing.assert_allclose(est.h, expected, rtol=1e-9)
-    assert est.n_cycles == 3                          # 4 cycles, the first skipped
+    assert est.n_cycles == 3  # 4 cycles, the first skipped
 
 
 def test_trajectory_frf_start_and_cycles_matter():
@@ -156,18 +176,21 @@ def test_trajectory_frf_start_and_cycles_matter():
     theta2 = 2.0 * theta1 + np.where(t < 10.0, t, 0.0)
     traj = _synthetic(theta2, theta1, dt)
     right = analysis.trajectory_frf(traj, "theta2", period_s=2.0, start_s=10.0, harmonics=[1])
-    wrong = analysis.trajectory_frf(traj, "theta2", period_s=2.0, start_s=0.0, skip_cycles=0,
-                                    harmonics=[1])
+    wrong = analysis.trajectory_frf(traj, "theta2", period_s=2.0, start_s=0.0, skip_cycles=0, harmonics=[1])
     np.testing.assert_allclose(right.h, [2.0], rtol=1e-9)
     assert abs(wrong.h[0] - 2.0) > 0.1
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(), "period_s"),
-    (dict(period_s=0.0105), "whole number of samples"),
-    (dict(period_s=50.0), "no whole"),
-    (dict(period_s=2.0, bins="peterka"), "bins"),
-], ids=["unknown-period", "fractional-period", "no-cycle", "bad-bins"])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(), "period_s"),
+        (dict(period_s=0.0105), "whole number of samples"),
+        (dict(period_s=50.0), "no whole"),
+        (dict(period_s=2.0, bins="peterka"), "bins"),
+    ],
+    ids=["unknown-period", "fractional-period", "no-cycle", "bad-bins"],
+)
 def test_trajectory_frf_bad_input(kwargs, match):
     """Bad or missing parameters raise a ValueError naming the problem."""
     t = np.arange(0, 20.0, 0.01)
@@ -180,15 +203,20 @@ def test_trajectory_frf_bad_input(kwargs, match):
 # What the stimulus is
 # =============================================================================
 
-@pytest.mark.parametrize("stimulus, kind, period_s, start_s, comtest_preset", [
-    (stimuli.PRTS.comtest(0.01, cycles=3, t0=1.985), "prts", 20.0, 2.01, True),
-    (-stimuli.PRTS.comtest(0.01, cycles=3, t0=1.985), "prts", 20.0, 2.01, True),
-    (stimuli.PRTS.peterka(0.01, cycles=2, t0=1.0, edge_s=0.0), "prts", 60.5, 1.0, False),
-    (stimuli.Sine(0.02, 0.25, t0=1.0, fade_s=4.0), "sine", 4.0, 5.0, False),
-    (stimuli.SumOfSines((0.01, 0.01), (0.15, 0.25), t0=2.0), "sum_of_sines", 20.0, 2.0, False),
-    (stimuli.RaisedCosine(0.1, 1.0, t0=2.0), "raised_cosine", None, 2.0, False),
-    (stimuli.Step(0.1, t0=1.0), "other", None, None, False),
-], ids=["comtest-prts", "negated-prts", "peterka-prts", "sine", "sum-of-sines", "raised-cosine", "step"])
+
+@pytest.mark.parametrize(
+    "stimulus, kind, period_s, start_s, comtest_preset",
+    [
+        (stimuli.PRTS.comtest(0.01, cycles=3, t0=1.985), "prts", 20.0, 2.01, True),
+        (-stimuli.PRTS.comtest(0.01, cycles=3, t0=1.985), "prts", 20.0, 2.01, True),
+        (stimuli.PRTS.peterka(0.01, cycles=2, t0=1.0, edge_s=0.0), "prts", 60.5, 1.0, False),
+        (stimuli.Sine(0.02, 0.25, t0=1.0, fade_s=4.0), "sine", 4.0, 5.0, False),
+        (stimuli.SumOfSines((0.01, 0.01), (0.15, 0.25), t0=2.0), "sum_of_sines", 20.0, 2.0, False),
+        (stimuli.RaisedCosine(0.1, 1.0, t0=2.0), "raised_cosine", None, 2.0, False),
+        (stimuli.Step(0.1, t0=1.0), "other", None, None, False),
+    ],
+    ids=["comtest-prts", "negated-prts", "peterka-prts", "sine", "sum-of-sines", "raised-cosine", "step"],
+)
 def test_stimulus_info(stimulus, kind, period_s, start_s, comtest_preset):
     """Kind, period, first-cycle start (a PRTS's ideal onset t0 + edge/2) and the COMTEST preset."""
     info = analysis.stimulus_info(stimulus)
@@ -213,6 +241,7 @@ def test_stimulus_from_results_summary(prts_run):
 # =============================================================================
 # COMTEST's path: units, sign, timing
 # =============================================================================
+
 
 def test_comtest_record_matches_com_csv(prts_results, prts_run):
     """comtest_record rebuilds the run's com.csv exactly: 100 Hz COM angle in degrees from t = 0."""
@@ -269,12 +298,13 @@ def test_typical_human_score():
     q05, q50, q95 = analysis.typical_human_score()
     assert 0 < q05 < q50 < math.sqrt(4.0477) < q95
     z = analysis.typical_human_score([0.5], seed=1)[0]
-    assert z == pytest.approx(q50, abs=0.02)        # 2e5 draws: the median to ~0.005
+    assert z == pytest.approx(q50, abs=0.02)  # 2e5 draws: the median to ~0.005
 
 
 # =============================================================================
 # Command line
 # =============================================================================
+
 
 def test_cli_analyze_results_folder(prts_results, capsys):
     """Tables on stdout, analysis.json, COMTEST's YAML (score as in-process) and Bode plots written."""
@@ -289,9 +319,13 @@ def test_cli_analyze_results_folder(prts_results, capsys):
     assert (prts_results / "pi_prts_sway.yaml").read_text().startswith("type: 'scalar'")
     mask = os.umask(0)
     os.umask(mask)
-    assert (prts_results / "analysis.json").stat().st_mode & 0o777 == 0o666 & ~mask   # not private 0600
-    for name in ("bode_comtest.png", "bode_com_angle.png", "bode_leg_in_space.png",
-                 "bode_trunk_in_space.png"):
+    assert (prts_results / "analysis.json").stat().st_mode & 0o777 == 0o666 & ~mask  # not private 0600
+    for name in (
+        "bode_comtest.png",
+        "bode_com_angle.png",
+        "bode_leg_in_space.png",
+        "bode_trunk_in_space.png",
+    ):
         assert (prts_results / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # The model's prediction of this linear, noise-free run matches its estimate (0.1 %: the runs are
     # 1 deg, nonlinear to (0.5 deg)^2 ~ 1e-4).
@@ -338,13 +372,17 @@ def test_cli_analyze_comtest_reference_csv(prts_csv, tmp_path, capsys):
     assert cli.main(["analyze", str(shutil_copy)]) == 0
     data = json.loads((tmp_path / "analysis.json").read_text())
     stored = float((prts_csv.parent / "pi_prts_sway.yaml").read_text().split("value: [")[1].split("]")[0])
-    assert data["comtest_prts"]["score"] == pytest.approx(stored, abs=5e-5)   # half a unit of the 6th digit
+    assert data["comtest_prts"]["score"] == pytest.approx(stored, abs=5e-5)  # half a unit of the 6th digit
 
 
-@pytest.mark.parametrize("content, match", [
-    ("time,COM_y\n0,1\n", "COM_x"),
-    ("time,COM_x\n0,1\n0.01,nan\n", "NaN"),
-], ids=["wrong-column", "nan"])
+@pytest.mark.parametrize(
+    "content, match",
+    [
+        ("time,COM_y\n0,1\n", "COM_x"),
+        ("time,COM_x\n0,1\n0.01,nan\n", "NaN"),
+    ],
+    ids=["wrong-column", "nan"],
+)
 def test_cli_analyze_bad_csv(tmp_path, capsys, content, match):
     """A malformed CSV is one line on stderr naming the problem, exit code 2, nothing written."""
     path = tmp_path / "bad.csv"

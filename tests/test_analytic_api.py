@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from posturob_mj import analytic
-from posturob_mj.analytic_sim import rk4_batch, simulate
-from posturob_mj.controllers import JointPD
-from posturob_mj.disturbance import Disturbance
-from posturob_mj.parameters import Parameters
-from posturob_mj.stimuli import Sine
+from posturob_mj.control.controllers import JointPD
+from posturob_mj.physics import analytic
+from posturob_mj.physics.parameters import Parameters
+from posturob_mj.simulation.analytic_engine import rk4_batch, simulate
+from posturob_mj.stimuli.disturbance import Disturbance
+from posturob_mj.stimuli.waveforms import Sine
 
 P = Parameters()
 
@@ -55,9 +55,13 @@ def test_pieces_make_the_whole(batch):
     th2, th3, th2d, th3d = np.moveaxis(x, -1, 0)
     Tl, Tt, xdd, th1, th1d, th1dd, Fe = np.moveaxis(u, -1, 0)
     a, b = th1 + th2, th1 + th2 + th3
-    rhs = (np.stack([Tl, Tt], -1) + analytic.push_terms(P, a, b, Fe)
-           - analytic.velocity_terms(P, th3, th1d + th2d, th3d) - analytic.gravity_terms(P, a, b)
-           - analytic.platform_terms(P, a, b, th3, xdd, th1dd))
+    rhs = (
+        np.stack([Tl, Tt], -1)
+        + analytic.push_terms(P, a, b, Fe)
+        - analytic.velocity_terms(P, th3, th1d + th2d, th3d)
+        - analytic.gravity_terms(P, a, b)
+        - analytic.platform_terms(P, a, b, th3, xdd, th1dd)
+    )
     qdd = np.linalg.solve(analytic.mass_matrix(P, th3), rhs[..., None])[..., 0]
     # Rounding only (LU solve against the closed-form 2x2 inverse): 1e-12 relative, 1e-10 rad/s^2 absolute
     # for accelerations of ~10 rad/s^2.
@@ -79,6 +83,7 @@ def test_outputs_conventions_standing_still():
 def test_simulator_matches_a_tight_reference():
     # Fixed-step RK4 at 1 ms against DOP853 at rtol 1e-12: ~(lambda dt)^4 ~ 1e-10 relative; 1e-8 rad.
     from scipy.integrate import solve_ivp
+
     ctrl = JointPD()
     ctrl.reset(P, 1e-3)
     tilt = Sine(amplitude=math.radians(2.0), freq_hz=0.4, fade_s=0.5)
@@ -89,8 +94,9 @@ def test_simulator_matches_a_tight_reference():
         tau = ctrl.continuous_torques(np.array(x), m.pos)
         return analytic.derivatives(P, x, [tau[0], tau[1], 0, m.pos, m.vel, m.acc, 0])
 
-    ref = solve_ivp(rhs, (0, 3), [0.01, -0.01, 0, 0], method="DOP853", rtol=1e-12, atol=1e-12,
-                    t_eval=tr.time[::100]).y.T
+    ref = solve_ivp(
+        rhs, (0, 3), [0.01, -0.01, 0, 0], method="DOP853", rtol=1e-12, atol=1e-12, t_eval=tr.time[::100]
+    ).y.T
     assert np.abs(tr.state[::100] - ref).max() < 1e-8
 
 
@@ -103,7 +109,11 @@ def test_batch_integrator_equals_single_runs():
 
     def platform(t):
         out = np.zeros((3, 6))
-        out[:, 3], out[:, 4], out[:, 5] = amps * np.sin(w * t), amps * w * np.cos(w * t), -amps * w**2 * np.sin(w * t)
+        out[:, 3], out[:, 4], out[:, 5] = (
+            amps * np.sin(w * t),
+            amps * w * np.cos(w * t),
+            -amps * w**2 * np.sin(w * t),
+        )
         return out
 
     X = rk4_batch(P, platform, ctrl.continuous_torques, np.zeros((3, 4)), dt=1e-3, n=2000)

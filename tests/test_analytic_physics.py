@@ -1,4 +1,4 @@
-"""Physics checks of :mod:`posturob_mj.analytic`: conservation laws, statics and momentum balance.
+"""Physics checks of :mod:`posturob_mj.physics.analytic`: conservation laws, statics and momentum balance.
 
 Nothing here re-derives the equations; the tests check consequences any correct model must have:
 
@@ -23,8 +23,8 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import root
 
-from posturob_mj import analytic
-from posturob_mj.parameters import Parameters
+from posturob_mj.physics import analytic
+from posturob_mj.physics.parameters import Parameters
 
 BODIES = (("com_foot", "m1", "I1"), ("com_leg", "m2", "I2"), ("com_torso", "m3", "I3"))
 OUT = {name: i for i, name in enumerate(analytic.OUTPUT_NAMES)}
@@ -58,10 +58,12 @@ def params() -> Parameters:
 def zero_torque_equilibrium(p, theta1):
     """Posture [theta2, theta3] that gravity alone keeps still (leg+torso COM above the ankle and
     torso COM above the hip) on a platform tilted by ``theta1``."""
+
     def residual(q):
         pts = analytic.segment_points(p, q, theta1)
         com_upper = (p.m2 * pts["com_leg"] + p.m3 * pts["com_torso"]) / (p.m2 + p.m3)
         return [com_upper[0] - pts["ankle"][0], pts["com_torso"][0] - pts["hip"][0]]
+
     sol = root(residual, [0.0, 0.0], tol=1e-14)
     assert sol.success and np.max(np.abs(sol.fun)) < 1e-14
     return sol.x
@@ -95,8 +97,12 @@ def test_energy_conserved_while_falling_with_zero_torque(params, theta1):
     q_eq = zero_torque_equilibrium(p, theta1)
     u = _still(theta1)
     x_eq = np.r_[q_eq, 0.0, 0.0]
-    jac = np.column_stack([(analytic.derivatives(p, x_eq + 1e-6 * e, u)
-                            - analytic.derivatives(p, x_eq - 1e-6 * e, u)) / 2e-6 for e in np.eye(4)])
+    jac = np.column_stack(
+        [
+            (analytic.derivatives(p, x_eq + 1e-6 * e, u) - analytic.derivatives(p, x_eq - 1e-6 * e, u)) / 2e-6
+            for e in np.eye(4)
+        ]
+    )
     lam, vec = np.linalg.eig(jac)
     unstable = np.argsort(-lam.real)[:2]
     slow = unstable[np.argmin(lam.real[unstable])]
@@ -105,14 +111,14 @@ def test_energy_conserved_while_falling_with_zero_torque(params, theta1):
 
     def fallen(t, x):
         return 0.5 - np.max(np.abs(x[:2] - q_eq))
+
     fallen.terminal = True
-    sol = solve_ivp(lambda t, x: analytic.derivatives(p, x, u), (0.0, 5.0), x0, events=fallen,
-                    **INTEGRATION)
+    sol = solve_ivp(lambda t, x: analytic.derivatives(p, x, u), (0.0, 5.0), x0, events=fallen, **INTEGRATION)
     assert sol.status in (0, 1)
     assert sol.t[-1] > 2.0, f"fell after {sol.t[-1]:.2f} s: not along the slow mode"
     E = analytic.energy(p, sol.y.T, theta1)
     kinetic = E - analytic.energy(p, np.c_[sol.y[:2].T, np.zeros((sol.y.shape[1], 2))], theta1)
-    assert kinetic.max() > 5.0                     # the test exchanges real energy
+    assert kinetic.max() > 5.0  # the test exchanges real energy
     assert np.max(np.abs(E - E[0])) < ENERGY_TOL_J
 
 
@@ -130,6 +136,7 @@ def test_energy_conserved_with_conservative_joint_springs(params, theta1):
 
     def f(t, x):
         return analytic.derivatives(p, x, np.r_[-K @ (x[:2] - q_eq), u[2:]])
+
     sol = solve_ivp(f, (0.0, 5.0), np.r_[q_eq + [0.1, -0.1], 0.5, -0.5], **INTEGRATION)
     assert sol.success
     dq = sol.y[:2].T - q_eq
@@ -154,6 +161,7 @@ def test_energy_changes_by_the_work_of_the_torques(params):
     def f(t, s):
         T = torque(t, s)
         return np.r_[analytic.derivatives(p, s[:4], np.r_[T, u[2:]]), T @ s[2:4]]
+
     sol = solve_ivp(f, (0.0, 5.0), np.r_[q_eq + [0.1, -0.1], 0.5, -0.5, 0.0], **INTEGRATION)
     assert sol.success
     work = sol.y[4]
@@ -176,7 +184,9 @@ def holding_torques(p, theta1, q):
     """[Tl, Tt] that cancel gravity's moments, from the centres of mass: the torque about the ankle
     (hip) balances the weight of everything above it times its horizontal lever arm."""
     pts = analytic.segment_points(p, q, theta1)
-    Tl = -p.g * (p.m2 * (pts["com_leg"][0] - pts["ankle"][0]) + p.m3 * (pts["com_torso"][0] - pts["ankle"][0]))
+    Tl = -p.g * (
+        p.m2 * (pts["com_leg"][0] - pts["ankle"][0]) + p.m3 * (pts["com_torso"][0] - pts["ankle"][0])
+    )
     Tt = -p.g * p.m3 * (pts["com_torso"][0] - pts["hip"][0])
     return np.array([Tl, Tt])
 
@@ -212,7 +222,7 @@ def test_platform_carries_the_weight(params, held):
     weight = params.mass_total * params.g
     assert y[OUT["Ff"]] + y[OUT["Fb"]] == pytest.approx(weight * math.cos(theta1), abs=1e-9)
     assert y[OUT["Fs"]] == pytest.approx(weight * math.sin(theta1), abs=1e-9)
-    assert y[OUT["Ff"]] > 0 and y[OUT["Fb"]] > 0          # both sensors in compression: it stands
+    assert y[OUT["Ff"]] > 0 and y[OUT["Fb"]] > 0  # both sensors in compression: it stands
 
 
 def test_contact_forces_balance_the_moment_of_gravity_about_the_ankle(params, held):
@@ -232,8 +242,12 @@ def test_contact_forces_balance_the_moment_of_gravity_about_the_ankle(params, he
     t, n = platform_frame(theta1)
     front, back, sole = contact_points(p, ankle, theta1)
     gravity = np.array([0.0, -p.g])
-    moment = (cross_y(front - ankle, Ff * n) + cross_y(back - ankle, Fb * n) + cross_y(sole - ankle, -Fs * t)
-              + sum(cross_y(pts[k] - ankle, getattr(p, m) * gravity) for k, m, _ in BODIES))
+    moment = (
+        cross_y(front - ankle, Ff * n)
+        + cross_y(back - ankle, Fb * n)
+        + cross_y(sole - ankle, -Fs * t)
+        + sum(cross_y(pts[k] - ankle, getattr(p, m) * gravity) for k, m, _ in BODIES)
+    )
     assert moment == pytest.approx(0.0, abs=1e-9)
     if theta1 == 0.0:
         com = analytic.centre_of_mass(p, x[:2], theta1)
@@ -246,8 +260,11 @@ def test_still_sensors_read_gravity_only(params, held):
     theta1, x, u = held
     y = analytic.outputs(params, x, u)
     beta = theta1 + x[0] + x[1]
-    np.testing.assert_allclose(y[[OUT["omega"], OUT["ax"], OUT["ay"]]],
-                               [0.0, -params.g * math.sin(beta), params.g * math.cos(beta)], atol=1e-12)
+    np.testing.assert_allclose(
+        y[[OUT["omega"], OUT["ax"], OUT["ay"]]],
+        [0.0, -params.g * math.sin(beta), params.g * math.cos(beta)],
+        atol=1e-12,
+    )
 
 
 # ---- momentum balance along a trajectory --------------------------------------------------------
@@ -261,9 +278,14 @@ TRAJECTORIES = {
 def _platform(c, t):
     """Prescribed platform motion and push: X, theta1 and their derivatives, and Fe, at times t."""
     wx, w1 = 2 * math.pi * c["fx"], 2 * math.pi * c["f1"]
-    return dict(X=c["X0"] * np.sin(wx * t), X_dd=-c["X0"] * wx**2 * np.sin(wx * t),
-                theta1=c["B"] * np.sin(w1 * t), theta1_d=c["B"] * w1 * np.cos(w1 * t),
-                theta1_dd=-c["B"] * w1**2 * np.sin(w1 * t), Fe=c["F0"] * np.sin(3.0 * t))
+    return dict(
+        X=c["X0"] * np.sin(wx * t),
+        X_dd=-c["X0"] * wx**2 * np.sin(wx * t),
+        theta1=c["B"] * np.sin(w1 * t),
+        theta1_d=c["B"] * w1 * np.cos(w1 * t),
+        theta1_dd=-c["B"] * w1**2 * np.sin(w1 * t),
+        Fe=c["F0"] * np.sin(3.0 * t),
+    )
 
 
 @pytest.fixture(scope="module", params=list(TRAJECTORIES.values()), ids=list(TRAJECTORIES))
@@ -283,15 +305,22 @@ def trajectory(request):
         T = -K @ x[:2] - Kd @ x[2:4]
         return np.r_[T, pl["X_dd"], pl["theta1"], pl["theta1_d"], pl["theta1_dd"], pl["Fe"]]
 
-    sol = solve_ivp(lambda t, x: analytic.derivatives(p, x, inputs(t, x)), (0.0, 3.0),
-                    [0.05, -0.05, 0.2, -0.2], method="DOP853", rtol=1e-13, atol=1e-13, dense_output=True)
+    sol = solve_ivp(
+        lambda t, x: analytic.derivatives(p, x, inputs(t, x)),
+        (0.0, 3.0),
+        [0.05, -0.05, 0.2, -0.2],
+        method="DOP853",
+        rtol=1e-13,
+        atol=1e-13,
+        dense_output=True,
+    )
     assert sol.success
     return p, sol, inputs, (lambda t: _platform(c, t))
 
 
-H_FD = 1e-3                      # finite-difference step [s]
-STENCIL2 = np.array([-1.0, 16.0, -30.0, 16.0, -1.0]) / 12.0     # 4th-order second derivative / h^2
-STENCIL1 = np.array([1.0, -8.0, 0.0, 8.0, -1.0]) / 12.0         # 4th-order first derivative / h
+H_FD = 1e-3  # finite-difference step [s]
+STENCIL2 = np.array([-1.0, 16.0, -30.0, 16.0, -1.0]) / 12.0  # 4th-order second derivative / h^2
+STENCIL1 = np.array([1.0, -8.0, 0.0, 8.0, -1.0]) / 12.0  # 4th-order first derivative / h
 T_CHECK = np.linspace(0.5, 2.5, 21)
 
 
@@ -314,18 +343,26 @@ def test_contact_forces_accelerate_the_centre_of_mass(trajectory):
 
     def com(t):
         return analytic.centre_of_mass(p, sol.sol(t).T[:, :2], platform(t)["theta1"], platform(t)["X"])
+
     a_com = sum(w * com(T_CHECK + k * H_FD) for w, k in zip(STENCIL2, range(-2, 3))) / H_FD**2
     X, U, Fs, Ff, Fb = _forces(p, sol, inputs, T_CHECK)
     t, n = platform_frame(U[:, 3])
-    total = (-Fs[:, None] * t + (Ff + Fb)[:, None] * n
-             + np.column_stack([U[:, 6], -p.mass_total * p.g * np.ones(len(T_CHECK))]))
+    total = (
+        -Fs[:, None] * t
+        + (Ff + Fb)[:, None] * n
+        + np.column_stack([U[:, 6], -p.mass_total * p.g * np.ones(len(T_CHECK))])
+    )
     assert np.max(np.abs(total - p.mass_total * a_com)) < 1e-5
 
 
 def _angular_momentum(p, sol, platform, t):
     """Angular momentum about the world origin, sum(I w + m r x v), v by finite differences, (n,)."""
-    pts = [analytic.segment_points(p, sol.sol(t + k * H_FD).T[:, :2], platform(t + k * H_FD)["theta1"],
-                                   platform(t + k * H_FD)["X"]) for k in range(-2, 3)]
+    pts = [
+        analytic.segment_points(
+            p, sol.sol(t + k * H_FD).T[:, :2], platform(t + k * H_FD)["theta1"], platform(t + k * H_FD)["X"]
+        )
+        for k in range(-2, 3)
+    ]
     x = sol.sol(t).T
     th1d = platform(t)["theta1_d"]
     omega = {"com_foot": th1d, "com_leg": th1d + x[:, 2], "com_torso": th1d + x[:, 2] + x[:, 3]}
@@ -346,17 +383,25 @@ def test_contact_forces_turn_the_robot(trajectory):
     moments of ~200 N m.
     """
     p, sol, inputs, platform = trajectory
-    dH = sum(w * _angular_momentum(p, sol, platform, T_CHECK + k * H_FD)
-             for w, k in zip(STENCIL1, range(-2, 3))) / H_FD
+    dH = (
+        sum(
+            w * _angular_momentum(p, sol, platform, T_CHECK + k * H_FD)
+            for w, k in zip(STENCIL1, range(-2, 3))
+        )
+        / H_FD
+    )
     X, U, Fs, Ff, Fb = _forces(p, sol, inputs, T_CHECK)
     pts = analytic.segment_points(p, X[:, :2], U[:, 3], platform(T_CHECK)["X"])
     t, n = platform_frame(U[:, 3])
     front, back, sole = contact_points(p, pts["ankle"], U[:, 3])
     gravity = np.array([0.0, -p.g])
-    moment = (sum(cross_y(pts[k], getattr(p, m) * gravity) for k, m, _ in BODIES)
-              + cross_y(pts["push"], np.column_stack([U[:, 6], np.zeros(len(U))]))
-              + cross_y(front, Ff[:, None] * n) + cross_y(back, Fb[:, None] * n)
-              + cross_y(sole, -Fs[:, None] * t))
+    moment = (
+        sum(cross_y(pts[k], getattr(p, m) * gravity) for k, m, _ in BODIES)
+        + cross_y(pts["push"], np.column_stack([U[:, 6], np.zeros(len(U))]))
+        + cross_y(front, Ff[:, None] * n)
+        + cross_y(back, Fb[:, None] * n)
+        + cross_y(sole, -Fs[:, None] * t)
+    )
     assert np.max(np.abs(dH - moment)) < 1e-5
 
 
@@ -382,9 +427,16 @@ def test_energy_conserved_over_5_s_of_free_fall_with_zero_torque():
     wrong velocity term drifts by joules.
     """
     p = Parameters()
-    sol = solve_ivp(lambda t, x: analytic.derivatives(p, x, np.zeros(7)), (0.0, 5.0), [0.05, -0.02, 0, 0],
-                    method="DOP853", rtol=1e-13, atol=1e-13, dense_output=True)
+    sol = solve_ivp(
+        lambda t, x: analytic.derivatives(p, x, np.zeros(7)),
+        (0.0, 5.0),
+        [0.05, -0.02, 0, 0],
+        method="DOP853",
+        rtol=1e-13,
+        atol=1e-13,
+        dense_output=True,
+    )
     x = sol.sol(np.linspace(0.0, 5.0, 2001)).T
     E = analytic.energy(p, x)
-    assert np.ptp(x[:, 1]) > 5.0                       # it really fell and swung (rad)
+    assert np.ptp(x[:, 1]) > 5.0  # it really fell and swung (rad)
     assert np.abs(E - E[0]).max() < 1e-8

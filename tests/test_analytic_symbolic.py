@@ -1,7 +1,7 @@
 r"""An independent symbolic derivation of PostuRob II, and what it says about the code and the document.
 
 The model is derived here from first principles with sympy, without reading a formula of
-:mod:`posturob_mj.analytic`:
+:mod:`posturob_mj.physics.analytic`:
 
 * positions from the geometry (world X forward, Z up; the ankle axis, which is the platform's tilt axis,
   at ``(x, 0)``), each centre of mass written in its own body frame from the m-file's primitive offsets
@@ -31,7 +31,7 @@ meaningless. The worst ratio and where it occurs are printed on failure.
 
 What is checked
 ---------------
-* ``posturob_mj.analytic``: every piece of the equations of motion, the derivatives, all 10 outputs,
+* ``posturob_mj.physics.analytic``: every piece of the equations of motion, the derivatives, all 10 outputs,
   positions and energy, at 256 random states and inputs for six parameter sets (the document's, four
   random perturbations, one with every centre of mass behind its joint).
 * ``variant="seed"`` (the document's S-function): that it differs from the derivation by exactly the
@@ -52,19 +52,53 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from posturob_mj import analytic, linear, seed
-from posturob_mj.parameters import Parameters
+from posturob_mj.physics import analytic, linear, seed
+from posturob_mj.physics.parameters import Parameters
 
-RTOL = 1e-9          # see the module docstring
-N_SAMPLES = 256      # random states per parameter set
+RTOL = 1e-9  # see the module docstring
+N_SAMPLES = 256  # random states per parameter set
 DEG = math.pi / 180.0
 
 #: Primitive parameters the derivation uses (``Dla``, ``Dta`` only convert actuator forces to torques).
-PARAM_NAMES = ("m1", "m2", "m3", "I1", "I2", "I3", "L1", "L2", "Lv", "Le",
-               "w1", "h1", "w2", "h2", "w3", "h3", "g", "Df", "Db")
+PARAM_NAMES = (
+    "m1",
+    "m2",
+    "m3",
+    "I1",
+    "I2",
+    "I3",
+    "L1",
+    "L2",
+    "Lv",
+    "Le",
+    "w1",
+    "h1",
+    "w2",
+    "h2",
+    "w3",
+    "h3",
+    "g",
+    "Df",
+    "Db",
+)
 #: Arguments of every lambdified function after the parameters, in this order.
-VAR_NAMES = ("theta1", "theta2", "theta3", "theta1_d", "theta2_d", "theta3_d", "X", "X_d",
-             "X_dd", "theta1_dd", "theta2_dd", "theta3_dd", "Tl", "Tt", "Fe")
+VAR_NAMES = (
+    "theta1",
+    "theta2",
+    "theta3",
+    "theta1_d",
+    "theta2_d",
+    "theta3_d",
+    "X",
+    "X_d",
+    "X_dd",
+    "theta1_dd",
+    "theta2_dd",
+    "theta3_dd",
+    "Tl",
+    "Tt",
+    "Fe",
+)
 OUT = {name: i for i, name in enumerate(analytic.OUTPUT_NAMES)}
 
 
@@ -82,10 +116,10 @@ def _derive() -> SimpleNamespace:
         terms = [sp.diff(expr, q) * qd + sp.diff(expr, qd) * qdd for q, qd, qdd in chain]
         return functools.reduce(lambda a, b: a + b, terms)
 
-    def up(a):          # unit vector along a segment at angle a from the vertical (top forward for a > 0)
+    def up(a):  # unit vector along a segment at angle a from the vertical (top forward for a > 0)
         return sp.Matrix([sp.sin(a), sp.cos(a)])
 
-    def fwd(a):         # unit vector perpendicular to it, pointing forward
+    def fwd(a):  # unit vector perpendicular to it, pointing forward
         return sp.Matrix([sp.cos(a), -sp.sin(a)])
 
     def cross_y(r, f):  # Y component of r x f, with r, f = (X, Z): positive tips the top forward
@@ -103,16 +137,23 @@ def _derive() -> SimpleNamespace:
     pos["com_torso"] = pos["hip"] + h3 * up(beta) + w3 * fwd(beta)
     pos["imu"] = pos["hip"] + Lv * up(beta)
     pos["push"] = pos["hip"] + Le * up(beta)
-    bodies = [(m1, I1, pos["com_foot"], th1), (m2, I2, pos["com_leg"], alpha),
-              (m3, I3, pos["com_torso"], beta)]
+    bodies = [
+        (m1, I1, pos["com_foot"], th1),
+        (m2, I2, pos["com_leg"], alpha),
+        (m3, I3, pos["com_torso"], beta),
+    ]
 
     vel = [ddt(r) for _, _, r, _ in bodies]
-    kinetic = sum(m / 2 * v.dot(v) + I / 2 * ddt(a)**2 for (m, I, _, a), v in zip(bodies, vel))
+    kinetic = sum(m / 2 * v.dot(v) + I / 2 * ddt(a) ** 2 for (m, I, _, a), v in zip(bodies, vel))
     potential = sum(m * g * r[1] for m, _, r, _ in bodies)
     lagrangian = kinetic - potential
     Q = [Tl + Fe * sp.diff(pos["push"][0], th2), Tt + Fe * sp.diff(pos["push"][0], th3)]
-    eqs = sp.Matrix([ddt(sp.diff(lagrangian, qd)) - sp.diff(lagrangian, q) - Qi
-                     for q, qd, Qi in [(th2, th2d, Q[0]), (th3, th3d, Q[1])]])
+    eqs = sp.Matrix(
+        [
+            ddt(sp.diff(lagrangian, qd)) - sp.diff(lagrangian, q) - Qi
+            for q, qd, Qi in [(th2, th2d, Q[0]), (th3, th3d, Q[1])]
+        ]
+    )
 
     # eqs = M qdd + rest, rest = c + G + P - [Tl, Tt] - Qe Fe.
     M = eqs.jacobian([th2dd, th3dd])
@@ -133,27 +174,47 @@ def _derive() -> SimpleNamespace:
     N = F.dot(n1)
     Ff, Fb = sp.symbols("F_f F_b", real=True)
     r_foot = pos["com_foot"] - ankle
-    moment_about_ankle = (cross_y(Df * t1 - L1 * n1, Ff * n1) + cross_y(-Db * t1 - L1 * n1, Fb * n1)
-                          + cross_y(-L1 * n1, -Fs * t1) + cross_y(r_foot, m1 * gvec) - Tl)
+    moment_about_ankle = (
+        cross_y(Df * t1 - L1 * n1, Ff * n1)
+        + cross_y(-Db * t1 - L1 * n1, Fb * n1)
+        + cross_y(-L1 * n1, -Fs * t1)
+        + cross_y(r_foot, m1 * gvec)
+        - Tl
+    )
     rate_of_angular_momentum = I1 * th1dd + cross_y(r_foot, m1 * acc["com_foot"])
     sol = sp.solve([Ff + Fb - N, moment_about_ankle - rate_of_angular_momentum], [Ff, Fb], dict=True)[0]
 
     # Accelerometer (specific force in the torso frame) and gyro.
     f_imu = acc["imu"] - gvec
-    outputs = sp.Matrix([th2, th3, th2d, th3d, ddt(beta), f_imu.dot(fwd(beta)), f_imu.dot(up(beta)),
-                         Fs, sol[Ff], sol[Fb]])
+    outputs = sp.Matrix(
+        [th2, th3, th2d, th3d, ddt(beta), f_imu.dot(fwd(beta)), f_imu.dot(up(beta)), Fs, sol[Ff], sol[Fb]]
+    )
 
     still = {Xd: 0, th1d: 0}
     return SimpleNamespace(
-        P=P, V=V, eqs=eqs, M=M, rest=rest, G=G, Pterm=Pterm, Qe=Qe, torque_matrix=torque_matrix, c=c,
-        N=N, outputs=outputs, pos=pos, energy=(kinetic + potential).subs(still),
-        lagrangian=lagrangian, qdd=(th2dd, th3dd))
+        P=P,
+        V=V,
+        eqs=eqs,
+        M=M,
+        rest=rest,
+        G=G,
+        Pterm=Pterm,
+        Qe=Qe,
+        torque_matrix=torque_matrix,
+        c=c,
+        N=N,
+        outputs=outputs,
+        pos=pos,
+        energy=(kinetic + potential).subs(still),
+        lagrangian=lagrangian,
+        qdd=(th2dd, th3dd),
+    )
 
 
 class SymbolicModel:
     """The derivation, lambdified: ``model.eval(name, p, x, u, qdd=...)`` evaluates a batch.
 
-    ``x`` (n, 4) and ``u`` (n, 7) follow :mod:`posturob_mj.analytic`; ``qdd`` (n, 2) defaults to the
+    ``x`` (n, 4) and ``u`` (n, 7) follow :mod:`posturob_mj.physics.analytic`; ``qdd`` (n, 2) defaults to the
     joint accelerations the symbolic equations of motion give. Results have shape (n, k) with ``k`` the
     number of entries of the expression (matrices flattened row by row).
     """
@@ -161,11 +222,21 @@ class SymbolicModel:
     def __init__(self, d: SimpleNamespace):
         self.d = d
         args = list(d.P) + list(d.V)
-        exprs = {"M": d.M, "rest": d.rest, "G": d.G, "P": d.Pterm, "Qe": d.Qe, "c": d.c,
-                 "outputs": d.outputs, "N": sp.Matrix([d.N]), "energy": sp.Matrix([d.energy])}
+        exprs = {
+            "M": d.M,
+            "rest": d.rest,
+            "G": d.G,
+            "P": d.Pterm,
+            "Qe": d.Qe,
+            "c": d.c,
+            "outputs": d.outputs,
+            "N": sp.Matrix([d.N]),
+            "energy": sp.Matrix([d.energy]),
+        }
         exprs.update({name: r for name, r in d.pos.items()})
-        self._f = {name: [sp.lambdify(args, e, "numpy") for e in sp.Matrix(expr)]
-                   for name, expr in exprs.items()}
+        self._f = {
+            name: [sp.lambdify(args, e, "numpy") for e in sp.Matrix(expr)] for name, expr in exprs.items()
+        }
 
     @staticmethod
     def _args(p, x, u, qdd, X, Xd):
@@ -174,9 +245,23 @@ class SymbolicModel:
         n = max(len(x), len(u))
         x, u = np.broadcast_to(x, (n, 4)), np.broadcast_to(u, (n, 7))
         qdd = np.zeros((n, 2)) if qdd is None else np.broadcast_to(qdd, (n, 2))
-        cols = [u[:, 3], x[:, 0], x[:, 1], u[:, 4], x[:, 2], x[:, 3],
-                np.broadcast_to(X, (n,)), np.broadcast_to(Xd, (n,)),
-                u[:, 2], u[:, 5], qdd[:, 0], qdd[:, 1], u[:, 0], u[:, 1], u[:, 6]]
+        cols = [
+            u[:, 3],
+            x[:, 0],
+            x[:, 1],
+            u[:, 4],
+            x[:, 2],
+            x[:, 3],
+            np.broadcast_to(X, (n,)),
+            np.broadcast_to(Xd, (n,)),
+            u[:, 2],
+            u[:, 5],
+            qdd[:, 0],
+            qdd[:, 1],
+            u[:, 0],
+            u[:, 1],
+            u[:, 6],
+        ]
         return [getattr(p, k) for k in PARAM_NAMES] + cols, n
 
     def raw(self, name, p, x, u, qdd=None, X=0.0, Xd=0.0):
@@ -214,8 +299,27 @@ def _perturbed(k: int) -> Parameters:
     rng = np.random.default_rng(1000 + k)
     p = Parameters()
     scale = lambda v: v * rng.uniform(0.7, 1.3)  # noqa: E731 - local shorthand
-    changes = {f: scale(getattr(p, f)) for f in ("m1", "m2", "m3", "I1", "I2", "I3", "L1", "L2", "Lv",
-                                                  "Le", "h2", "h3", "Df", "Db", "Dla", "Dta")}
+    changes = {
+        f: scale(getattr(p, f))
+        for f in (
+            "m1",
+            "m2",
+            "m3",
+            "I1",
+            "I2",
+            "I3",
+            "L1",
+            "L2",
+            "Lv",
+            "Le",
+            "h2",
+            "h3",
+            "Df",
+            "Db",
+            "Dla",
+            "Dta",
+        )
+    }
     changes["g"] = p.g * rng.uniform(0.9, 1.1)
     changes["h1"] = changes["L1"] * rng.uniform(0.0, 0.9)
     changes.update({f: getattr(p, f) + rng.uniform(-0.05, 0.05) for f in ("w1", "w2", "w3")})
@@ -235,12 +339,16 @@ def params(request) -> Parameters:
 def _random_xu(rng, n):
     """Random states and inputs in the ranges of the brief (angles +-0.5 rad, rates +-2 rad/s, ...)."""
     x = np.column_stack([rng.uniform(-0.5, 0.5, (n, 2)), rng.uniform(-2, 2, (n, 2))])
-    u = np.column_stack([rng.uniform(-100, 100, (n, 2)),      # Tl, Tt [N m]
-                         rng.uniform(-5, 5, n),               # x_ddot [m/s^2]
-                         rng.uniform(-0.5, 0.5, n),           # theta1 [rad]
-                         rng.uniform(-2, 2, n),               # theta1_dot [rad/s]
-                         rng.uniform(-5, 5, n),               # theta1_ddot [rad/s^2]
-                         rng.uniform(-100, 100, n)])          # Fe [N]
+    u = np.column_stack(
+        [
+            rng.uniform(-100, 100, (n, 2)),  # Tl, Tt [N m]
+            rng.uniform(-5, 5, n),  # x_ddot [m/s^2]
+            rng.uniform(-0.5, 0.5, n),  # theta1 [rad]
+            rng.uniform(-2, 2, n),  # theta1_dot [rad/s]
+            rng.uniform(-5, 5, n),  # theta1_ddot [rad/s^2]
+            rng.uniform(-100, 100, n),
+        ]
+    )  # Fe [N]
     return x, u
 
 
@@ -256,8 +364,10 @@ def assert_close(actual, expected, what, rtol=RTOL):
     assert actual.shape == expected.shape, f"{what}: shape {actual.shape} != {expected.shape}"
     ratio = np.abs(actual - expected) / (rtol * np.maximum(1.0, np.abs(expected)))
     worst = np.unravel_index(np.argmax(ratio), ratio.shape)
-    assert np.all(ratio <= 1.0), (f"{what}: |a-b| / ({rtol:g} max(1,|b|)) = {ratio[worst]:.3g} at "
-                                  f"{worst}: a={actual[worst]!r}, b={expected[worst]!r}")
+    assert np.all(ratio <= 1.0), (
+        f"{what}: |a-b| / ({rtol:g} max(1,|b|)) = {ratio[worst]:.3g} at "
+        f"{worst}: a={actual[worst]!r}, b={expected[worst]!r}"
+    )
 
 
 # ---- the derivation itself ----------------------------------------------------------------------
@@ -278,7 +388,7 @@ def test_mass_matrix_is_symmetric_and_depends_on_theta3_only(derivation):
     M = derivation.M
     assert sp.simplify(M - M.T) == sp.zeros(2, 2)
     th1, th2, th3 = derivation.V[:3]
-    assert M.free_symbols.isdisjoint(set(derivation.V[3:]))      # no rates, inputs or accelerations
+    assert M.free_symbols.isdisjoint(set(derivation.V[3:]))  # no rates, inputs or accelerations
     for s in (th1, th2):
         assert sp.simplify(M.diff(s)) == sp.zeros(2, 2)
 
@@ -309,8 +419,9 @@ def _angles(x, u):
 def test_mass_matrix(sym, params, samples):
     """``analytic.mass_matrix`` equals the coefficient matrix of the joint accelerations."""
     x, u = samples
-    assert_close(analytic.mass_matrix(params, x[:, 1]).reshape(-1, 4), sym.raw("M", params, x, u),
-                 "mass_matrix")
+    assert_close(
+        analytic.mass_matrix(params, x[:, 1]).reshape(-1, 4), sym.raw("M", params, x, u), "mass_matrix"
+    )
 
 
 def test_velocity_terms(sym, params, samples):
@@ -323,8 +434,7 @@ def test_velocity_terms(sym, params, samples):
 def test_gravity_terms(sym, params, samples):
     """``analytic.gravity_terms`` equals dU/dq (the part of the equations proportional to g)."""
     x, u = samples
-    assert_close(analytic.gravity_terms(params, *_angles(x, u)), sym.raw("G", params, x, u),
-                 "gravity_terms")
+    assert_close(analytic.gravity_terms(params, *_angles(x, u)), sym.raw("G", params, x, u), "gravity_terms")
 
 
 def test_platform_terms(sym, params, samples):
@@ -373,10 +483,13 @@ def test_segment_points_and_centre_of_mass(sym, params, samples):
     pts = analytic.segment_points(params, x[:, :2], u[:, 3], X)
     for name in ("ankle", "hip", "imu", "push", "com_foot", "com_leg", "com_torso"):
         assert_close(pts[name], sym.raw(name, params, x, u, X=X), name)
-    com = sum(m * sym.raw(k, params, x, u, X=X) for m, k in
-              ((params.m1, "com_foot"), (params.m2, "com_leg"), (params.m3, "com_torso")))
-    assert_close(analytic.centre_of_mass(params, x[:, :2], u[:, 3], X), com / params.mass_total,
-                 "centre_of_mass")
+    com = sum(
+        m * sym.raw(k, params, x, u, X=X)
+        for m, k in ((params.m1, "com_foot"), (params.m2, "com_leg"), (params.m3, "com_torso"))
+    )
+    assert_close(
+        analytic.centre_of_mass(params, x[:, :2], u[:, 3], X), com / params.mass_total, "centre_of_mass"
+    )
 
 
 def test_energy(sym, params, samples):
@@ -413,10 +526,12 @@ def errata_deltas(p: Parameters, x, u) -> dict[str, dict[str, np.ndarray]]:
     th1, th1d = u[:, 3], u[:, 4]
     alpha_d, beta_d = th1d + th2d, th1d + th2d + th3d
     beta = th1 + th2 + th3
-    gamma3 = th2 + th3 + p.phi3       # torso COM direction relative to the platform normal
+    gamma3 = th2 + th3 + p.phi3  # torso COM direction relative to the platform normal
     dFs_E7 = p.m3 * p.l3 * (np.cos(gamma3) - np.sin(gamma3)) * beta_d**2
-    dN_E8 = (2 * (p.m2 * p.l2 * np.cos(th2 + p.phi2) + p.m3 * p.L2 * np.cos(th2)) * alpha_d**2
-             + 2 * p.m3 * p.l3 * np.cos(gamma3) * beta_d**2)
+    dN_E8 = (
+        2 * (p.m2 * p.l2 * np.cos(th2 + p.phi2) + p.m3 * p.L2 * np.cos(th2)) * alpha_d**2
+        + 2 * p.m3 * p.l3 * np.cos(gamma3) * beta_d**2
+    )
 
     def split(dN, dFs):
         # [Ff; Fb] = [1 1; -Df Db]^-1 [N; moment], and the moment contains -L1 Fs.
@@ -447,14 +562,18 @@ def test_seed_joint_accelerations_differ_by_E2(sym, params, samples):
     seed_qdd = analytic.derivatives(params, x, u, variant="seed")[:, 2:]
     alpha_d = u[:, 4] + x[:, 2]
     M = sym.raw("M", params, x, u).reshape(-1, 2, 2)
-    dq = np.linalg.solve(M, np.column_stack([0 * alpha_d, 2 * _hip_coupling(params, x[:, 1]) * alpha_d**2])
-                         [..., None])[..., 0]
+    dq = np.linalg.solve(
+        M, np.column_stack([0 * alpha_d, 2 * _hip_coupling(params, x[:, 1]) * alpha_d**2])[..., None]
+    )[..., 0]
     assert_close(seed_qdd, sym.qdd(params, x, u) + dq, "seed qdd = physics + E2")
-    assert np.all(np.abs(dq[:, 1]) > 1e-6)            # E2 matters at every random state
+    assert np.all(np.abs(dq[:, 1]) > 1e-6)  # E2 matters at every random state
     x_still_leg = x.copy()
-    x_still_leg[:, 2] = -u[:, 4]                       # theta2_dot = -theta1_dot
-    assert_close(analytic.derivatives(params, x_still_leg, u, variant="seed")[:, 2:],
-                 sym.qdd(params, x_still_leg, u), "seed qdd with the leg still in space")
+    x_still_leg[:, 2] = -u[:, 4]  # theta2_dot = -theta1_dot
+    assert_close(
+        analytic.derivatives(params, x_still_leg, u, variant="seed")[:, 2:],
+        sym.qdd(params, x_still_leg, u),
+        "seed qdd with the leg still in space",
+    )
 
 
 @pytest.mark.parametrize("channel", analytic.OUTPUT_NAMES)
@@ -479,12 +598,12 @@ def _scenario(name, x, u, p):
     x, u = x.copy(), u.copy()
     if name.startswith("rest"):
         x[:, 2:] = 0.0
-        u[:, 4] = 0.0                                  # all rates zero
-        u[:, 5] = 0.0                                  # and no tilt acceleration
+        u[:, 4] = 0.0  # all rates zero
+        u[:, 5] = 0.0  # and no tilt acceleration
     elif name.startswith("leg-still"):
-        x[:, 2] = -u[:, 4]                             # leg still in space: theta1_dot + theta2_dot = 0
+        x[:, 2] = -u[:, 4]  # leg still in space: theta1_dot + theta2_dot = 0
     if name.endswith("E1-free"):
-        p = dataclasses.replace(p, h1=p.L1 / 2)        # then sqrt(w1^2+h1^2) = sqrt(w1^2+(L1-h1)^2)
+        p = dataclasses.replace(p, h1=p.L1 / 2)  # then sqrt(w1^2+h1^2) = sqrt(w1^2+(L1-h1)^2)
     return x, u, p
 
 
@@ -529,14 +648,22 @@ def _doc_terms(p, x, u):
     a, b = th1 + th2, th1 + th2 + th3
     # Eq. 42 (equations in absolute angles, relative angles substituted): velocity terms moved to the
     # left, [[-h, -h], [h, 0]] [th2d^2; th3d^2] - right-hand side.
-    eq42_c = np.column_stack([
-        -h * (th2d**2 + th3d**2) - h * (th1d**2 + 2 * th1d * th2d + 2 * th1d * th3d + 2 * th2d * th3d),
-        h * th2d**2 + h * (th1d**2 + 2 * th1d * th2d + 2 * th1d * th2d + 2 * th2d * th3d)])
+    eq42_c = np.column_stack(
+        [
+            -h * (th2d**2 + th3d**2) - h * (th1d**2 + 2 * th1d * th2d + 2 * th1d * th3d + 2 * th2d * th3d),
+            h * th2d**2 + h * (th1d**2 + 2 * th1d * th2d + 2 * th1d * th2d + 2 * th2d * th3d),
+        ]
+    )
     # Eq. 43, after multiplying by [1 1; 0 1]: [[0, -h], [h, 0]] [th2d^2; th3d^2] - right-hand side.
-    eq43_c = np.column_stack([-h * th3d**2 - 2 * h * (th1d * th3d + th2d * th3d),
-                              h * th2d**2 + h * (th1d**2 + 2 * th1d * th2d)])
-    eq43_G = -np.column_stack([p.M2 * p.l2 * np.sin(a + p.phi2) + p.M3 * p.L2 * np.sin(b + p.phi3),
-                               p.M3 * p.l3 * np.sin(b + p.phi3)])
+    eq43_c = np.column_stack(
+        [-h * th3d**2 - 2 * h * (th1d * th3d + th2d * th3d), h * th2d**2 + h * (th1d**2 + 2 * th1d * th2d)]
+    )
+    eq43_G = -np.column_stack(
+        [
+            p.M2 * p.l2 * np.sin(a + p.phi2) + p.M3 * p.L2 * np.sin(b + p.phi3),
+            p.M3 * p.l3 * np.sin(b + p.phi3),
+        ]
+    )
     return {"eq42_c": eq42_c, "eq43_c": eq43_c, "eq43_G": eq43_G}
 
 
@@ -558,7 +685,9 @@ def test_document_eq42_row2_velocity_terms_are_wrong_E3(sym, params, samples):
     doc = _doc_terms(params, x, u)["eq42_c"]
     h = _hip_coupling(params, x[:, 1])
     assert_close(doc[:, 0], right[:, 0], "Eq. 42 row 1")
-    assert_close(doc[:, 1] - right[:, 1], 2 * h * (u[:, 4] * x[:, 2] + x[:, 2] * x[:, 3]), "Eq. 42 row 2 (E3)")
+    assert_close(
+        doc[:, 1] - right[:, 1], 2 * h * (u[:, 4] * x[:, 2] + x[:, 2] * x[:, 3]), "Eq. 42 row 2 (E3)"
+    )
 
 
 def test_document_eq43_gravity_row1_is_wrong_E4(sym, params, samples):
@@ -572,9 +701,11 @@ def test_document_eq43_gravity_row1_is_wrong_E4(sym, params, samples):
     a, b = _angles(x, u)
     p = params
     assert_close(doc[:, 1], G[:, 1], "Eq. 43 gravity row 2")
-    assert_close(doc[:, 0] - G[:, 0],
-                 p.M3 * (p.L2 * np.sin(a) + p.l3 * np.sin(b + p.phi3) - p.L2 * np.sin(b + p.phi3)),
-                 "Eq. 43 gravity row 1 (E4)")
+    assert_close(
+        doc[:, 0] - G[:, 0],
+        p.M3 * (p.L2 * np.sin(a) + p.l3 * np.sin(b + p.phi3) - p.L2 * np.sin(b + p.phi3)),
+        "Eq. 43 gravity row 1 (E4)",
+    )
 
 
 def test_document_eq43_disturbance_row1_is_wrong_E9(sym, params, samples):
@@ -589,10 +720,14 @@ def test_document_eq43_disturbance_row1_is_wrong_E9(sym, params, samples):
     a, b = _angles(x, u)
     M = sym.raw("M", p, x, u)
     Pterm, Qe = sym.raw("P", p, x, u), sym.raw("Qe", p, x, u)
-    cx = Pterm - M[:, [0, 2]] * u[:, 5:6]             # the x_ddot part: P minus the theta1_ddot part
+    cx = Pterm - M[:, [0, 2]] * u[:, 5:6]  # the x_ddot part: P minus the theta1_ddot part
     # The document's rows: [x_ddot coefficient] x_ddot + [theta1_ddot coefficient] theta1_ddot.
-    doc_cx = np.column_stack([p.m2 * p.l2 * np.cos(a + p.phi2) + p.m3 * p.L2 * np.cos(a)
-                              + p.m3 * p.l3 * np.cos(b + p.phi3), p.m3 * p.l3 * np.cos(b + p.phi3)])
+    doc_cx = np.column_stack(
+        [
+            p.m2 * p.l2 * np.cos(a + p.phi2) + p.m3 * p.L2 * np.cos(a) + p.m3 * p.l3 * np.cos(b + p.phi3),
+            p.m3 * p.l3 * np.cos(b + p.phi3),
+        ]
+    )
     assert_close(doc_cx * u[:, 2:3], cx, "Eq. 43 x_ddot column")
     doc_m21 = p.m3 * p.L2 * p.l3 * np.cos(x[:, 1] + p.phi3) + p.I3 + p.m3 * p.l3**2
     assert_close(doc_m21, M[:, 2], "Eq. 43 theta1_ddot coefficient, row 2")
@@ -603,8 +738,19 @@ def test_document_eq43_disturbance_row1_is_wrong_E9(sym, params, samples):
 
 
 # ---- the linearization (Section 1.5 and the m-file of Section 2.2) ------------------------------
-LIN_VARS = ("theta2", "theta3", "theta2_d", "theta3_d", "Tl", "Tt", "X_dd", "theta1", "theta1_d",
-            "theta1_dd", "Fe")     # Z, T, Fd in the document's order
+LIN_VARS = (
+    "theta2",
+    "theta3",
+    "theta2_d",
+    "theta3_d",
+    "Tl",
+    "Tt",
+    "X_dd",
+    "theta1",
+    "theta1_d",
+    "theta1_dd",
+    "Fe",
+)  # Z, T, Fd in the document's order
 LIN_BLOCKS = {"A": (0, 4), "B": (4, 6), "N": (6, 11)}
 LIN_OUT_BLOCK = {"A": "C", "B": "D", "N": "Nout"}
 
@@ -621,13 +767,14 @@ def jacobians(derivation):
         eq_q=sp.lambdify(args, d.eqs.jacobian(list(d.qdd)), "numpy"),
         y_v=sp.lambdify(args, d.outputs.jacobian(v), "numpy"),
         y_q=sp.lambdify(args, d.outputs.jacobian(list(d.qdd)), "numpy"),
-        y=sp.lambdify(args, d.outputs, "numpy"))
+        y=sp.lambdify(args, d.outputs, "numpy"),
+    )
 
 
 def _upright(sym, p):
     """``(x0 (1, 4), u0 (1, 7), args)``: upright, level, still platform, held by T0 = G(0)."""
     x0, u0 = np.zeros((1, 4)), np.zeros((1, 7))
-    u0[0, :2] = sym.raw("rest", p, x0, u0)[0]         # rest = c + G + P - T - Qe Fe = G(0) here
+    u0[0, :2] = sym.raw("rest", p, x0, u0)[0]  # rest = c + G + P - T - Qe Fe = G(0) here
     args, _ = sym._args(p, x0, u0, np.zeros((1, 2)), 0.0, 0.0)
     return x0, u0, [float(np.ravel(a)[0]) for a in args]
 
@@ -641,8 +788,8 @@ def symbolic_linearization(jac, sym, p) -> dict[str, np.ndarray]:
     """
     x0, u0, args = _upright(sym, p)
     dq = -np.linalg.solve(np.array(jac.eq_q(*args), float), np.array(jac.eq_v(*args), float))  # (2, 11)
-    Jy = np.array(jac.y_v(*args), float) + np.array(jac.y_q(*args), float) @ dq                 # (10, 11)
-    Jf = np.vstack([np.eye(11)[2:4], dq])                                                        # (4, 11)
+    Jy = np.array(jac.y_v(*args), float) + np.array(jac.y_q(*args), float) @ dq  # (10, 11)
+    Jf = np.vstack([np.eye(11)[2:4], dq])  # (4, 11)
     v0 = np.concatenate([x0[0], u0[0]])
     y0 = np.array(jac.y(*args), float).ravel()
     lin = {"H": -Jf @ v0, "Hout": y0 - Jy @ v0}
@@ -675,14 +822,22 @@ def test_analytic_linearizes_like_the_derivation(jacobians, sym, params):
 #: which errata make them differ (rows: analytic.OUTPUT_NAMES, 0-based; columns of Nout: x_ddot,
 #: theta1, theta1_dot, theta1_ddot, Fe).
 MFILE_WRONG = {
-    ("C", 5, 0): "E5, E11", ("C", 5, 1): "E5, E11",
-    ("D", 5, 0): "E11", ("D", 5, 1): "E11",
-    ("Nout", 5, 0): "E11", ("Nout", 5, 1): "E5, E11, E12", ("Nout", 5, 3): "E11, E12",
+    ("C", 5, 0): "E5, E11",
+    ("C", 5, 1): "E5, E11",
+    ("D", 5, 0): "E11",
+    ("D", 5, 1): "E11",
+    ("Nout", 5, 0): "E11",
+    ("Nout", 5, 1): "E5, E11, E12",
+    ("Nout", 5, 3): "E11, E12",
     ("Nout", 5, 4): "E11",
-    ("Hout", 5, 0): "E11", ("Hout", 6, 0): "E5",
-    ("Nout", 7, 1): "E13", ("Nout", 7, 3): "E13",
-    ("Nout", 8, 1): "E13, E14", ("Nout", 8, 3): "E13, E14",
-    ("Nout", 9, 1): "E13, E14", ("Nout", 9, 3): "E13, E14",
+    ("Hout", 5, 0): "E11",
+    ("Hout", 6, 0): "E5",
+    ("Nout", 7, 1): "E13",
+    ("Nout", 7, 3): "E13",
+    ("Nout", 8, 1): "E13, E14",
+    ("Nout", 8, 3): "E13, E14",
+    ("Nout", 9, 1): "E13, E14",
+    ("Nout", 9, 3): "E13, E14",
 }
 
 
@@ -718,7 +873,7 @@ def mfile_linear_deltas(p: Parameters, z, u) -> dict[str, dict[str, float]]:
     th3dd = (lin.A @ z + lin.B @ u[:2] + lin.N @ u[2:] + lin.H)[3]
     c1, c2, c3 = math.cos(p.phi1), math.cos(p.phi2), math.cos(p.phi3)
     s1, s2, s3 = math.sin(p.phi1), math.sin(p.phi2), math.sin(p.phi3)
-    swap = th1 - th1dd            # a coefficient c on theta1 that belongs to theta1_ddot adds c*swap
+    swap = th1 - th1dd  # a coefficient c on theta1 that belongs to theta1_ddot adds c*swap
     c_fs = p.m1 * p.l1 * c1 - p.m2 * p.l2 * c2 - p.m3 * p.L2 - p.m3 * p.l3 * c3
     dFs13 = (c_fs - p.mass_total * p.g) * swap
     dN14 = -(p.m1 * p.l1 * s1 + p.m2 * p.l2 * s2 + p.m3 * p.l3 * s3) * swap
@@ -777,23 +932,58 @@ def _printed_linear_outputs(p):
     m1l1, m2l2, m3l3, m3L2 = p.m1 * p.l1, p.m2 * p.l2, p.m3 * p.l3, p.m3 * p.L2
     weight = p.mass_total * p.g
     return {
-        "Eq62": ("ax", {"X_dd": 1.0, "theta1_dd": p.L2 + p.Lv, "theta2_dd": p.L2 + p.Lv, "theta3_dd": p.Lv,
-                        "theta1": p.g, "theta2": p.g, "theta3": p.g}, None),
+        "Eq62": (
+            "ax",
+            {
+                "X_dd": 1.0,
+                "theta1_dd": p.L2 + p.Lv,
+                "theta2_dd": p.L2 + p.Lv,
+                "theta3_dd": p.Lv,
+                "theta1": p.g,
+                "theta2": p.g,
+                "theta3": p.g,
+            },
+            None,
+        ),
         "Eq63": ("ay", {}, -p.g),
-        "Eq64": ("Fs", {"X_dd": -p.mass_total, "theta1_dd": m1l1 * c1 - m2l2 * c2 - m3L2 - m3l3 * c3,
-                        "theta2_dd": -(m2l2 * c2 + m3L2 - m3l3 * c3), "theta3_dd": -m3l3 * c3, "Fe": 1.0,
-                        "theta1": weight}, None),
-        "Eq65": ("N", {"theta1_dd": -(m1l1 * s1 + m2l2 * s2 + m3l3 * s3),
-                       "theta2_dd": -(m2l2 * s2 + m3l3 * s3), "theta3_dd": -m3l3 * s3}, weight),
+        "Eq64": (
+            "Fs",
+            {
+                "X_dd": -p.mass_total,
+                "theta1_dd": m1l1 * c1 - m2l2 * c2 - m3L2 - m3l3 * c3,
+                "theta2_dd": -(m2l2 * c2 + m3L2 - m3l3 * c3),
+                "theta3_dd": -m3l3 * c3,
+                "Fe": 1.0,
+                "theta1": weight,
+            },
+            None,
+        ),
+        "Eq65": (
+            "N",
+            {
+                "theta1_dd": -(m1l1 * s1 + m2l2 * s2 + m3l3 * s3),
+                "theta2_dd": -(m2l2 * s2 + m3l3 * s3),
+                "theta3_dd": -m3l3 * s3,
+            },
+            weight,
+        ),
         # Eq. 66 with its "- Fs L1" moved to the left: (Fb Db - Ff Df) + L1 Fs.
-        "Eq66": ("moment+L1*Fs", {"X_dd": -m1l1 * c1, "theta1_dd": p.I1 + m1l1 * p.l1,
-                                  "theta1": p.M1 * p.l1 * c1, "Tl": 1.0}, None),
+        "Eq66": (
+            "moment+L1*Fs",
+            {"X_dd": -m1l1 * c1, "theta1_dd": p.I1 + m1l1 * p.l1, "theta1": p.M1 * p.l1 * c1, "Tl": 1.0},
+            None,
+        ),
     }
 
 
 #: (equation, variable or "const") -> erratum, where a printed coefficient is wrong.
-PRINTED_WRONG = {("Eq62", "theta1"): "E5", ("Eq62", "theta2"): "E5", ("Eq62", "theta3"): "E5",
-                 ("Eq63", "const"): "E5", ("Eq64", "theta2_dd"): "E10"}
+PRINTED_WRONG = {
+    ("Eq62", "theta1"): "E5",
+    ("Eq62", "theta2"): "E5",
+    ("Eq62", "theta3"): "E5",
+    ("Eq63", "const"): "E5",
+    ("Eq64", "theta2_dd"): "E10",
+}
 
 
 @pytest.mark.parametrize("equation", ["Eq62", "Eq63", "Eq64", "Eq65", "Eq66"])
@@ -854,8 +1044,9 @@ def errata_sizes(sym: SymbolicModel, p: Parameters) -> dict[tuple[str, str], flo
     # E3, E4, E9: torques [N m] on the left-hand side of Eqs. 42 and 43 (not in any code).
     h = float(_hip_coupling(p, th3))
     sizes[("E3", "torque")] = 2 * h * (th1d * th2d + th2d * th3d)
-    sizes[("E4", "torque")] = p.M3 * (p.L2 * math.sin(a) + p.l3 * math.sin(b + p.phi3)
-                                      - p.L2 * math.sin(b + p.phi3))
+    sizes[("E4", "torque")] = p.M3 * (
+        p.L2 * math.sin(a) + p.l3 * math.sin(b + p.phi3) - p.L2 * math.sin(b + p.phi3)
+    )
     M = sym.raw("M", p, x, u)[0]
     printed_th1dd = p.I2 + p.I3 + p.m2 * p.l2**2 + p.m3 * p.L2 * p.l3 * math.cos(b + p.phi3)
     sizes[("E9", "theta1_ddot torque")] = (printed_th1dd - M[0]) * th1dd
@@ -875,20 +1066,34 @@ def errata_sizes(sym: SymbolicModel, p: Parameters) -> dict[tuple[str, str], flo
 #: (erratum, quantity) -> the size quoted in docs/ERRATA.md (document minus physics, SI units, at
 #: :func:`typical_point` unless the quantity says otherwise).
 ERRATA_SIZES = {
-    ("E1", "Fs"): -0.663, ("E1", "Ff"): -4.56, ("E1", "Fb"): 4.11, ("E1", "Ff at rest"): -4.00,
-    ("E2", "theta2_ddot"): -3.89, ("E2", "theta3_ddot"): 17.5,
+    ("E1", "Fs"): -0.663,
+    ("E1", "Ff"): -4.56,
+    ("E1", "Fb"): 4.11,
+    ("E1", "Ff at rest"): -4.00,
+    ("E2", "theta2_ddot"): -3.89,
+    ("E2", "theta3_ddot"): 17.5,
     ("E3", "torque"): 11.5,
     ("E4", "torque"): -40.2,
-    ("E5", "ax"): 5.08, ("E5", "ay"): -18.9,
+    ("E5", "ax"): 5.08,
+    ("E5", "ay"): -18.9,
     ("E6", "ay"): 3.45,
-    ("E7", "Fs"): 66.8, ("E7", "Ff"): 40.1, ("E7", "Fb"): -40.1,
-    ("E8", "Ff"): 242.0, ("E8", "Fb"): 363.0,
-    ("E9", "theta1_ddot torque"): -51.7, ("E9", "Fe torque"): 1.93,
+    ("E7", "Fs"): 66.8,
+    ("E7", "Ff"): 40.1,
+    ("E7", "Fb"): -40.1,
+    ("E8", "Ff"): 242.0,
+    ("E8", "Fb"): 363.0,
+    ("E9", "theta1_ddot torque"): -51.7,
+    ("E9", "Fe torque"): 1.93,
     ("E10", "Fs per theta2_ddot"): 24.0,
-    ("E5-linear", "ax"): 5.14, ("E5-linear", "ay"): -19.6,
-    ("E11", "ax"): 0.648, ("E12", "ax"): 7.59,
-    ("E13", "Fs"): 670.0, ("E13", "Ff"): 402.0, ("E13", "Fb"): -402.0,
-    ("E14", "Ff"): -12.4, ("E14", "Fb"): 13.9,
+    ("E5-linear", "ax"): 5.14,
+    ("E5-linear", "ay"): -19.6,
+    ("E11", "ax"): 0.648,
+    ("E12", "ax"): 7.59,
+    ("E13", "Fs"): 670.0,
+    ("E13", "Ff"): 402.0,
+    ("E13", "Fb"): -402.0,
+    ("E14", "Ff"): -12.4,
+    ("E14", "Fb"): 13.9,
 }
 
 

@@ -1,4 +1,4 @@
-"""Tests for posturob_mj.comtest: COMTEST's PIs against its stored outputs and known answers."""
+"""Tests for posturob_mj.analysis.comtest: COMTEST's PIs against its stored outputs and known answers."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy import linalg, optimize
 
-from posturob_mj import comtest as ct
+from posturob_mj.analysis import comtest as ct
 
 PRTS_CSV = "com_PRTS_Sample_np_PF_110208_a1_1_c_z.csv"
 
@@ -19,6 +19,7 @@ PRTS_CSV = "com_PRTS_Sample_np_PF_110208_a1_1_c_z.csv"
 # =============================================================================
 # Fixtures and helpers
 # =============================================================================
+
 
 def _shared_comtest_dir() -> Path:
     """shared/comtest: $POSTUROB_SHARED/comtest if set, else beside the repository."""
@@ -33,8 +34,10 @@ def prts_dir() -> Path:
     folder = _shared_comtest_dir() / "prts"
     needed = [PRTS_CSV, "pi_prts_frf.yaml", "pi_prts_sway.yaml"]
     if not all((folder / name).is_file() for name in needed):
-        pytest.skip(f"COMTEST reference data not found in {folder} (set POSTUROB_SHARED to the "
-                    f"folder holding comtest/prts/{{{', '.join(needed)}}})")
+        pytest.skip(
+            f"COMTEST reference data not found in {folder} (set POSTUROB_SHARED to the "
+            f"folder holding comtest/prts/{{{', '.join(needed)}}})"
+        )
     return folder
 
 
@@ -47,7 +50,7 @@ def prts_result(prts_dir) -> ct.PrtsResult:
 def _yaml_values(path: Path) -> list[str]:
     """The items of the ``value: [...]`` line of a COMTEST YAML file, as printed."""
     line = next(l for l in path.read_text().splitlines() if l.startswith("value: ["))
-    return line[len("value: ["):-1].split(", ")
+    return line[len("value: [") : -1].split(", ")
 
 
 def _printed_precision(value: float) -> float:
@@ -56,21 +59,23 @@ def _printed_precision(value: float) -> float:
 
 
 def _record(time_s, com_x, input=None) -> ct.ComtestRecord:
-    return ct.ComtestRecord(time_s=np.asarray(time_s), com_x=np.asarray(com_x),
-                            input=None if input is None else np.asarray(input))
+    return ct.ComtestRecord(
+        time_s=np.asarray(time_s), com_x=np.asarray(com_x), input=None if input is None else np.asarray(input)
+    )
 
 
 def _delayed(signal: np.ndarray, samples: int, length: int) -> np.ndarray:
     """``signal`` delayed by ``samples`` (zeros before), zero-padded or cut to ``length``."""
     out = np.zeros(length)
     part = signal[: max(0, length - samples)]
-    out[samples:samples + part.size] = part
+    out[samples : samples + part.size] = part
     return out
 
 
 # =============================================================================
 # PRTS: the reference case
 # =============================================================================
+
 
 def test_prts_frf_equals_comtest_output_as_printed(prts_dir, prts_result):
     """The 11 FRF values print exactly as COMTEST printed them (6 significant digits)."""
@@ -104,8 +109,8 @@ def test_write_prts_yaml_reproduces_the_reference_files(tmp_path, prts_dir, prts
 def test_prts_result_fields(prts_result):
     """COMTEST's frequency axis (bin means of odd harmonics of 0.05 Hz) and per-bin phase."""
     np.testing.assert_allclose(
-        prts_result.freq_hz,
-        [0.05, 0.15, 0.3, 0.4, 0.55, 0.7, 0.9, 1.1, 1.35, 1.75, 2.2], rtol=1e-12)
+        prts_result.freq_hz, [0.05, 0.15, 0.3, 0.4, 0.55, 0.7, 0.9, 1.1, 1.35, 1.75, 2.2], rtol=1e-12
+    )
     assert prts_result.sample_rate_hz == 100.0
     assert prts_result.frf.n_cycles == 2
     np.testing.assert_array_equal(prts_result.frf.phase_rad, np.angle(prts_result.h))
@@ -124,6 +129,7 @@ def test_reference_file_time_column_is_not_100_hz(prts_dir):
 # =============================================================================
 # PRTS: stimulus and modes on synthetic responses
 # =============================================================================
+
 
 def test_prts_sequence_is_a_ternary_m_sequence():
     x = ct.prts_sequence()
@@ -151,8 +157,8 @@ def test_prts_stimulus_layout():
 def test_prts_stimulus_at_50_hz_samples_the_same_waveform():
     """At 50 Hz every sample time is a 100 Hz sample time (even index); values must agree."""
     s100, s50 = ct.prts_stimulus(100.0), ct.prts_stimulus(50.0)
-    assert s50.size == 3194                      # floor(63.89 s * 50 Hz)
-    np.testing.assert_allclose(s50, s100[::2][: s50.size], atol=1e-12)   # interpolation rounding
+    assert s50.size == 3194  # floor(63.89 s * 50 Hz)
+    np.testing.assert_allclose(s50, s100[::2][: s50.size], atol=1e-12)  # interpolation rounding
 
 
 GAIN = 0.7
@@ -177,13 +183,13 @@ def test_modes_agree_on_a_true_100_hz_periodic_response():
 def test_modes_differ_on_a_true_50_hz_file():
     """Same body sampled at 50 Hz: corrected recovers H = 0.7, COMTEST's 100 Hz reading does not."""
     stim50 = ct.prts_stimulus(50.0)
-    response = GAIN * _delayed(stim50, 2, 6400)                      # 2 samples = 40 ms
+    response = GAIN * _delayed(stim50, 2, 6400)  # 2 samples = 40 ms
     record = _record(np.arange(6400) * 0.02, response)
     corrected = ct.prts_indicators(record, mode="corrected")
     assert corrected.sample_rate_hz == pytest.approx(50.0)
-    np.testing.assert_allclose(corrected.h, GAIN, atol=1e-9)        # rounding only, as above
+    np.testing.assert_allclose(corrected.h, GAIN, atol=1e-9)  # rounding only, as above
     comtest = ct.prts_indicators(record, mode="comtest")
-    assert np.max(np.abs(comtest.h - GAIN)) > 0.5 * GAIN            # grossly wrong, not rounding
+    assert np.max(np.abs(comtest.h - GAIN)) > 0.5 * GAIN  # grossly wrong, not rounding
 
 
 def test_phase_is_principal_in_comtest_mode_and_unwrapped_in_corrected_mode():
@@ -192,7 +198,7 @@ def test_phase_is_principal_in_comtest_mode_and_unwrapped_in_corrected_mode():
     record = _record(np.arange(6400) * 0.01, response)
     comtest = ct.prts_indicators(record, mode="comtest")
     corrected = ct.prts_indicators(record, mode="corrected")
-    np.testing.assert_allclose(corrected.h, comtest.h, atol=1e-9)   # same windows of one period
+    np.testing.assert_allclose(corrected.h, comtest.h, atol=1e-9)  # same windows of one period
     assert np.all(np.abs(comtest.frf.phase_rad) <= np.pi)
     assert corrected.frf.phase_rad.min() < -np.pi
     np.testing.assert_allclose(corrected.frf.phase_rad, np.unwrap(np.angle(corrected.h)))
@@ -209,8 +215,10 @@ def test_comtest_mode_needs_its_full_window():
 
 @pytest.mark.parametrize(
     "time_s, message",
-    [(np.arange(6400) * 0.03, "whole number of samples"),     # 666.7 per 20 s
-     (np.cumsum(np.r_[0.0, np.tile([0.01, 0.012], 3200)])[:6400], "uniformly sampled")],
+    [
+        (np.arange(6400) * 0.03, "whole number of samples"),  # 666.7 per 20 s
+        (np.cumsum(np.r_[0.0, np.tile([0.01, 0.012], 3200)])[:6400], "uniformly sampled"),
+    ],
     ids=["33.3Hz", "jitter"],
 )
 def test_corrected_mode_rejects_unusable_time_columns(time_s, message):
@@ -233,6 +241,7 @@ def test_prts_score_requires_11_values():
 # Reader
 # =============================================================================
 
+
 @pytest.mark.parametrize(
     "text, message",
     [
@@ -247,8 +256,18 @@ def test_prts_score_requires_11_values():
         ("time,COM_x\n0,1\n", "at least 2 samples"),
         ("", "empty file"),
     ],
-    ids=["no-COM_x", "no-time", "nan", "time-decreasing", "time-repeated", "ragged", "empty-field",
-         "text", "one-row", "empty-file"],
+    ids=[
+        "no-COM_x",
+        "no-time",
+        "nan",
+        "time-decreasing",
+        "time-repeated",
+        "ragged",
+        "empty-field",
+        "text",
+        "one-row",
+        "empty-file",
+    ],
 )
 def test_reader_rejects_malformed_files(tmp_path, text, message):
     path = tmp_path / "bad.csv"
@@ -273,8 +292,19 @@ def test_reader_reads_both_layouts(tmp_path):
 # Sine
 # =============================================================================
 
-def _sine_record(*, rate_hz=100.0, n=1000, freq_hz=0.3, gain=0.6, lag_rad=0.7,
-                 phase_rad=0.0, u_offset=0.1, y_offset=0.05, amplitude=0.8) -> ct.ComtestRecord:
+
+def _sine_record(
+    *,
+    rate_hz=100.0,
+    n=1000,
+    freq_hz=0.3,
+    gain=0.6,
+    lag_rad=0.7,
+    phase_rad=0.0,
+    u_offset=0.1,
+    y_offset=0.05,
+    amplitude=0.8,
+) -> ct.ComtestRecord:
     """u = A sin(2 pi f t + phase) + offset, y = g A sin(2 pi f t + phase - lag) + offset."""
     t = np.arange(1, n + 1) / rate_hz
     u = amplitude * np.sin(2 * np.pi * freq_hz * t + phase_rad) + u_offset
@@ -311,15 +341,15 @@ def test_sine_corrected_mode_handles_a_fractional_number_of_cycles():
     """3.33 cycles: the FFT bin leaks (COMTEST biased), the sinusoid fit does not."""
     record = _sine_record(n=1234, freq_hz=0.27, gain=0.7, lag_rad=1.1, phase_rad=0.4)
     corrected = ct.sine_indicators(record, mode="corrected")
-    assert corrected.gain == pytest.approx(0.7, abs=1e-6)          # fit accuracy, as above
+    assert corrected.gain == pytest.approx(0.7, abs=1e-6)  # fit accuracy, as above
     assert corrected.phase_rad == pytest.approx(-1.1, abs=1e-6)
     comtest = ct.sine_indicators(record, mode="comtest")
-    assert abs(comtest.gain - 0.7) > 1e-3                           # leakage bias is real
+    assert abs(comtest.gain - 0.7) > 1e-3  # leakage bias is real
 
 
 def test_sine_phase_wraps_only_in_corrected_mode():
     """Stimulus phase near -pi, response 0.5 rad later: angle(Y) - angle(U) = 2 pi - 0.5."""
-    record = _sine_record(phase_rad=-3.0 + np.pi / 2, lag_rad=0.5)   # u ~ cos(wt - 3.0)
+    record = _sine_record(phase_rad=-3.0 + np.pi / 2, lag_rad=0.5)  # u ~ cos(wt - 3.0)
     comtest = ct.sine_indicators(record, mode="comtest")
     corrected = ct.sine_indicators(record, mode="corrected")
     assert corrected.phase_rad == pytest.approx(-0.5, abs=1e-6)
@@ -339,7 +369,7 @@ def test_sine_large_offset_fools_comtest_peak_search():
 
 def test_sine_frequency_uses_the_time_column_only_in_corrected_mode():
     """A 50 Hz file: COMTEST's 100 Hz assumption doubles the frequency; gain is unaffected."""
-    record = _sine_record(rate_hz=50.0, n=500, freq_hz=0.3)         # 3 cycles in 10 s
+    record = _sine_record(rate_hz=50.0, n=500, freq_hz=0.3)  # 3 cycles in 10 s
     corrected = ct.sine_indicators(record, mode="corrected")
     comtest = ct.sine_indicators(record, mode="comtest")
     assert corrected.freq_hz == pytest.approx(0.3, rel=1e-6)
@@ -358,12 +388,14 @@ def test_write_sine_yaml(tmp_path):
     assert path.name == "pi_sinsway.yaml"
     assert path.read_text() == (
         "type: 'vector'\nlabel: [ppGain, gain, phase, power]\n"
-        "value: [0.599998, 0.599838, -0.699411, 0.356667]\n")
+        "value: [0.599998, 0.599838, -0.699411, 0.356667]\n"
+    )
 
 
 # =============================================================================
 # Raised cosine
 # =============================================================================
+
 
 @dataclass(frozen=True)
 class SecondOrderRC:
@@ -379,13 +411,13 @@ class SecondOrderRC:
     ramp_s: float = 0.5
 
     def _matrices(self):
-        a = np.array([[0.0, 1.0], [-self.wn**2, -2 * self.zeta * self.wn]])
+        a = np.array([[0.0, 1.0], [-(self.wn**2), -2 * self.zeta * self.wn]])
         b = np.array([0.0, self.wn**2])
         om = np.pi / self.ramp_s
-        ramp = np.zeros((5, 5))                                     # u = 1/2 - cos(om tau)/2
+        ramp = np.zeros((5, 5))  # u = 1/2 - cos(om tau)/2
         ramp[:2, :2], ramp[:2, 2:] = a, np.outer(b, [0.5, -0.5, 0.0])
         ramp[3, 4], ramp[4, 3] = -om, om
-        hold = np.zeros((3, 3))                                      # u = 1
+        hold = np.zeros((3, 3))  # u = 1
         hold[:2, :2], hold[:2, 2] = a, b
         end_of_ramp = linalg.expm(ramp * self.ramp_s) @ np.array([0, 0, 1.0, 1.0, 0.0])
         return ramp, hold, np.r_[end_of_ramp[:2], 1.0]
@@ -463,8 +495,8 @@ def test_raised_cosine_indicators_match_the_continuous_response(rc_case):
         assert r.rise_time_s == pytest.approx(t_rise, abs=1e-5)
     corrected = ct.raised_cosine_indicators(record, mode="corrected")
     comtest = ct.raised_cosine_indicators(record, mode="comtest")
-    assert corrected.delay_time_s == pytest.approx(t_half, abs=1e-5)   # interpolation, as above
-    assert abs(comtest.delay_time_s - t_half) > 0.05                 # COMTEST's delay-time bug
+    assert corrected.delay_time_s == pytest.approx(t_half, abs=1e-5)  # interpolation, as above
+    assert abs(comtest.delay_time_s - t_half) > 0.05  # COMTEST's delay-time bug
 
 
 def test_step_response_overshoot_and_peak_time_follow_the_textbook_formulas():
@@ -488,10 +520,24 @@ def test_raised_cosine_comtest_mode_matches_comtest_octave_code():
     t = np.arange(0, 1001) * 0.01
     y = np.where(t < 1.0, 0.0, 1 - np.exp(-2 * (t - 1)) * (np.cos(5 * (t - 1)) + 0.4 * np.sin(5 * (t - 1))))
     r = ct.raised_cosine_indicators(_record(t, y), mode="comtest")
-    expected = [2.9900000000000002, 1.6300000000000001, 1.2845979015598523, 0.91901063138310812,
-                28.45979184964289, 1.3524851607967043, 1.4764005845812362]
-    got = [r.settling_time_s, r.peak_time_s, r.settling_max, r.settling_min, r.overshoot_pct,
-           r.rise_time_s, r.delay_time_s]
+    expected = [
+        2.9900000000000002,
+        1.6300000000000001,
+        1.2845979015598523,
+        0.91901063138310812,
+        28.45979184964289,
+        1.3524851607967043,
+        1.4764005845812362,
+    ]
+    got = [
+        r.settling_time_s,
+        r.peak_time_s,
+        r.settling_max,
+        r.settling_min,
+        r.overshoot_pct,
+        r.rise_time_s,
+        r.delay_time_s,
+    ]
     np.testing.assert_allclose(got, expected, rtol=1e-12)
 
 
@@ -547,7 +593,8 @@ def test_write_raised_cosine_yaml(tmp_path):
     assert path.read_text() == (
         "type: 'vector'\n"
         "label: [setlingTime, peak, setlingMax, setlingMin, overshoot, riseTime, delayTime]\n"
-        "value: [0.5, 0.4, 1.2, 1, 20, 0.35, 0.475]\n")
+        "value: [0.5, 0.4, 1.2, 1, 20, 0.35, 0.475]\n"
+    )
     with pytest.raises(FileExistsError):
         ct.write_raised_cosine_yaml(result, tmp_path)
 
@@ -556,10 +603,18 @@ def test_write_raised_cosine_yaml(tmp_path):
 # YAML number formatting
 # =============================================================================
 
+
 @pytest.mark.parametrize(
     "value, printed",
-    [(4.492612260366472, "4.49261"), (1e-05, "1e-05"), (123456789.0, "1.23457e+08"),
-     (-0.0, "-0"), (20.0, "20"), (math.nan, ".nan"), (-math.inf, "-.inf")],
+    [
+        (4.492612260366472, "4.49261"),
+        (1e-05, "1e-05"),
+        (123456789.0, "1.23457e+08"),
+        (-0.0, "-0"),
+        (20.0, "20"),
+        (math.nan, ".nan"),
+        (-math.inf, "-.inf"),
+    ],
     ids=["score", "small", "large", "neg-zero", "integer", "nan", "-inf"],
 )
 def test_vector_yaml_prints_like_octave_g(value, printed):
@@ -582,13 +637,13 @@ def test_sine_comtest_mode_picks_the_positive_frequency_bin():
     rng = np.random.default_rng(3)
     for _ in range(40):
         f = rng.choice([0.1, 0.2, 0.4, 0.5])
-        t = np.arange(2999) * 0.01          # + COMTEST's prepended zero = 3000 samples: whole periods
+        t = np.arange(2999) * 0.01  # + COMTEST's prepended zero = 3000 samples: whole periods
         phi, lag = rng.uniform(0, 2 * np.pi), math.radians(10.0)
         u = math.radians(1.0) * np.sin(2 * np.pi * f * t + phi)
         y = 1.3 * math.radians(1.0) * np.sin(2 * np.pi * f * t + phi - lag)
         rec = ct.ComtestRecord(time_s=t, com_x=np.degrees(y), input=np.degrees(u))
         res = ct.sine_indicators(rec, mode="comtest")
-        assert res.freq_hz == pytest.approx(f, rel=1e-3)      # a whole number of periods: exact bin
+        assert res.freq_hz == pytest.approx(f, rel=1e-3)  # a whole number of periods: exact bin
         # COMTEST's phase is angle(Y) - angle(U), unwrapped, in (-2 pi, 2 pi): wrap it to compare.
         # 0.5 deg: the prepended csvread zero sample leaks a little.
         assert math.degrees(np.angle(np.exp(1j * res.phase_rad))) == pytest.approx(-10.0, abs=0.5)

@@ -1,4 +1,4 @@
-"""Tests of :mod:`posturob_mj.controllers`: the laws, their linear forms, the sampled loop's timing, and
+"""Tests of :mod:`posturob_mj.control.controllers`: the laws, their linear forms, the sampled loop's timing, and
 how MuJoCo's native actuator delay relates to it.
 
 The stability of the default controllers with their delays is in ``tests/test_stability.py``.
@@ -12,12 +12,19 @@ import mujoco
 import numpy as np
 import pytest
 
-from posturob_mj import analytic, analytic_sim, linear
-from posturob_mj.controllers import (Controller, IndependentChannel, JointPD, LinearForm, SampledLoop,
-                                     ZeroTorque)
-from posturob_mj.disturbance import Disturbance
-from posturob_mj.parameters import Parameters
-from posturob_mj.stimuli import RaisedCosine
+from posturob_mj.control.controllers import (
+    Controller,
+    IndependentChannel,
+    JointPD,
+    LinearForm,
+    SampledLoop,
+    ZeroTorque,
+)
+from posturob_mj.physics import analytic, linear
+from posturob_mj.physics.parameters import Parameters
+from posturob_mj.simulation import analytic_engine as analytic_sim
+from posturob_mj.stimuli.disturbance import Disturbance
+from posturob_mj.stimuli.waveforms import RaisedCosine
 
 PARAMS = Parameters()
 DT = 1e-3
@@ -30,9 +37,15 @@ CONTROLLERS = {
     "independent_channel": IndependentChannel,
     # Cross gains, integrals and unequal weights: every term of the law and of its linear form.
     "independent_channel_full": lambda: IndependentChannel(
-        w_vest=0.3, kp=((150.0, 20.0), (40.0, 30.0)), kd=((300.0, -10.0), (50.0, 20.0)),
-        ki=((20.0, 5.0), (3.0, 10.0)), gravity_compensation=0.8, filter_tc_s=1.5,
-        passive_stiffness=(30.0, 5.0), passive_damping=(60.0, 15.0)),
+        w_vest=0.3,
+        kp=((150.0, 20.0), (40.0, 30.0)),
+        kd=((300.0, -10.0), (50.0, 20.0)),
+        ki=((20.0, 5.0), (3.0, 10.0)),
+        gravity_compensation=0.8,
+        filter_tc_s=1.5,
+        passive_stiffness=(30.0, 5.0),
+        passive_damping=(60.0, 15.0),
+    ),
 }
 
 
@@ -59,7 +72,7 @@ def test_linear_form_is_the_law_to_first_order(name, y_upright):
     rng = np.random.default_rng(7)
     n = 200
     dy = np.zeros((n, 10))
-    dy[1:, :7] = 1e-5 * rng.standard_normal((n - 1, 7))      # the first sample is the operating point
+    dy[1:, :7] = 1e-5 * rng.standard_normal((n - 1, 7))  # the first sample is the operating point
     xi = np.zeros(form.n_states)
     T0 = None
     for k in range(n):
@@ -118,8 +131,9 @@ def test_lean_on_a_tilted_platform_follows_the_sensory_weights(w_vest):
     """
     ctrl = IndependentChannel(w_vest=w_vest)
     tilt = 2 * DEG
-    run = analytic_sim.simulate(PARAMS, Disturbance(tilt=RaisedCosine(tilt, 1.0, t0=0.2)), ctrl,
-                                duration_s=15.0, dt=DT)
+    run = analytic_sim.simulate(
+        PARAMS, Disturbance(tilt=RaisedCosine(tilt, 1.0, t0=0.2)), ctrl, duration_s=15.0, dt=DT
+    )
     a, b = ctrl.sway_weights(PARAMS)
     (kpa, _), (_, kph) = ctrl.kp
     Ka, Kh = ctrl.passive_stiffness
@@ -132,16 +146,20 @@ def test_lean_on_a_tilted_platform_follows_the_sensory_weights(w_vest):
     assert beta < (0.75 if w_vest == 0.5 else 0.45) * tilt
 
 
-@pytest.mark.parametrize("make, kwargs, match", [
-    (JointPD, dict(kp=(1.0,)), "kp"),
-    (JointPD, dict(gravity_compensation=1.5), "gravity_compensation"),
-    (JointPD, dict(passive_damping=(-1.0, 0.0)), "passive_damping"),
-    (JointPD, dict(sensory_delay_s=-0.1), "sensory_delay_s"),
-    (IndependentChannel, dict(w_vest=1.2), "w_vest"),
-    (IndependentChannel, dict(kp=((1.0, 2.0, 3.0),)), "kp"),
-    (IndependentChannel, dict(filter_tc_s=0.0), "filter_tc_s"),
-    (IndependentChannel, dict(motor_delay_s=math.nan), "motor_delay_s"),
-], ids=["pd-kp", "pd-gravity", "pd-passive", "pd-delay", "ic-weight", "ic-kp", "ic-filter", "ic-delay"])
+@pytest.mark.parametrize(
+    "make, kwargs, match",
+    [
+        (JointPD, dict(kp=(1.0,)), "kp"),
+        (JointPD, dict(gravity_compensation=1.5), "gravity_compensation"),
+        (JointPD, dict(passive_damping=(-1.0, 0.0)), "passive_damping"),
+        (JointPD, dict(sensory_delay_s=-0.1), "sensory_delay_s"),
+        (IndependentChannel, dict(w_vest=1.2), "w_vest"),
+        (IndependentChannel, dict(kp=((1.0, 2.0, 3.0),)), "kp"),
+        (IndependentChannel, dict(filter_tc_s=0.0), "filter_tc_s"),
+        (IndependentChannel, dict(motor_delay_s=math.nan), "motor_delay_s"),
+    ],
+    ids=["pd-kp", "pd-gravity", "pd-passive", "pd-delay", "ic-weight", "ic-kp", "ic-filter", "ic-delay"],
+)
 def test_bad_parameters_are_rejected(make, kwargs, match):
     with pytest.raises(ValueError, match=match):
         make(**kwargs)
@@ -201,10 +219,11 @@ def test_sampled_loop_timing_with_a_passive_path():
 def test_controllers_see_a_still_robot_before_the_run(engine):
     """Before the run both engines hold the robot in its initial posture with the gravity torques, so a
     robot starting at rest reads a still imu, (-g sin beta, g cos beta), and its weight on the soles."""
-    from posturob_mj import analytic_sim, mujoco_sim
-    from posturob_mj.controllers import Controller
-    from posturob_mj.disturbance import Disturbance
-    from posturob_mj.stimuli import Step
+    from posturob_mj.control.controllers import Controller
+    from posturob_mj.simulation import analytic_engine as analytic_sim
+    from posturob_mj.simulation import mujoco_engine as mujoco_sim
+    from posturob_mj.stimuli.disturbance import Disturbance
+    from posturob_mj.stimuli.waveforms import Step
 
     class Probe(Controller):
         seen = []
@@ -224,8 +243,9 @@ def test_controllers_see_a_still_robot_before_the_run(engine):
     y = probe.seen[0]
     beta = th1 + x0[0] + x0[1]
     # 1e-6 relative: the holding torque cancels gravity exactly; MuJoCo's drive servo adds ~1e-8.
-    assert y[5:7] == pytest.approx([-PARAMS.g * math.sin(beta), PARAMS.g * math.cos(beta)], rel=1e-6,
-                                   abs=1e-6)
+    assert y[5:7] == pytest.approx(
+        [-PARAMS.g * math.sin(beta), PARAMS.g * math.cos(beta)], rel=1e-6, abs=1e-6
+    )
     assert y[8] + y[9] == pytest.approx(PARAMS.mass_total * PARAMS.g * math.cos(th1), rel=1e-6)
 
 
@@ -256,13 +276,14 @@ def test_mujoco_native_delay_semantics(integrator, delay_steps, exact):
     """
     n, dt = 3, 1e-3
     exact = exact or integrator == "Euler"
-    m = mujoco.MjModel.from_xml_string(_DELAY_XML.format(dt=dt, integrator=integrator, nsample=n,
-                                                         delay=delay_steps * dt))
+    m = mujoco.MjModel.from_xml_string(
+        _DELAY_XML.format(dt=dt, integrator=integrator, nsample=n, delay=delay_steps * dt)
+    )
     d = mujoco.MjData(m)
     initial = np.array([[-5.0], [-6.0], [-7.0]])
     mujoco.mj_initCtrlHistory(m, d, 0, np.arange(-n, 0) * dt, initial)
     commands = 1.0 + np.arange(12) ** 2
-    history = np.concatenate([initial[:, 0], commands])             # history[k + n] is command k
+    history = np.concatenate([initial[:, 0], commands])  # history[k + n] is command k
     for k, c in enumerate(commands):
         d.ctrl[0] = c
         v = d.qvel[0]

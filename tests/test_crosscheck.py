@@ -10,13 +10,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from posturob_mj import analytic, linear
 from posturob_mj.cli import main
-from posturob_mj.controllers import JointPD
-from posturob_mj.crosscheck import analytic_run_of, compare
-from posturob_mj.mujoco_sim import Engine, simulate
-from posturob_mj.parameters import Parameters
-from posturob_mj.validate import CONTACT_TOLERANCE, RIGID_TOLERANCE, SCENARIOS, run_scenario
+from posturob_mj.control.controllers import JointPD
+from posturob_mj.physics import analytic, linear
+from posturob_mj.physics.parameters import Parameters
+from posturob_mj.simulation.crosscheck import analytic_run_of, compare
+from posturob_mj.simulation.mujoco_engine import Engine, simulate
+from posturob_mj.simulation.validate import CONTACT_TOLERANCE, RIGID_TOLERANCE, SCENARIOS, run_scenario
 
 IDS = [sc.name for sc in SCENARIOS]
 
@@ -30,7 +30,7 @@ def rigid_checks():
 @pytest.mark.parametrize("name", IDS)
 def test_rigid_mode_agrees_with_analytic_model(rigid_checks, name):
     # Point 5(b): states within 1e-6 rad over 10 s, every output within RIGID_TOLERANCE (each limit is
-    # justified where it is defined, in posturob_mj/validate.py).
+    # justified where it is defined, in posturob_mj/simulation/validate.py).
     checks = [c for c in rigid_checks[name] if c.mode == "rigid"]
     assert len(checks) == 10
     bad = {c.error.name: (c.value, c.tolerance) for c in checks if not c.passed}
@@ -55,15 +55,28 @@ def test_seed_variant_is_far_from_physics(rigid_checks):
     seed = {c.error.name: c.error for c in rigid_checks["tilt_sine"] if c.mode == "seed"}
     assert seed["ay"].max_abs == pytest.approx(2 * 9.81, rel=1e-3)  # 2 g within 0.1 %: the motion
     # changes ay by < 0.01 m/s^2.
-    assert seed["Ff"].max_abs > 1.0 and seed["Fb"].max_abs > 1.0    # newtons, far above 0.1 N
+    assert seed["Ff"].max_abs > 1.0 and seed["Fb"].max_abs > 1.0  # newtons, far above 0.1 N
     phys = {c.error.name: c.error for c in rigid_checks["tilt_sine"] if c.mode == "rigid"}
-    assert seed["theta3"].max_abs > 10 * phys["theta3"].max_abs       # E2 shows in the hip angle
+    assert seed["theta3"].max_abs > 10 * phys["theta3"].max_abs  # E2 shows in the hip angle
 
 
 def test_perturbed_parameters_pass_the_cross_check():
     # Point 2: one source of truth - a changed parameter set reaches both models.
-    p = dataclasses.replace(Parameters(), m2=24.0, m3=33.0, L2=0.9, h3=0.35, w3=0.03, Lv=0.5, Le=0.25,
-                            I3=1.5, Df=0.17, Db=0.09, L1=0.12, h1=0.03)
+    p = dataclasses.replace(
+        Parameters(),
+        m2=24.0,
+        m3=33.0,
+        L2=0.9,
+        h3=0.35,
+        w3=0.03,
+        Lv=0.5,
+        Le=0.25,
+        I3=1.5,
+        Df=0.17,
+        Db=0.09,
+        L1=0.12,
+        h1=0.03,
+    )
     sc = next(s for s in SCENARIOS if s.name == "combined")
     checks = run_scenario(dataclasses.replace(sc, duration_s=4.0), p, modes=("rigid",), seed=False)
     bad = {c.error.name: (c.value, c.tolerance) for c in checks if not c.passed}
@@ -106,7 +119,7 @@ def test_transition_fd_eigenvalues_match_linearization():
     lam_an = np.linalg.eigvals(linear.corrected(p).A).astype(complex)
     a_an = np.sort((lam_an**2).real)
     assert np.allclose(a_mj, a_an, rtol=1e-4, atol=0), (a_mj, a_an)
-    assert np.max(lam_an.real) > 1.0   # the upright robot without feedback is unstable (1/s)
+    assert np.max(lam_an.real) > 1.0  # the upright robot without feedback is unstable (1/s)
 
 
 def test_sensor_map_signs_on_the_real_model():
@@ -130,10 +143,10 @@ def test_sensor_map_signs_on_the_real_model():
     th1dd = d.qacc[ix.qvel["platform_tilt"]]
     xdd = d.qacc[ix.qvel["platform_x"]]
     y_an = analytic.outputs(p, np.zeros(4), [tau[0], tau[1], xdd, th1, 0.0, th1dd, 0.0])
-    assert np.allclose(y, y_an, rtol=1e-9, atol=1e-9)   # same physics: only rounding differs
-    assert y[6] > 0.99 * p.g            # accelerometer along the torso reads about +g (specific force)
+    assert np.allclose(y, y_an, rtol=1e-9, atol=1e-9)  # same physics: only rounding differs
+    assert y[6] > 0.99 * p.g  # accelerometer along the torso reads about +g (specific force)
     assert y[8] + y[9] == pytest.approx(W * math.cos(th1), rel=0.01)  # 1 %: the platform's acceleration
-    assert y[7] > 0                     # toes-down tilt: the foot pushes the platform forward-down
+    assert y[7] > 0  # toes-down tilt: the foot pushes the platform forward-down
 
 
 def test_validate_command_json(capsys):

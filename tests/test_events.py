@@ -1,4 +1,4 @@
-"""Tests for :mod:`posturob_mj.events`: detection on hand-made records whose events are known to the
+"""Tests for :mod:`posturob_mj.experiments.events`: detection on hand-made records whose events are known to the
 sample, then on real MuJoCo runs (a push that lifts the heel, a passive robot that falls)."""
 
 from __future__ import annotations
@@ -9,10 +9,11 @@ import math
 import numpy as np
 import pytest
 
-from posturob_mj import Parameters, events
-from posturob_mj.events import EventRules
-from posturob_mj.scenario import Scenario
-from posturob_mj.trajectory import Trajectory
+from posturob_mj import Parameters
+from posturob_mj.experiments import events
+from posturob_mj.experiments.events import EventRules
+from posturob_mj.experiments.scenario import Scenario
+from posturob_mj.simulation.trajectory import Trajectory
 
 DT = 1e-3
 P = Parameters()
@@ -29,9 +30,18 @@ def record(n: int, *, foot_mode: str = "contact", **signals) -> Trajectory:
     """A still record of ``n`` samples at 1 ms, with some signals replaced."""
     z = np.zeros((n, 3))
     com = np.tile([0.9 * math.sin(math.radians(1.0)), 0.9 * math.cos(math.radians(1.0))], (n, 1))
-    base = dict(time=np.arange(n) * DT, state=np.zeros((n, 4)), inputs=np.zeros((n, 7)),
-                outputs=np.zeros((n, 10)), platform=np.zeros((n, 6)), platform_command=np.zeros((n, 6)),
-                com=com, cop=np.full(n, 0.02), contact=np.ones((n, 2), dtype=bool), foot=z)
+    base = dict(
+        time=np.arange(n) * DT,
+        state=np.zeros((n, 4)),
+        inputs=np.zeros((n, 7)),
+        outputs=np.zeros((n, 10)),
+        platform=np.zeros((n, 6)),
+        platform_command=np.zeros((n, 6)),
+        com=com,
+        cop=np.full(n, 0.02),
+        contact=np.ones((n, 2), dtype=bool),
+        foot=z,
+    )
     base.update(signals)
     return Trajectory(**base, params=P, meta={"engine": "mujoco", "foot_mode": foot_mode, "dt": DT})
 
@@ -63,7 +73,7 @@ def test_chatter_is_one_liftoff(quiet):
 
 def test_a_blip_shorter_than_min_duration_is_ignored(quiet):
     contact = quiet.contact.copy()
-    contact[500:503, 0] = False                       # 3 ms < 5 ms
+    contact[500:503, 0] = False  # 3 ms < 5 ms
     assert events.detect(dataclasses.replace(quiet, contact=contact)) == ()
 
 
@@ -88,13 +98,16 @@ def test_slip_by_displacement_and_by_speed(quiet):
     slips = [e for e in ev if e.kind == "slip"]
     assert len(slips) == 2
     speed, slide = sorted(slips, key=lambda e: "slid" in e.detail)
-    assert speed.time == pytest.approx(1.011, abs=1.5e-3)       # +-1 sample: rounding of the window
-    assert slide.time == pytest.approx(1.051, abs=1.5e-3)       # +-1 sample: 5 mm / 0.1 m/s, float
+    assert speed.time == pytest.approx(1.011, abs=1.5e-3)  # +-1 sample: rounding of the window
+    assert slide.time == pytest.approx(1.051, abs=1.5e-3)  # +-1 sample: 5 mm / 0.1 m/s, float
     assert "slid" in slide.detail and "m/s" in speed.detail
 
 
-@pytest.mark.parametrize("cop, edge", [(P.Df - 0.004, "toe"), (-P.Db + 0.004, "heel"), (P.Df + 0.01, "toe")],
-                         ids=["near-toe", "near-heel", "beyond-toe"])
+@pytest.mark.parametrize(
+    "cop, edge",
+    [(P.Df - 0.004, "toe"), (-P.Db + 0.004, "heel"), (P.Df + 0.01, "toe")],
+    ids=["near-toe", "near-heel", "beyond-toe"],
+)
 def test_cop_at_the_edge(quiet, cop, edge):
     """Within the 5 mm margin of the edge counts; beyond it (rigid foot) says the foot would tip."""
     c = quiet.cop.copy()
@@ -155,14 +168,16 @@ def test_events_per_kind_are_capped(quiet):
     tr = record(n)
     contact = tr.contact.copy()
     for k in range(0, n - 20, 20):
-        contact[k:k + 10, 1] = False
+        contact[k : k + 10, 1] = False
     ev = events.detect(dataclasses.replace(tr, contact=contact))
     assert sum(e.kind == "heel_liftoff" for e in ev) == events.MAX_EVENTS_PER_KIND
 
 
-@pytest.mark.parametrize("field, value", [("slip_m", 0.0), ("stop_margin_s", -1.0),
-                                          ("fall_com_angle_rad", float("nan")), ("stop_on_fall", 1)],
-                         ids=["zero-slip", "negative-margin", "nan-angle", "int-flag"])
+@pytest.mark.parametrize(
+    "field, value",
+    [("slip_m", 0.0), ("stop_margin_s", -1.0), ("fall_com_angle_rad", float("nan")), ("stop_on_fall", 1)],
+    ids=["zero-slip", "negative-margin", "nan-angle", "int-flag"],
+)
 def test_rules_reject_bad_values(field, value):
     with pytest.raises(ValueError, match=field):
         EventRules(**{field: value})
@@ -172,8 +187,14 @@ def test_rules_reject_bad_values(field, value):
 def test_a_hard_push_lifts_the_heel_in_mujoco():
     """A 300 N, 0.2 s push forward (the heel starts to lift near 210 N) brings the centre of pressure to
     the toe edge and lifts the heel, during or just after the push."""
-    s = Scenario.from_dict({"duration_s": 1.5, "stimulus": {"push": {
-        "type": "push_pulse", "amplitude_N": 300.0, "t0_s": 0.2, "duration_s": 0.2}}})
+    s = Scenario.from_dict(
+        {
+            "duration_s": 1.5,
+            "stimulus": {
+                "push": {"type": "push_pulse", "amplitude_N": 300.0, "t0_s": 0.2, "duration_s": 0.2}
+            },
+        }
+    )
     ev = s.run().trajectory.events
     first = {k: min(e.time for e in ev if e.kind == k) for k in ("heel_liftoff", "cop_edge")}
     assert all(0.2 < t < 1.0 for t in first.values()), first
@@ -183,7 +204,7 @@ def test_a_hard_push_lifts_the_heel_in_mujoco():
 def test_shipped_push_pulses_lift_the_heel_without_a_fall():
     """What push_pulses.toml says it shows: only the third push (at 9 s) lifts the heel, and the robot
     recovers."""
-    from posturob_mj.scenario import resolve
+    from posturob_mj.experiments.scenario import resolve
 
     ev = Scenario.from_toml(resolve("push_pulses")).run().trajectory.events
     kinds_ = {e.kind for e in ev}
@@ -193,10 +214,11 @@ def test_shipped_push_pulses_lift_the_heel_without_a_fall():
 
 def test_a_passive_robot_falls_and_the_run_stops():
     """No torque: the robot topples; the record ends stop_margin_s (0.5 s) after the fall."""
-    s = Scenario.from_dict({"duration_s": 4.0, "controller": {"type": "zero_torque"},
-                            "initial": {"theta2_deg": 0.5}})
+    s = Scenario.from_dict(
+        {"duration_s": 4.0, "controller": {"type": "zero_torque"}, "initial": {"theta2_deg": 0.5}}
+    )
     tr = s.run().trajectory
     fall = [e for e in tr.events if e.kind == "fall"]
     assert len(fall) == 1
     assert tr.meta["stopped_on_fall"]
-    assert tr.time[-1] == pytest.approx(fall[0].time + 0.5, abs=DT / 2)   # the same sample
+    assert tr.time[-1] == pytest.approx(fall[0].time + 0.5, abs=DT / 2)  # the same sample

@@ -1,4 +1,4 @@
-"""Tests for posturob_mj.frf: cycle-averaged FRFs against linear filters with known response."""
+"""Tests for posturob_mj.analysis.frf: cycle-averaged FRFs against linear filters with known response."""
 
 from __future__ import annotations
 
@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from posturob_mj import frf as F
-from posturob_mj.comtest import prts_stimulus
+from posturob_mj.analysis import frf as F
+from posturob_mj.analysis.comtest import prts_stimulus
 
 RATE_HZ = 100.0
 PERIOD_S = 20.0
-CYCLE = int(RATE_HZ * PERIOD_S)                 # 2000 samples
-ODD_HARMONICS = np.arange(1, 50, 2)              # COMTEST's 25 PRTS harmonics, 0.05..2.45 Hz
+CYCLE = int(RATE_HZ * PERIOD_S)  # 2000 samples
+ODD_HARMONICS = np.arange(1, 50, 2)  # COMTEST's 25 PRTS harmonics, 0.05..2.45 Hz
 
 # A 2nd-order Butterworth low-pass at 1 Hz followed by a 3-sample (30 ms) delay:
 # gain and phase change over the PRTS band, and the delay makes the phase pass -pi.
@@ -28,7 +28,7 @@ def filter_response(freq_hz: np.ndarray) -> np.ndarray:
 
 def prts_cycles(n_cycles: int) -> np.ndarray:
     """COMTEST's PRTS tilt, ``n_cycles`` whole 20 s cycles at 100 Hz, shape (n_cycles*2000,)."""
-    one = prts_stimulus()[197:197 + CYCLE]       # the first cycle after the 197 leading zeros
+    one = prts_stimulus()[197 : 197 + CYCLE]  # the first cycle after the 197 leading zeros
     return np.tile(one, n_cycles)
 
 
@@ -74,8 +74,9 @@ def test_comtest_bins_average_the_filter_response_over_each_bin():
     """A multi-harmonic bin returns the stimulus-power-weighted mean of H over its harmonics."""
     x = prts_cycles(3)
     y = signal.lfilter(FILTER_B, FILTER_A, x)
-    est = F.periodic_frf(x, y, sample_rate_hz=RATE_HZ, period_s=PERIOD_S,
-                         harmonics=ODD_HARMONICS, bins=F.COMTEST_PRTS_BINS)
+    est = F.periodic_frf(
+        x, y, sample_rate_hz=RATE_HZ, period_s=PERIOD_S, harmonics=ODD_HARMONICS, bins=F.COMTEST_PRTS_BINS
+    )
     f_harm = ODD_HARMONICS / PERIOD_S
     h_harm = filter_response(f_harm)
     power = np.abs(F.cycle_spectra(x, samples_per_cycle=CYCLE, harmonics=ODD_HARMONICS)[0]) ** 2
@@ -98,8 +99,9 @@ def test_noise_lowers_coherence():
     rng = np.random.default_rng(1)
     x = prts_cycles(6)
     y = signal.lfilter(FILTER_B, FILTER_A, x)
-    kwargs = dict(sample_rate_hz=RATE_HZ, period_s=PERIOD_S, harmonics=ODD_HARMONICS,
-                  bins=F.COMTEST_PRTS_BINS)
+    kwargs = dict(
+        sample_rate_hz=RATE_HZ, period_s=PERIOD_S, harmonics=ODD_HARMONICS, bins=F.COMTEST_PRTS_BINS
+    )
     noise = rng.standard_normal(x.size)
     quiet = F.periodic_frf(x, y + 0.01 * noise, **kwargs)
     loud = F.periodic_frf(x, y + 0.1 * noise, **kwargs)
@@ -112,21 +114,21 @@ def test_noise_lowers_coherence():
 def test_confidence_region_covers_the_truth_at_its_nominal_rate():
     """Over many noisy trials the 95 % disc |H_est - H| <= r contains H about 95 % of the time."""
     rng = np.random.default_rng(2024)
-    x = prts_cycles(6)                               # 5 cycles averaged: dof = 10 per harmonic
+    x = prts_cycles(6)  # 5 cycles averaged: dof = 10 per harmonic
     y_clean = signal.lfilter(FILTER_B, FILTER_A, x)
     truth = filter_response(ODD_HARMONICS / PERIOD_S)
     inside_disc, inside_gain, inside_phase = [], [], []
     for _ in range(80):
         y = y_clean + 0.05 * rng.standard_normal(x.size)
-        est = F.periodic_frf(x, y, sample_rate_hz=RATE_HZ, period_s=PERIOD_S,
-                             harmonics=ODD_HARMONICS)
+        est = F.periodic_frf(x, y, sample_rate_hz=RATE_HZ, period_s=PERIOD_S, harmonics=ODD_HARMONICS)
         radius = est.gain_hi - est.gain
         inside_disc.append(np.abs(est.h - truth) <= radius)
         inside_gain.append((est.gain_lo <= np.abs(truth)) & (np.abs(truth) <= est.gain_hi))
         # Compare phases modulo 2 pi around the estimate.
         d_phase = np.angle(truth * np.exp(-1j * est.phase_rad))
-        inside_phase.append((est.phase_lo_rad - est.phase_rad <= d_phase)
-                            & (d_phase <= est.phase_hi_rad - est.phase_rad))
+        inside_phase.append(
+            (est.phase_lo_rad - est.phase_rad <= d_phase) & (d_phase <= est.phase_hi_rad - est.phase_rad)
+        )
     disc = np.mean(inside_disc)
     # 80 trials x 25 harmonics = 2000 independent Bernoulli(0.95) draws (white noise: DFT bins
     # and cycles independent, and the region is exact for that case): standard deviation
@@ -145,8 +147,9 @@ def test_limits_are_nan_when_undefined():
     single = F.periodic_frf(x, y, sample_rate_hz=RATE_HZ, period_s=PERIOD_S, harmonics=ODD_HARMONICS)
     assert single.n_cycles == 1
     assert np.all(np.isnan(single.gain_lo)) and np.all(np.isnan(single.phase_hi_rad))
-    binned = F.periodic_frf(x, y, sample_rate_hz=RATE_HZ, period_s=PERIOD_S,
-                            harmonics=ODD_HARMONICS, bins=F.COMTEST_PRTS_BINS)
+    binned = F.periodic_frf(
+        x, y, sample_rate_hz=RATE_HZ, period_s=PERIOD_S, harmonics=ODD_HARMONICS, bins=F.COMTEST_PRTS_BINS
+    )
     multi = binned.n_points > 1
     assert np.all(np.isfinite(binned.gain_lo[multi])) and np.all(np.isnan(binned.gain_lo[~multi]))
 
@@ -164,7 +167,7 @@ def test_log_spaced_bins_partition_with_growing_width(per_decade):
     # may be narrow: it is the part of a log interval that ends at the highest harmonic.)
     assert widths[0] == 1 and max(widths[: len(widths) // 2]) < max(widths)
     ratio = [freq[b[-1]] / freq[b[0]] for b in bins]
-    assert max(ratio) <= 10 ** (1 / per_decade) + 1e-12      # each bin spans < one log step
+    assert max(ratio) <= 10 ** (1 / per_decade) + 1e-12  # each bin spans < one log step
 
 
 @pytest.mark.parametrize(
@@ -210,16 +213,18 @@ def noisy_frf() -> F.FRF:
     rng = np.random.default_rng(7)
     x = prts_cycles(4)
     y = signal.lfilter(FILTER_B, FILTER_A, x) + 0.02 * rng.standard_normal(x.size)
-    return F.periodic_frf(x, y, sample_rate_hz=RATE_HZ, period_s=PERIOD_S,
-                          harmonics=ODD_HARMONICS, bins=F.COMTEST_PRTS_BINS)
+    return F.periodic_frf(
+        x, y, sample_rate_hz=RATE_HZ, period_s=PERIOD_S, harmonics=ODD_HARMONICS, bins=F.COMTEST_PRTS_BINS
+    )
 
 
 def test_plot_bode_writes_png_atomically_and_refuses_overwrite(tmp_path, noisy_frf):
     f_model = np.geomspace(0.03, 3.0, 200)
-    path = F.plot_bode(noisy_frf, tmp_path / "bode.png", predicted=(f_model, filter_response(f_model)),
-                       title="filter")
+    path = F.plot_bode(
+        noisy_frf, tmp_path / "bode.png", predicted=(f_model, filter_response(f_model)), title="filter"
+    )
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert [p.name for p in tmp_path.iterdir()] == ["bode.png"]     # no temporary file left
+    assert [p.name for p in tmp_path.iterdir()] == ["bode.png"]  # no temporary file left
     before = path.read_bytes()
     with pytest.raises(FileExistsError, match="overwrite=True"):
         F.plot_bode(noisy_frf, path)

@@ -24,9 +24,17 @@ from hypothesis.control import currently_in_test_context
 
 from posturob_mj import cli
 
-SETTINGS = dict(deadline=None, derandomize=True, database=None,
-                suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow,
-                                       HealthCheck.data_too_large, HealthCheck.filter_too_much])
+SETTINGS = dict(
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[
+        HealthCheck.function_scoped_fixture,
+        HealthCheck.too_slow,
+        HealthCheck.data_too_large,
+        HealthCheck.filter_too_much,
+    ],
+)
 
 
 # ---- a small TOML writer (the test dependencies have no TOML writer) ---------------------------------
@@ -45,9 +53,15 @@ def _value(v) -> str:
         if math.isinf(v):
             return "inf" if v > 0 else "-inf"
         return repr(v)
-    if isinstance(v, str):                # TOML basic string: control characters and DEL escaped
-        return '"' + "".join(f"\\u{ord(c):04x}" if ord(c) < 0x20 or ord(c) == 0x7F else
-                             "\\" + c if c in '"\\' else c for c in v) + '"'
+    if isinstance(v, str):  # TOML basic string: control characters and DEL escaped
+        return (
+            '"'
+            + "".join(
+                f"\\u{ord(c):04x}" if ord(c) < 0x20 or ord(c) == 0x7F else "\\" + c if c in '"\\' else c
+                for c in v
+            )
+            + '"'
+        )
     if isinstance(v, list):
         return "[" + ", ".join(_value(x) for x in v) + "]"
     if isinstance(v, dict):
@@ -66,7 +80,7 @@ def to_toml(d: dict, prefix: str = "") -> str:
     out = [f"{_key(k)} = {_value(v)}" for k, v in lines]
     for k, v in tables:
         name = f"{prefix}.{_key(k)}" if prefix else _key(k)
-        for item in ([v] if isinstance(v, dict) else v):
+        for item in [v] if isinstance(v, dict) else v:
             out.append(f"[{name}]" if isinstance(v, dict) else f"[[{name}]]")
             out.append(to_toml(item, name))
     return "\n".join(x for x in out if x) + "\n"
@@ -82,9 +96,11 @@ def span(hi):
     return st.one_of(st.just(0.0), fl(1e-3, hi))
 
 
-UNITS = {"tilt": {"deg": fl(-3, 3), "rad": fl(-0.05, 0.05)},
-         "translation": {"m": fl(-0.05, 0.05), "mm": fl(-50, 50)},
-         "push": {"N": fl(-150, 150)}}
+UNITS = {
+    "tilt": {"deg": fl(-3, 3), "rad": fl(-0.05, 0.05)},
+    "translation": {"m": fl(-0.05, 0.05), "mm": fl(-50, 50)},
+    "push": {"N": fl(-150, 150)},
+}
 
 
 @st.composite
@@ -142,48 +158,77 @@ def waveform(draw, channel):
         optional(w, draw, t0_s=fl(0, 0.03))
     else:
         dur = draw(fl(0.002, 0.02))
-        w |= draw(amount(channel)) | {"duration_s": dur, "period_s": dur * draw(fl(1.0, 3.0)),
-                                      "count": draw(st.integers(1, 5))}
+        w |= draw(amount(channel)) | {
+            "duration_s": dur,
+            "period_s": dur * draw(fl(1.0, 3.0)),
+            "count": draw(st.integers(1, 5)),
+        }
     return w
 
 
 @st.composite
 def scenario(draw) -> dict:
-    dt = draw(st.sampled_from([0.001, 0.0005, 0.002, 0.01]))   # 10 ms: contact runs diverge
+    dt = draw(st.sampled_from([0.001, 0.0005, 0.002, 0.01]))  # 10 ms: contact runs diverge
     engine = draw(st.sampled_from(["mujoco", "analytic", "both"]))
-    d = {"name": draw(st.from_regex(r"[a-z][a-z0-9_]{0,12}", fullmatch=True)),
-         "description": draw(st.text(st.characters(codec="utf-8", exclude_characters="\n\r"), max_size=30)),
-         "duration_s": draw(st.integers(5, 50)) * dt, "dt_s": dt, "engine": engine}
+    d = {
+        "name": draw(st.from_regex(r"[a-z][a-z0-9_]{0,12}", fullmatch=True)),
+        "description": draw(st.text(st.characters(codec="utf-8", exclude_characters="\n\r"), max_size=30)),
+        "duration_s": draw(st.integers(5, 50)) * dt,
+        "dt_s": dt,
+        "engine": engine,
+    }
     if engine != "analytic" and draw(st.booleans()):
         d["foot"] = draw(st.sampled_from(["rigid", "contact"]))
     if draw(st.booleans()):
-        fields = {"m1": (5, 12), "m2": (15, 25), "m3": (30, 50), "L2": (0.8, 1.1), "Df": (0.1, 0.2),
-                  "Db": (0.08, 0.12), "w3": (-0.05, 0.08)}
+        fields = {
+            "m1": (5, 12),
+            "m2": (15, 25),
+            "m3": (30, 50),
+            "L2": (0.8, 1.1),
+            "Df": (0.1, 0.2),
+            "Db": (0.08, 0.12),
+            "w3": (-0.05, 0.08),
+        }
         keys = draw(st.lists(st.sampled_from(sorted(fields)), unique=True, max_size=3))
         d["parameters"] = {k: draw(fl(*fields[k])) for k in keys}
     if draw(st.booleans()):
-        d["initial"] = optional({}, draw, theta2_deg=fl(-3, 3), theta3_rad=fl(-0.05, 0.05),
-                                theta2_dot_deg_s=fl(-10, 10))
+        d["initial"] = optional(
+            {}, draw, theta2_deg=fl(-3, 3), theta3_rad=fl(-0.05, 0.05), theta2_dot_deg_s=fl(-10, 10)
+        )
     stim = {}
     for ch in ("tilt", "translation", "push"):
         if draw(st.booleans()):
-            stim[ch] = (draw(waveform(ch)) if draw(st.booleans())
-                        else draw(st.lists(waveform(ch), min_size=1, max_size=2)))
+            stim[ch] = (
+                draw(waveform(ch))
+                if draw(st.booleans())
+                else draw(st.lists(waveform(ch), min_size=1, max_size=2))
+            )
     if stim:
         d["stimulus"] = stim
     c = draw(st.sampled_from(["none", "joint_pd", "zero_torque", "independent_channel"]))
     if c == "joint_pd":
-        d["controller"] = optional({"type": c}, draw, kp=st.lists(fl(50, 2000), min_size=2, max_size=2),
-                                   kd=st.lists(fl(5, 300), min_size=2, max_size=2),
-                                   gravity_compensation=fl(0, 1))
+        d["controller"] = optional(
+            {"type": c},
+            draw,
+            kp=st.lists(fl(50, 2000), min_size=2, max_size=2),
+            kd=st.lists(fl(5, 300), min_size=2, max_size=2),
+            gravity_compensation=fl(0, 1),
+        )
     elif c != "none":
         d["controller"] = {"type": c}
     if draw(st.booleans()):
-        d["events"] = optional({}, draw, stop_on_fall=st.booleans(), stop_margin_s=fl(0, 1),
-                               fall_com_angle_deg=fl(1, 30), slip_m=fl(0.001, 0.01))
+        d["events"] = optional(
+            {},
+            draw,
+            stop_on_fall=st.booleans(),
+            stop_margin_s=fl(0, 1),
+            fall_com_angle_deg=fl(1, 30),
+            slip_m=fl(0.001, 0.01),
+        )
     if draw(st.booleans()):
-        d["outputs"] = optional({}, draw, trajectory=st.booleans(), com_csv=st.booleans(),
-                                decimation=st.integers(1, 4))
+        d["outputs"] = optional(
+            {}, draw, trajectory=st.booleans(), com_csv=st.booleans(), decimation=st.integers(1, 4)
+        )
     return d
 
 
@@ -222,30 +267,39 @@ def broken(draw, kind: str) -> dict:
     elif kind == "wrong_type":
         p = draw(st.sampled_from(leaves))
         v = at(d, p)
-        at(d, p[:-1])[p[-1]] = (7 if isinstance(v, str) else ["a", "b"] if isinstance(v, list)
-                                else draw(st.sampled_from(["abc", "", "1.0"])))
+        at(d, p[:-1])[p[-1]] = (
+            7
+            if isinstance(v, str)
+            else ["a", "b"]
+            if isinstance(v, list)
+            else draw(st.sampled_from(["abc", "", "1.0"]))
+        )
     elif kind in ("nan", "negative", "huge"):
-        p = draw(st.sampled_from(numbers))          # never empty: duration_s and dt_s are numbers
+        p = draw(st.sampled_from(numbers))  # never empty: duration_s and dt_s are numbers
         v = at(d, p)
-        at(d, p[:-1])[p[-1]] = {"nan": float("nan"), "negative": -abs(v) - 1.0,
-                                "huge": draw(st.sampled_from([1e300, 10**400, -1e300, float("inf")]))}[kind]
+        at(d, p[:-1])[p[-1]] = {
+            "nan": float("nan"),
+            "negative": -abs(v) - 1.0,
+            "huge": draw(st.sampled_from([1e300, 10**400, -1e300, float("inf")])),
+        }[kind]
     elif kind == "missing":
         p = draw(st.sampled_from([p for p, _ in every]))
         container = at(d, p[:-1])
         if isinstance(container, dict):
             del container[p[-1]]
         else:
-            del container[p[-1]:]                  # drop waveforms from an array of tables
+            del container[p[-1] :]  # drop waveforms from an array of tables
             if not container:
                 del at(d, p[:-2])[p[-2]]
     elif kind == "wrong_unit":
         suffix = r"_(deg|rad|m|mm|N|s|hz|deg_s|rad_s)$"
         suffixed = [p for p in leaves if isinstance(p[-1], str) and re.search(suffix, p[-1])]
-        p = draw(st.sampled_from(suffixed))        # never empty: duration_s, dt_s
+        p = draw(st.sampled_from(suffixed))  # never empty: duration_s, dt_s
         container = at(d, p[:-1])
         stem = re.sub(suffix, "", p[-1])
-        container[stem + draw(st.sampled_from(["_ms", "_kg", "_cm", "_lbf", "_deg_per_s"]))] = \
-            container.pop(p[-1])
+        container[stem + draw(st.sampled_from(["_ms", "_kg", "_cm", "_lbf", "_deg_per_s"]))] = container.pop(
+            p[-1]
+        )
     else:
         assert kind == "no_duration"
         del d["duration_s"]
@@ -303,17 +357,23 @@ def test_broken_files_fail_cleanly(capsys, kind, data):
 def test_broken_toml_fails_cleanly(capsys, data, where, how):
     text = to_toml(data)
     if how == "cut":
-        text = text[:where % max(1, len(text))]
+        text = text[: where % max(1, len(text))]
     elif how == "garbage":
         i = where % max(1, len(text))
-        text = text[:i] + "=]\"[\n" + text[i:]
+        text = text[:i] + '=]"[\n' + text[i:]
     else:
         text = text.encode("utf-8") + b"\xff\xfe not utf-8\n"
     run_file(text, capsys)
 
 
-@pytest.mark.parametrize("text", ["\ufeffduration_s = 0.01\n", "duration_s = 0.01\n\n[stimulus]\n",
-                                  "[[stimulus.push]]\n[[stimulus.push]]\nduration_s=1\n"],
-                         ids=["bom", "empty-stimulus", "empty-pushes"])
+@pytest.mark.parametrize(
+    "text",
+    [
+        "\ufeffduration_s = 0.01\n",
+        "duration_s = 0.01\n\n[stimulus]\n",
+        "[[stimulus.push]]\n[[stimulus.push]]\nduration_s=1\n",
+    ],
+    ids=["bom", "empty-stimulus", "empty-pushes"],
+)
 def test_corner_files(capsys, text):
     run_file(text, capsys)

@@ -1,4 +1,4 @@
-"""Tests of :mod:`posturob_mj.linear`: the document's m-file, its correction and numerical linearization.
+"""Tests of :mod:`posturob_mj.physics.linear`: the document's m-file, its correction and numerical linearization.
 
 Where the three agree and where they differ is asserted entry by entry, with the size of every
 difference given in closed form, so that this file documents the m-file's errors (``docs/ERRATA.md``).
@@ -13,9 +13,9 @@ import pytest
 import scipy.signal
 from scipy.integrate import solve_ivp
 
-from posturob_mj import analytic, linear
-from posturob_mj.parameters import Parameters
-from posturob_mj.seed import mfile_derived
+from posturob_mj.physics import analytic, linear
+from posturob_mj.physics.parameters import Parameters
+from posturob_mj.physics.seed import mfile_derived
 
 MATRICES = ("A", "B", "N", "H", "C", "D", "Nout", "Hout")
 
@@ -41,8 +41,12 @@ def params(request) -> Parameters:
 def upright(params):
     """(corrected, numerical, literal, numerical-of-the-S-function) models at upright equilibrium."""
     x0, u0 = linear.upright_equilibrium(params)
-    return (linear.corrected(params), linear.linearize(params, x0, u0), linear.literal(params),
-            linear.linearize(params, x0, u0, model="seed"))
+    return (
+        linear.corrected(params),
+        linear.linearize(params, x0, u0),
+        linear.literal(params),
+        linear.linearize(params, x0, u0, model="seed"),
+    )
 
 
 def scale(a) -> float:
@@ -62,16 +66,21 @@ def upright_blocks(p: Parameters):
     c = [math.cos(v) for v in (p.phi1, p.phi2, p.phi3)]
     s = [math.sin(v) for v in (p.phi1, p.phi2, p.phi3)]
     M = analytic.mass_matrix(p, 0.0)
-    K = np.array([[p.M2 * p.l2 * c[1] + p.M3 * p.L2 + p.M3 * p.l3 * c[2], p.M3 * p.l3 * c[2]],
-                  [p.M3 * p.l3 * c[2], p.M3 * p.l3 * c[2]]])
+    K = np.array(
+        [
+            [p.M2 * p.l2 * c[1] + p.M3 * p.L2 + p.M3 * p.l3 * c[2], p.M3 * p.l3 * c[2]],
+            [p.M3 * p.l3 * c[2], p.M3 * p.l3 * c[2]],
+        ]
+    )
     W = np.array([p.M2 * p.l2 * s[1] + p.M3 * p.l3 * s[2], p.M3 * p.l3 * s[2]])
     cx3 = p.m3 * p.l3 * c[2]
     cx2 = p.m2 * p.l2 * c[1] + p.m3 * p.L2 + cx3
     Bd = np.array([[-cx2, K[0, 0], 0, -M[0, 0], p.L2 + p.Le], [-cx3, K[1, 0], 0, -M[1, 0], p.Le]])
     V = np.linalg.inv(M)
-    S = np.linalg.inv([[1.0, 1.0], [-p.Df, p.Db]])     # [Ff, Fb] from [Ff + Fb, Fb Db - Ff Df]
-    return dict(c=c, s=s, M=M, K=K, W=W, Bd=Bd, V=V, S=S, cx2=cx2,
-                sx2=p.m2 * p.l2 * s[1] + p.m3 * p.l3 * s[2])
+    S = np.linalg.inv([[1.0, 1.0], [-p.Df, p.Db]])  # [Ff, Fb] from [Ff + Fb, Fb Db - Ff Df]
+    return dict(
+        c=c, s=s, M=M, K=K, W=W, Bd=Bd, V=V, S=S, cx2=cx2, sx2=p.m2 * p.l2 * s[1] + p.m3 * p.l3 * s[2]
+    )
 
 
 # ---- equilibria -----------------------------------------------------------------------------------
@@ -104,16 +113,18 @@ def test_equilibrium_broadcasts_and_upright_torques_are_minus_W(params):
     for i in range(2):
         for j in range(3):
             # same arithmetic, elementwise: equal to rounding
-            np.testing.assert_allclose(T[i, j], linear.equilibrium(params, th2[i, 0], th3[j],
-                                                                   theta1=0.02), rtol=1e-14)
+            np.testing.assert_allclose(
+                T[i, j], linear.equilibrium(params, th2[i, 0], th3[j], theta1=0.02), rtol=1e-14
+            )
     x0, u0 = linear.upright_equilibrium(params)
     np.testing.assert_array_equal(x0, 0.0)
     np.testing.assert_allclose(u0[:2], -upright_blocks(params)["W"], rtol=1e-13)
     np.testing.assert_array_equal(u0[2:], 0.0)
 
 
-@pytest.mark.parametrize("posture", [POSTURES["lean-5deg"], POSTURES["tilt-2deg"]],
-                         ids=["lean-5deg", "tilt-2deg"])
+@pytest.mark.parametrize(
+    "posture", [POSTURES["lean-5deg"], POSTURES["tilt-2deg"]], ids=["lean-5deg", "tilt-2deg"]
+)
 def test_equilibrium_posture_inverts_equilibrium(params, posture):
     """The posture solved from the holding torques is the posture they were computed for."""
     posture = dict(posture)
@@ -157,10 +168,18 @@ def test_affine_models_reproduce_their_nonlinear_model_at_the_operating_point(up
     for model, variant in ((cor, "physics"), (num, "physics"), (lit, "seed")):
         x0, u0 = model.x0, model.u0
         # rounding of values up to ~700 N
-        assert_close(model.derivatives(x0, u0), analytic.derivatives(params, x0, u0, variant=variant),
-                     1e-12, f"{model.variant} derivatives")
-        assert_close(model.outputs(x0, u0), analytic.outputs(params, x0, u0, variant=variant),
-                     1e-12, f"{model.variant} outputs")
+        assert_close(
+            model.derivatives(x0, u0),
+            analytic.derivatives(params, x0, u0, variant=variant),
+            1e-12,
+            f"{model.variant} derivatives",
+        )
+        assert_close(
+            model.outputs(x0, u0),
+            analytic.outputs(params, x0, u0, variant=variant),
+            1e-12,
+            f"{model.variant} outputs",
+        )
 
 
 def test_upright_without_holding_torque_adds_the_mass_matrix_term(params):
@@ -185,9 +204,22 @@ def test_upright_without_holding_torque_adds_the_mass_matrix_term(params):
 # Entries where the m-file is wrong, for both parameter sets: the ax row (Vax, theta1/theta1_ddot swap,
 # gravity sign), the ay offset (gravity sign), and the theta1/theta1_ddot swap in Fs, Ff, Fb.
 WRONG_ALWAYS = {
-    ("C", 5, 0), ("C", 5, 1), ("D", 5, 0), ("D", 5, 1),
-    ("Nout", 5, 0), ("Nout", 5, 1), ("Nout", 5, 3), ("Nout", 5, 4), ("Hout", 5), ("Hout", 6),
-    ("Nout", 7, 1), ("Nout", 7, 3), ("Nout", 8, 1), ("Nout", 8, 3), ("Nout", 9, 1), ("Nout", 9, 3),
+    ("C", 5, 0),
+    ("C", 5, 1),
+    ("D", 5, 0),
+    ("D", 5, 1),
+    ("Nout", 5, 0),
+    ("Nout", 5, 1),
+    ("Nout", 5, 3),
+    ("Nout", 5, 4),
+    ("Hout", 5),
+    ("Hout", 6),
+    ("Nout", 7, 1),
+    ("Nout", 7, 3),
+    ("Nout", 8, 1),
+    ("Nout", 8, 3),
+    ("Nout", 9, 1),
+    ("Nout", 9, 3),
 }
 # ... and, with the document's inconsistent foot geometry (E1), where the foot's l1 enters.
 WRONG_L1 = {("Nout", 8, 0), ("Nout", 9, 0), ("Hout", 8), ("Hout", 9)}
@@ -200,22 +232,30 @@ def expected_literal_minus_corrected(p: Parameters) -> dict[str, np.ndarray]:
     l1m, l1 = mfile_derived(p)["l1"], p.l1
     Mtot, g = p.mass_total * p.g, p.g
     d = {k: np.zeros(np.shape(getattr(linear.corrected(p), k))) for k in MATRICES}
-    e = np.array([0.0, p.L2 - p.Lv])               # Vax = [L2+Lv, L2] instead of [L2+Lv, Lv]
-    d["C"][5, :2] = e @ V @ K + 2 * g              # ... and +g instead of -g on theta2, theta3
+    e = np.array([0.0, p.L2 - p.Lv])  # Vax = [L2+Lv, L2] instead of [L2+Lv, Lv]
+    d["C"][5, :2] = e @ V @ K + 2 * g  # ... and +g instead of -g on theta2, theta3
     d["D"][5] = e @ V
     # direct terms [1 L2+Lv 0 g 0] instead of [1 -g 0 L2+Lv 0]: swap and gravity sign
     d["Nout"][5] = e @ V @ Bd + [0, p.L2 + p.Lv + g, 0, g - (p.L2 + p.Lv), 0]
     d["Hout"][5] = e @ V @ W
-    d["Hout"][6] = -2 * g                          # ay = -g instead of +g
+    d["Hout"][6] = -2 * g  # ay = -g instead of +g
     # VFs2: theta1 and theta1_ddot coefficients swapped; the theta1_ddot one has the m-file's l1
     fs_dd_m, fs_dd = p.m1 * l1m * c[0] - b["cx2"], p.m1 * l1 * c[0] - b["cx2"]
     dVFs2 = np.array([0, fs_dd_m - Mtot, 0, Mtot - fs_dd, 0])
     d["Nout"][7] = dVFs2
     # MF3: (1,2) belongs in (1,4); (2,2) and (2,4) swapped; all with the m-file's l1
-    dMF3 = np.array([
-        [0, -(p.m1 * l1m * s[0] + b["sx2"]), 0, p.m1 * l1 * s[0] + b["sx2"], 0],
-        [-p.m1 * (l1m - l1) * c[0], p.I1 + p.m1 * l1m**2 - p.M1 * l1 * c[0], 0,
-         p.M1 * l1m * c[0] - p.I1 - p.m1 * l1**2, 0]])
+    dMF3 = np.array(
+        [
+            [0, -(p.m1 * l1m * s[0] + b["sx2"]), 0, p.m1 * l1 * s[0] + b["sx2"], 0],
+            [
+                -p.m1 * (l1m - l1) * c[0],
+                p.I1 + p.m1 * l1m**2 - p.M1 * l1 * c[0],
+                0,
+                p.M1 * l1m * c[0] - p.I1 - p.m1 * l1**2,
+                0,
+            ],
+        ]
+    )
     d["Nout"][8:10] = S @ (dMF3 + np.outer([0, -p.L1], dVFs2))
     d["Hout"][8:10] = S @ [0, -p.M1 * (l1m - l1) * s[0]]
     return d
@@ -248,13 +288,20 @@ def test_literal_error_sizes_with_document_parameters():
     lit, cor = linear.literal(p), linear.corrected(p)
     # printed to 4 digits in the errata; 1e-3 relative is that rounding
     rounded = {
-        ("C", 5, 0): (13.23, -0.4484), ("C", 5, 1): (57.16, 8.274),
-        ("D", 5, 0): (-0.08957, -0.01778), ("D", 5, 1): (0.4918, 0.1714),
-        ("Nout", 5, 1): (4.921, -0.4484), ("Nout", 5, 3): (8.310, 0.0),
-        ("Hout", 5): (8.244, 3.084), ("Hout", 6): (-9.81, 9.81),
-        ("Nout", 7, 1): (-608.0, 125.6), ("Nout", 7, 3): (734.0, 0.935),
-        ("Nout", 8, 0): (-6.636, -4.392), ("Nout", 8, 1): (-361.5, 43.09),
-        ("Hout", 8): (269.5, 273.5), ("Hout", 9): (381.0, 377.0),
+        ("C", 5, 0): (13.23, -0.4484),
+        ("C", 5, 1): (57.16, 8.274),
+        ("D", 5, 0): (-0.08957, -0.01778),
+        ("D", 5, 1): (0.4918, 0.1714),
+        ("Nout", 5, 1): (4.921, -0.4484),
+        ("Nout", 5, 3): (8.310, 0.0),
+        ("Hout", 5): (8.244, 3.084),
+        ("Hout", 6): (-9.81, 9.81),
+        ("Nout", 7, 1): (-608.0, 125.6),
+        ("Nout", 7, 3): (734.0, 0.935),
+        ("Nout", 8, 0): (-6.636, -4.392),
+        ("Nout", 8, 1): (-361.5, 43.09),
+        ("Hout", 8): (269.5, 273.5),
+        ("Hout", 9): (381.0, 377.0),
     }
     for (name, *idx), (want_lit, want_cor) in rounded.items():
         got_lit, got_cor = getattr(lit, name)[tuple(idx)], getattr(cor, name)[tuple(idx)]
@@ -277,8 +324,12 @@ def test_literal_minus_linearized_s_function_is_the_transcription_errors(upright
     fs_dd = params.m1 * l1m * c[0] - b["cx2"]
     dVFs2 = np.array([0, fs_dd - Mtot, 0, Mtot - fs_dd, 0])
     foot_dd = params.I1 + params.m1 * l1m**2
-    dMF3 = np.array([[0, -(params.m1 * l1m * s[0] + b["sx2"]), 0, params.m1 * l1m * s[0] + b["sx2"], 0],
-                     [0, foot_dd - params.M1 * l1m * c[0], 0, params.M1 * l1m * c[0] - foot_dd, 0]])
+    dMF3 = np.array(
+        [
+            [0, -(params.m1 * l1m * s[0] + b["sx2"]), 0, params.m1 * l1m * s[0] + b["sx2"], 0],
+            [0, foot_dd - params.M1 * l1m * c[0], 0, params.M1 * l1m * c[0] - foot_dd, 0],
+        ]
+    )
     want = np.zeros(np.shape(getattr(lit, name)))
     if name == "C":
         want[5, :2] = e @ V @ K
@@ -319,24 +370,29 @@ def test_numerical_differs_from_corrected_by_the_neglected_terms(params, point):
     th3, alpha = point["theta3"], point["theta1"] + point["theta2"]
     beta = alpha + th3
     k3 = p.M3 * p.l3 * math.cos(beta + p.phi3)
-    K = np.array([[p.M2 * p.l2 * math.cos(alpha + p.phi2) + p.M3 * p.L2 * math.cos(alpha) + k3, k3],
-                  [k3, k3]])
+    K = np.array(
+        [[p.M2 * p.l2 * math.cos(alpha + p.phi2) + p.M3 * p.L2 * math.cos(alpha) + k3, k3], [k3, k3]]
+    )
     V = np.linalg.inv(analytic.mass_matrix(p, th3))
     A21 = V @ K
     assert_close(num.A[2:, :2], A21, FD_RTOL, "A21")
     assert_close(num.B[2:], V, FD_RTOL, "B")
-    assert_close(num.N[2:, 4], V @ [p.L2 * math.cos(alpha) + p.Le * math.cos(beta),
-                                    p.Le * math.cos(beta)], FD_RTOL, "N[:, Fe]")
-    assert_close(num.C[5, :2], [p.L2 * math.cos(th3) + p.Lv, p.Lv] @ A21 - p.g * math.cos(beta),
-                 FD_RTOL, "C[ax]")
-    assert_close(num.C[6, :2], [p.L2 * math.sin(th3), 0.0] @ A21 - p.g * math.sin(beta),
-                 FD_RTOL, "C[ay]")
+    assert_close(
+        num.N[2:, 4],
+        V @ [p.L2 * math.cos(alpha) + p.Le * math.cos(beta), p.Le * math.cos(beta)],
+        FD_RTOL,
+        "N[:, Fe]",
+    )
+    assert_close(
+        num.C[5, :2], [p.L2 * math.cos(th3) + p.Lv, p.Lv] @ A21 - p.g * math.cos(beta), FD_RTOL, "C[ax]"
+    )
+    assert_close(num.C[6, :2], [p.L2 * math.sin(th3), 0.0] @ A21 - p.g * math.sin(beta), FD_RTOL, "C[ay]")
     # The size of what the upright model neglects here: ~1-2 % of the stiffness (the sin(phi) terms
     # are first order in the lean, the 1 - cos terms second order), and an ay slope of ~g sin(beta).
     rel = np.linalg.norm(num.A - cor.A) / np.linalg.norm(cor.A)
     want = np.linalg.norm(A21 - cor.A[2:, :2]) / np.linalg.norm(cor.A)
-    assert rel == pytest.approx(want, rel=1e-6)   # FD error 1e-10 on a difference of ~1e-2
-    assert rel > 1e-3                               # far above the FD tolerance: a real difference
+    assert rel == pytest.approx(want, rel=1e-6)  # FD error 1e-10 on a difference of ~1e-2
+    assert rel > 1e-3  # far above the FD tolerance: a real difference
     assert np.all(np.abs(num.C[6, :2]) > 0.5 * p.g * abs(math.sin(beta)))
     np.testing.assert_array_equal(cor.C[6], 0.0)
 
@@ -347,19 +403,24 @@ def _lean_model(params):
     return linear.linearize(params, x0, u0)
 
 
-@pytest.mark.parametrize("make", [linear.corrected, _lean_model], ids=["corrected-upright",
-                                                                      "numerical-lean5"])
+@pytest.mark.parametrize(
+    "make", [linear.corrected, _lean_model], ids=["corrected-upright", "numerical-lean5"]
+)
 def test_linearization_error_is_quadratic_in_the_offset(params, make):
     """|f(x0 + s dx, u0 + s du) - linear| scales as s^2, for derivatives and outputs."""
     model = make(params)
     rng = np.random.default_rng(7)
     dx = rng.standard_normal(4)
-    du = rng.standard_normal(7) * [10, 10, 1, 1, 1, 1, 10]   # N m, m/s^2, rad, rad/s, rad/s^2, N
+    du = rng.standard_normal(7) * [10, 10, 1, 1, 1, 1, 10]  # N m, m/s^2, rad, rad/s, rad/s^2, N
     errs = []
     for s in (1e-2, 5e-3, 2.5e-3):
         x, u = model.x0 + s * dx, model.u0 + s * du
-        errs.append([scale(model.derivatives(x, u) - analytic.derivatives(params, x, u)),
-                     scale(model.outputs(x, u) - analytic.outputs(params, x, u))])
+        errs.append(
+            [
+                scale(model.derivatives(x, u) - analytic.derivatives(params, x, u)),
+                scale(model.outputs(x, u) - analytic.outputs(params, x, u)),
+            ]
+        )
     ratios = np.array(errs[:-1]) / np.array(errs[1:])
     # Halving s divides a pure s^2 error by 4; the cubic term shifts this by O(s), measured < 2 %
     # at s = 1e-2. A missing first-order term would give 2, an error in H would give 1.
@@ -370,15 +431,16 @@ def test_pd_closed_loop_trajectory_matches_nonlinear_for_small_offsets(params):
     """With a stabilising PD controller, linear and nonlinear trajectories agree to O(offset^2)."""
     cor = linear.corrected(params)
     T0 = cor.u0[:2]
-    Kp, Kd = np.diag([1200.0, 500.0]), np.diag([300.0, 80.0])   # N m/rad, N m s/rad
+    Kp, Kd = np.diag([1200.0, 500.0]), np.diag([300.0, 80.0])  # N m/rad, N m s/rad
     Acl = cor.A + cor.B @ np.hstack([-Kp, -Kd])
-    assert np.all(np.linalg.eigvals(Acl).real < -1.0)          # stable, slowest pole ~ -1.8 /s
+    assert np.all(np.linalg.eigvals(Acl).real < -1.0)  # stable, slowest pole ~ -1.8 /s
 
     def closed_loop(f):
         def rhs(t, x):
             u = cor.u0.copy()
             u[:2] = T0 - Kp @ x[:2] - Kd @ x[2:]
             return f(x, u)
+
         return rhs
 
     t = np.linspace(0.0, 1.0, 51)
@@ -386,9 +448,10 @@ def test_pd_closed_loop_trajectory_matches_nonlinear_for_small_offsets(params):
     for deg in (1.0, 0.5):
         x_init = deg * DEG * np.array([1.0, -1.0, 0.0, 0.0])
         # rtol 1e-10: integration error ~1e-12 rad, far below the ~1e-6 rad being measured
-        runs = [solve_ivp(closed_loop(f), (0.0, 1.0), x_init, method="DOP853", t_eval=t,
-                          rtol=1e-10, atol=1e-12)
-                for f in (lambda x, u: analytic.derivatives(params, x, u), cor.derivatives)]
+        runs = [
+            solve_ivp(closed_loop(f), (0.0, 1.0), x_init, method="DOP853", t_eval=t, rtol=1e-10, atol=1e-12)
+            for f in (lambda x, u: analytic.derivatives(params, x, u), cor.derivatives)
+        ]
         assert all(r.success for r in runs)
         err.append(scale(runs[0].y[:2] - runs[1].y[:2]))
         # the linear model is accurate to ~0.1 % of the offset at 1 deg (measured 5e-4)
@@ -398,15 +461,17 @@ def test_pd_closed_loop_trajectory_matches_nonlinear_for_small_offsets(params):
 
 
 # ---- the LinearModel object -----------------------------------------------------------------------
-@pytest.mark.parametrize("inputs, width", [("T", 2), (("Fd",), 5), (("T", "Fd"), 7), (("Fd", "T"), 7)],
-                         ids=["T", "Fd", "T+Fd", "Fd+T"])
+@pytest.mark.parametrize(
+    "inputs, width",
+    [("T", 2), (("Fd",), 5), (("T", "Fd"), 7), (("Fd", "T"), 7)],
+    ids=["T", "Fd", "T+Fd", "Fd+T"],
+)
 def test_state_space_export(upright, inputs, width):
     """StateSpace of the right shapes, the right columns, and the poles of A."""
     cor = upright[0]
     ss = cor.state_space(inputs)
     assert isinstance(ss, scipy.signal.StateSpace)
-    assert (ss.A.shape, ss.B.shape, ss.C.shape, ss.D.shape) == ((4, 4), (4, width), (10, 4),
-                                                                 (10, width))
+    assert (ss.A.shape, ss.B.shape, ss.C.shape, ss.D.shape) == ((4, 4), (4, width), (10, 4), (10, width))
     groups = (inputs,) if isinstance(inputs, str) else inputs
     cols = {"T": (cor.B, cor.D), "Fd": (cor.N, cor.Nout)}
     np.testing.assert_array_equal(ss.B, np.hstack([cols[g][0] for g in groups]))
@@ -414,14 +479,12 @@ def test_state_space_export(upright, inputs, width):
     # scipy's ss.poles goes through zpk, which is SISO-only; the poles are the eigenvalues of ss.A.
     # Equal to eig(A) up to the eigen-solver's rounding (~1e-15 relative).
     poles = np.linalg.eigvals(ss.A)
-    np.testing.assert_allclose(np.sort_complex(poles), np.sort_complex(np.linalg.eigvals(cor.A)),
-                               rtol=1e-12)
+    np.testing.assert_allclose(np.sort_complex(poles), np.sort_complex(np.linalg.eigvals(cor.A)), rtol=1e-12)
     # without feedback the upright robot is an inverted pendulum: the poles are +-sqrt of the two
     # (positive) eigenvalues of M^-1 K, two of them in the right half plane (~ +3 and +8 1/s)
     assert np.sum(poles.real > 1.0) == 2
     rates = np.sqrt(np.linalg.eigvals(cor.A[2:, :2]).real)
-    np.testing.assert_allclose(np.sort(poles.real), np.sort(np.concatenate([rates, -rates])),
-                               rtol=1e-10)
+    np.testing.assert_allclose(np.sort(poles.real), np.sort(np.concatenate([rates, -rates])), rtol=1e-10)
 
 
 def test_state_space_output_selection_and_errors(upright):
@@ -450,10 +513,12 @@ def test_batched_evaluation_matches_one_at_a_time(upright):
     assert f.shape == (3, 5, 4) and y.shape == (3, 5, 10)
     # the affine map, one sample: equal up to matmul rounding
     i, j = 2, 4
-    np.testing.assert_allclose(f[i, j], lit.A @ x[i, 0] + lit.B @ u[j, :2] + lit.N @ u[j, 2:] + lit.H,
-                               rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(y[i, j], lit.C @ x[i, 0] + lit.D @ u[j, :2] + lit.Nout @ u[j, 2:]
-                               + lit.Hout, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(
+        f[i, j], lit.A @ x[i, 0] + lit.B @ u[j, :2] + lit.N @ u[j, 2:] + lit.H, rtol=1e-12, atol=1e-12
+    )
+    np.testing.assert_allclose(
+        y[i, j], lit.C @ x[i, 0] + lit.D @ u[j, :2] + lit.Nout @ u[j, 2:] + lit.Hout, rtol=1e-12, atol=1e-9
+    )
     with pytest.raises(ValueError, match="x: expected shape"):
         lit.derivatives(np.zeros(3), np.zeros(7))
 
@@ -462,11 +527,23 @@ def test_linear_model_validates_and_is_read_only(upright):
     """Shapes are checked on construction; the stored arrays cannot be written."""
     cor = upright[0]
     with pytest.raises(ValueError, match=r"A: expected shape \(4, 4\)"):
-        linear.LinearModel(np.zeros((3, 3)), cor.B, cor.N, cor.H, cor.C, cor.D, cor.Nout, cor.Hout,
-                           cor.x0, cor.u0, "corrected")
+        linear.LinearModel(
+            np.zeros((3, 3)),
+            cor.B,
+            cor.N,
+            cor.H,
+            cor.C,
+            cor.D,
+            cor.Nout,
+            cor.Hout,
+            cor.x0,
+            cor.u0,
+            "corrected",
+        )
     with pytest.raises(ValueError, match="variant"):
-        linear.LinearModel(cor.A, cor.B, cor.N, cor.H, cor.C, cor.D, cor.Nout, cor.Hout,
-                           cor.x0, cor.u0, "guessed")
+        linear.LinearModel(
+            cor.A, cor.B, cor.N, cor.H, cor.C, cor.D, cor.Nout, cor.Hout, cor.x0, cor.u0, "guessed"
+        )
     with pytest.raises(ValueError, match="read-only"):
         cor.A[0, 0] = 1.0
     assert cor.Bu.shape == (4, 7) and cor.Du.shape == (10, 7)

@@ -1,7 +1,7 @@
-"""Tests of ``models/posturob2.xml`` and :mod:`posturob_mj.model`.
+"""Tests of ``models/posturob2.xml`` and :mod:`posturob_mj.physics.mjcf`.
 
-The MuJoCo model is checked against :class:`~posturob_mj.parameters.Parameters` (every number written),
-against :mod:`posturob_mj.analytic` (mass matrix, bias forces, platform coupling, accelerations, sensor
+The MuJoCo model is checked against :class:`~posturob_mj.physics.parameters.Parameters` (every number written),
+against :mod:`posturob_mj.physics.analytic` (mass matrix, bias forces, platform coupling, accelerations, sensor
 readings) and for its own health (compiles, runs under random control without MuJoCo warnings, every
 element named, deterministic). The sign of each sensor used by the 10 outputs is fixed here.
 """
@@ -15,12 +15,28 @@ import mujoco
 import numpy as np
 import pytest
 
-from posturob_mj import analytic
-from posturob_mj.model import (
-    ACTUATOR_NAMES, BODY_NAMES, FOOT_JOINT_NAMES, FOOT_MODES, GEOM_NAMES, JOINT_NAMES, MODEL_XML,
-    PAIR_NAMES, PLATFORM_DRIVE_HZ, PLATFORM_KP, PLATFORM_KV, SENSOR_NAMES, SITE_NAMES, ModelIndex,
-    build_model, build_spec, platform_ctrl, xml_path)
-from posturob_mj.parameters import Parameters
+from posturob_mj.physics import analytic
+from posturob_mj.physics.mjcf import (
+    ACTUATOR_NAMES,
+    BODY_NAMES,
+    FOOT_JOINT_NAMES,
+    FOOT_MODES,
+    GEOM_NAMES,
+    JOINT_NAMES,
+    MODEL_XML,
+    PAIR_NAMES,
+    PLATFORM_DRIVE_HZ,
+    PLATFORM_KP,
+    PLATFORM_KV,
+    SENSOR_NAMES,
+    SITE_NAMES,
+    ModelIndex,
+    build_model,
+    build_spec,
+    platform_ctrl,
+    xml_path,
+)
+from posturob_mj.physics.parameters import Parameters
 
 DEG = math.pi / 180.0
 
@@ -29,8 +45,27 @@ DEG = math.pi / 180.0
 PARAMS = {
     "document": Parameters(),
     "perturbed": dataclasses.replace(
-        Parameters(), m1=5.0, m2=27.0, m3=31.0, I1=0.2, I2=2.3, I3=0.9, L1=0.11, L2=1.05, Lv=0.62,
-        Le=0.33, w1=-0.015, h1=0.03, w2=0.035, h2=0.52, w3=-0.04, h3=0.41, g=9.7, Df=0.19, Db=0.07),
+        Parameters(),
+        m1=5.0,
+        m2=27.0,
+        m3=31.0,
+        I1=0.2,
+        I2=2.3,
+        I3=0.9,
+        L1=0.11,
+        L2=1.05,
+        Lv=0.62,
+        Le=0.33,
+        w1=-0.015,
+        h1=0.03,
+        w2=0.035,
+        h2=0.52,
+        w3=-0.04,
+        h3=0.41,
+        g=9.7,
+        Df=0.19,
+        Db=0.07,
+    ),
 }
 
 # Quantities copied from Parameters into the compiled model (a double is stored as given, or after one
@@ -81,18 +116,29 @@ def random_state(rng, ix, d):
 
 def analytic_xu(ix, d, Tl=0.0, Tt=0.0, Fe=0.0):
     """The analytic model's state and input for the rigid-mode MuJoCo state in ``d`` (after mj_forward)."""
-    x = np.array([d.qpos[ix.qpos["ankle"]], d.qpos[ix.qpos["hip"]],
-                  d.qvel[ix.qvel["ankle"]], d.qvel[ix.qvel["hip"]]])
-    u = np.array([Tl, Tt, d.qacc[ix.qvel["platform_x"]], d.qpos[ix.qpos["platform_tilt"]],
-                  d.qvel[ix.qvel["platform_tilt"]], d.qacc[ix.qvel["platform_tilt"]], Fe])
+    x = np.array(
+        [d.qpos[ix.qpos["ankle"]], d.qpos[ix.qpos["hip"]], d.qvel[ix.qvel["ankle"]], d.qvel[ix.qvel["hip"]]]
+    )
+    u = np.array(
+        [
+            Tl,
+            Tt,
+            d.qacc[ix.qvel["platform_x"]],
+            d.qpos[ix.qpos["platform_tilt"]],
+            d.qvel[ix.qvel["platform_tilt"]],
+            d.qacc[ix.qvel["platform_tilt"]],
+            Fe,
+        ]
+    )
     return x, u
 
 
 def hold_upright(m, d, ix, theta1):
     """Joint torques: gravity/Coriolis compensation plus a stiff PD holding the leg vertical, torso on it."""
     qa, qh, va, vh = ix.qpos["ankle"], ix.qpos["hip"], ix.qvel["ankle"], ix.qvel["hip"]
-    d.ctrl[ix.actuator["ankle_torque"]] = (d.qfrc_bias[va] - 5000.0 * (d.qpos[qa] + theta1)
-                                           - 500.0 * d.qvel[va])
+    d.ctrl[ix.actuator["ankle_torque"]] = (
+        d.qfrc_bias[va] - 5000.0 * (d.qpos[qa] + theta1) - 500.0 * d.qvel[va]
+    )
     d.ctrl[ix.actuator["hip_torque"]] = d.qfrc_bias[vh] - 5000.0 * d.qpos[qh] - 500.0 * d.qvel[vh]
 
 
@@ -106,8 +152,18 @@ def test_xml_compiles_as_is_and_equals_the_default_build():
     """The file alone is the contact mode with Parameters(): build_spec changes no number of it."""
     raw = mujoco.MjModel.from_xml_path(str(MODEL_XML))
     built = build_model(Parameters(), foot="contact")
-    for field in ("body_mass", "body_ipos", "body_inertia", "body_pos", "geom_pos", "geom_size",
-                  "site_pos", "site_size", "dof_armature", "opt.gravity"):
+    for field in (
+        "body_mass",
+        "body_ipos",
+        "body_inertia",
+        "body_pos",
+        "geom_pos",
+        "geom_size",
+        "site_pos",
+        "site_size",
+        "dof_armature",
+        "opt.gravity",
+    ):
         a = raw.opt.gravity if field == "opt.gravity" else getattr(raw, field)
         b = built.opt.gravity if field == "opt.gravity" else getattr(built, field)
         np.testing.assert_allclose(a, b, rtol=0, atol=COPY_TOL, err_msg=field)
@@ -136,7 +192,7 @@ def test_foot_modes(foot_mode, nq):
     assert m.npair == (2 if foot_mode == "contact" else 0)
     joints = [m.joint(i).name for i in range(m.njnt)]
     expected = [n for n in JOINT_NAMES if foot_mode == "contact" or n not in FOOT_JOINT_NAMES]
-    assert joints == expected                          # and in this (qpos) order
+    assert joints == expected  # and in this (qpos) order
     assert list(ix.qpos.values()) == list(range(nq))
     # The keyframe follows the joints: all zeros, with the right length.
     np.testing.assert_array_equal(m.key_qpos, np.zeros((1, nq)))
@@ -147,16 +203,21 @@ def test_every_element_is_named(foot):
     camera has a unique name, and the names this package relies on exist."""
     m = build_model(foot=foot)
     kinds = {
-        "body": (m.nbody, mujoco.mjtObj.mjOBJ_BODY), "joint": (m.njnt, mujoco.mjtObj.mjOBJ_JOINT),
-        "geom": (m.ngeom, mujoco.mjtObj.mjOBJ_GEOM), "site": (m.nsite, mujoco.mjtObj.mjOBJ_SITE),
+        "body": (m.nbody, mujoco.mjtObj.mjOBJ_BODY),
+        "joint": (m.njnt, mujoco.mjtObj.mjOBJ_JOINT),
+        "geom": (m.ngeom, mujoco.mjtObj.mjOBJ_GEOM),
+        "site": (m.nsite, mujoco.mjtObj.mjOBJ_SITE),
         "actuator": (m.nu, mujoco.mjtObj.mjOBJ_ACTUATOR),
-        "sensor": (m.nsensor, mujoco.mjtObj.mjOBJ_SENSOR), "pair": (m.npair, mujoco.mjtObj.mjOBJ_PAIR),
-        "key": (m.nkey, mujoco.mjtObj.mjOBJ_KEY), "material": (m.nmat, mujoco.mjtObj.mjOBJ_MATERIAL),
-        "light": (m.nlight, mujoco.mjtObj.mjOBJ_LIGHT), "camera": (m.ncam, mujoco.mjtObj.mjOBJ_CAMERA),
+        "sensor": (m.nsensor, mujoco.mjtObj.mjOBJ_SENSOR),
+        "pair": (m.npair, mujoco.mjtObj.mjOBJ_PAIR),
+        "key": (m.nkey, mujoco.mjtObj.mjOBJ_KEY),
+        "material": (m.nmat, mujoco.mjtObj.mjOBJ_MATERIAL),
+        "light": (m.nlight, mujoco.mjtObj.mjOBJ_LIGHT),
+        "camera": (m.ncam, mujoco.mjtObj.mjOBJ_CAMERA),
     }
     names = {}
     for kind, (n, obj) in kinds.items():
-        first = 1 if kind == "body" else 0             # body 0 is the world
+        first = 1 if kind == "body" else 0  # body 0 is the world
         names[kind] = [mujoco.mj_id2name(m, obj, i) for i in range(first, n)]
         assert all(names[kind]), f"unnamed {kind}"
         assert len(set(names[kind])) == len(names[kind]), f"duplicate {kind} names"
@@ -176,9 +237,11 @@ def test_masses_inertias_and_centres_of_mass(params, foot):
     """Masses, inertias about y and centres of mass (in the body frames) are Parameters' exactly."""
     m = build_model(params, foot=foot)
     p = params
-    expected = {"foot": (p.m1, p.I1, (p.w1, 0.0, -(p.L1 - p.h1))),
-                "leg": (p.m2, p.I2, (p.w2, 0.0, p.h2)),
-                "torso": (p.m3, p.I3, (p.w3, 0.0, p.h3))}
+    expected = {
+        "foot": (p.m1, p.I1, (p.w1, 0.0, -(p.L1 - p.h1))),
+        "leg": (p.m2, p.I2, (p.w2, 0.0, p.h2)),
+        "torso": (p.m3, p.I3, (p.w3, 0.0, p.h3)),
+    }
     for name, (mass, inertia, com) in expected.items():
         b = body_id(m, name)
         assert abs(m.body_mass[b] - mass) <= COPY_TOL, name
@@ -196,11 +259,17 @@ def test_geometry(params, foot):
     m = build_model(params, foot=foot)
     ix = ModelIndex.from_model(m)
     d = mujoco.MjData(m)
-    mujoco.mj_forward(m, d)                           # upright, everything at 0
+    mujoco.mj_forward(m, d)  # upright, everything at 0
     p = params
     np.testing.assert_allclose(m.body_pos[body_id(m, "torso")], [0, 0, p.L2], rtol=0, atol=COPY_TOL)
-    sites = {"imu": (0, 0, p.L2 + p.Lv), "push": (0, 0, p.L2 + p.Le), "toe": (p.Df, 0, -p.L1),
-             "heel": (-p.Db, 0, -p.L1), "ankle_site": (0, 0, 0), "sole": (0, 0, -p.L1)}
+    sites = {
+        "imu": (0, 0, p.L2 + p.Lv),
+        "push": (0, 0, p.L2 + p.Le),
+        "toe": (p.Df, 0, -p.L1),
+        "heel": (-p.Db, 0, -p.L1),
+        "ankle_site": (0, 0, 0),
+        "sole": (0, 0, -p.L1),
+    }
     for name, pos in sites.items():
         np.testing.assert_allclose(d.site_xpos[ix.site[name]], pos, rtol=0, atol=COPY_TOL, err_msg=name)
     # Lowest points of the contact spheres exactly at (Df, -L1), (-Db, -L1): on the platform top.
@@ -231,8 +300,10 @@ def test_platform_drive_gains(foot):
     ix = ModelIndex.from_model(m)
     plate = body_id(m, "platform")
     r2 = m.body_ipos[plate, 0] ** 2 + m.body_ipos[plate, 2] ** 2
-    inertia = {"platform_x": m.body_mass[plate],
-               "platform_tilt": m.body_inertia[plate, 1] + m.body_mass[plate] * r2}
+    inertia = {
+        "platform_x": m.body_mass[plate],
+        "platform_tilt": m.body_inertia[plate, 1] + m.body_mass[plate] * r2,
+    }
     # A critically damped servo of bandwidth PLATFORM_DRIVE_HZ: kp = (2 pi f)^2, kv = 2 (2 pi f).
     omega = 2 * math.pi * PLATFORM_DRIVE_HZ
     assert PLATFORM_KP == pytest.approx(omega**2, rel=1e-15)
@@ -241,8 +312,9 @@ def test_platform_drive_gains(foot):
         a = ix.actuator[f"{joint}_drive"]
         A = m.dof_armature[ix.qvel[joint]] + plate_inertia
         assert m.actuator_gainprm[a, 0] == pytest.approx(A, rel=1e-15)
-        np.testing.assert_allclose(m.actuator_biasprm[a, :3], [0, -A * PLATFORM_KP, -A * PLATFORM_KV],
-                                   rtol=1e-15)
+        np.testing.assert_allclose(
+            m.actuator_biasprm[a, :3], [0, -A * PLATFORM_KP, -A * PLATFORM_KV], rtol=1e-15
+        )
         assert not m.actuator_ctrllimited[a]
     for name in ("ankle_torque", "hip_torque"):
         assert not m.actuator_ctrllimited[ix.actuator[name]]
@@ -259,16 +331,20 @@ def test_mass_matrix_bias_and_platform_coupling(rigid):
     for _ in range(20):
         random_state(rng, ix, d)
         mujoco.mj_forward(m, d)
-        mujoco.mj_fullM(m, d, M)                       # MuJoCo 4: mj_fullM(m, d, dst)
+        mujoco.mj_fullM(m, d, M)  # MuJoCo 4: mj_fullM(m, d, dst)
         th1, th2, th3 = (d.qpos[ix.qpos[n]] for n in ("platform_tilt", "ankle", "hip"))
         th1d, th2d, th3d = (d.qvel[ix.qvel[n]] for n in ("platform_tilt", "ankle", "hip"))
         alpha, beta = th1 + th2, th1 + th2 + th3
         assert rel_err(M[np.ix_([a, h], [a, h])], analytic.mass_matrix(p, th3)) <= DYN_RTOL
-        bias = (analytic.velocity_terms(p, th3, th1d + th2d, th3d)
-                + analytic.gravity_terms(p, alpha, beta))
+        bias = analytic.velocity_terms(p, th3, th1d + th2d, th3d) + analytic.gravity_terms(p, alpha, beta)
         assert rel_err(d.qfrc_bias[[a, h]], bias) <= DYN_RTOL
-        P = np.stack([analytic.platform_terms(p, alpha, beta, th3, 1.0, 0.0),
-                      analytic.platform_terms(p, alpha, beta, th3, 0.0, 1.0)], -1)
+        P = np.stack(
+            [
+                analytic.platform_terms(p, alpha, beta, th3, 1.0, 0.0),
+                analytic.platform_terms(p, alpha, beta, th3, 0.0, 1.0),
+            ],
+            -1,
+        )
         assert rel_err(M[np.ix_([a, h], [px, pt])], P) <= DYN_RTOL
 
 
@@ -280,13 +356,13 @@ def test_accelerations_and_sensors_match_analytic(rigid):
     rng = np.random.default_rng(2)
     torso = ix.body["torso"]
     for _ in range(10):
-        mujoco.mj_resetData(m, d)                     # clears xfrc_applied too
+        mujoco.mj_resetData(m, d)  # clears xfrc_applied too
         random_state(rng, ix, d)
         Tl, Tt, Fe = rng.uniform(-50, 50, 3)
         d.ctrl[ix.actuator["ankle_torque"]], d.ctrl[ix.actuator["hip_torque"]] = Tl, Tt
         d.ctrl[ix.actuator["platform_x_drive"]] = platform_ctrl(*rng.uniform(-1, 1, 3))
         d.ctrl[ix.actuator["platform_tilt_drive"]] = platform_ctrl(*rng.uniform(-1, 1, 3))
-        mujoco.mj_forward(m, d)                       # positions for the push's moment arm
+        mujoco.mj_forward(m, d)  # positions for the push's moment arm
         # Fe horizontal (world x) at the push site, as a body wrench at the torso's COM: xfrc_applied is
         # the external force that mj_rnePostConstraint (hence foot_force) sees, see the next test.
         r = d.site_xpos[ix.site["push"]] - d.xipos[torso]
@@ -295,10 +371,10 @@ def test_accelerations_and_sensors_match_analytic(rigid):
         x, u = analytic_xu(ix, d, Tl, Tt, Fe)
         qdd = analytic.accelerations(p, x, u)
         assert rel_err(d.qacc[[ix.qvel["ankle"], ix.qvel["hip"]]], qdd) <= DYN_RTOL
-        y = analytic.outputs(p, x, u)                  # [.., omega, ax, ay, Fs, Ff, Fb]
+        y = analytic.outputs(p, x, u)  # [.., omega, ax, ay, Fs, Ff, Fb]
         gyro, acc = ix.read(d, "gyro"), ix.read(d, "accelerometer")
         assert rel_err([gyro[1], acc[0], acc[2]], y[4:7]) <= DYN_RTOL
-        assert abs(gyro[0]) + abs(gyro[2]) + abs(acc[1]) <= 1e-12     # planar: nothing out of plane
+        assert abs(gyro[0]) + abs(gyro[2]) + abs(acc[1]) <= 1e-12  # planar: nothing out of plane
         f, tau = ix.read(d, "foot_force"), ix.read(d, "foot_torque")
         Fs, Ff, Fb = y[7:10]
         assert rel_err([-f[0], f[2], tau[1]], [Fs, Ff + Fb, p.Db * Fb - p.Df * Ff]) <= DYN_RTOL
@@ -316,8 +392,14 @@ def test_foot_force_misses_actuator_and_qfrc_pushes(rigid):
     p, _, _, _ = rigid
     spec = build_spec(p, foot="rigid")
     spec.worldbody.add_site(name="world_ref", pos=[0, 0, 0])
-    spec.add_actuator(name="push_force", target="push", trntype=mujoco.mjtTrn.mjTRN_SITE,
-                      refsite="world_ref", gear=[1, 0, 0, 0, 0, 0], ctrllimited=False)
+    spec.add_actuator(
+        name="push_force",
+        target="push",
+        trntype=mujoco.mjtTrn.mjTRN_SITE,
+        refsite="world_ref",
+        gear=[1, 0, 0, 0, 0, 0],
+        ctrllimited=False,
+    )
     m = spec.compile()
     ix = ModelIndex.from_model(m)
     d = mujoco.MjData(m)
@@ -330,10 +412,10 @@ def test_foot_force_misses_actuator_and_qfrc_pushes(rigid):
     assert rel_err(d.qacc[[ix.qvel["ankle"], ix.qvel["hip"]]], analytic.accelerations(p, x, u)) <= DYN_RTOL
     Fs, Ff, Fb = analytic.foot_forces(p, x, u)
     f, tau = ix.read(d, "foot_force"), ix.read(d, "foot_torque")
-    R = d.site_xmat[ix.site["sole"]].reshape(3, 3)    # sole frame -> world
+    R = d.site_xmat[ix.site["sole"]].reshape(3, 3)  # sole frame -> world
     push = np.array([Fe, 0.0, 0.0])
     arm = d.site_xpos[ix.site["push"]] - d.site_xpos[ix.site["sole"]]
-    assert abs(-f[0] - Fs) > 0.5 * Fe * abs(math.cos(u[3]))      # raw: off by the push
+    assert abs(-f[0] - Fs) > 0.5 * Fe * abs(math.cos(u[3]))  # raw: off by the push
     f = f - R.T @ push
     tau = tau - R.T @ np.cross(arm, push)
     assert rel_err([-f[0], f[2], tau[1]], [Fs, Ff + Fb, p.Db * Fb - p.Df * Ff]) <= DYN_RTOL
@@ -344,15 +426,16 @@ def test_upright_still_readings(rigid):
     p, m, d, ix = rigid
     mujoco.mj_resetDataKeyframe(m, d, 0)
     mujoco.mj_forward(m, d)
-    hold_upright(m, d, ix, 0.0)                        # torques = gravity: nothing accelerates
+    hold_upright(m, d, ix, 0.0)  # torques = gravity: nothing accelerates
     mujoco.mj_forward(m, d)
     # Only the platform moves, by its reaction / A (measured 2e-7 rad/s^2), and the ankle cancels it (the
     # leg keeps still in space): accelerometer error measured 1e-16 m/s^2, force error 2e-7 N. The bounds
     # 1e-6 m/s^2 and 1e-6 W leave room for other parameters while catching any physical error (>= 1e-3).
     np.testing.assert_allclose(ix.read(d, "accelerometer"), [0, 0, p.g], atol=1e-6)
     np.testing.assert_allclose(ix.read(d, "gyro"), 0, atol=1e-12)
-    np.testing.assert_allclose(ix.read(d, "foot_force"), [0, 0, p.mass_total * p.g],
-                               atol=1e-6 * p.mass_total * p.g)
+    np.testing.assert_allclose(
+        ix.read(d, "foot_force"), [0, 0, p.mass_total * p.g], atol=1e-6 * p.mass_total * p.g
+    )
 
 
 @pytest.mark.parametrize("tilt_deg", [-3.0, 5.0], ids=["toes-up", "toes-down"])
@@ -372,8 +455,9 @@ def test_tilted_platform_readings(rigid, tilt_deg):
     mujoco.mj_forward(m, d)
     W = p.mass_total * p.g
     # Same budget as upright (measured: accelerometer 4e-15 m/s^2, force 6.5e-7 N at 5 deg).
-    np.testing.assert_allclose(ix.read(d, "accelerometer"), [-p.g * math.sin(th1), 0, p.g * math.cos(th1)],
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        ix.read(d, "accelerometer"), [-p.g * math.sin(th1), 0, p.g * math.cos(th1)], atol=1e-6
+    )
     f = ix.read(d, "foot_force")
     np.testing.assert_allclose([-f[0], f[2]], [W * math.sin(th1), W * math.cos(th1)], atol=1e-6 * W)
 
@@ -418,7 +502,7 @@ def test_platform_tilt_follows_sine(sample):
     err = []
     while d.time < 3.0:
         d.ctrl[ix.actuator["platform_tilt_drive"]] = platform_ctrl(*cmd(d.time + shift))
-        hold_upright(m, d, ix, d.qpos[qt])             # a loaded platform: the robot stands on it
+        hold_upright(m, d, ix, d.qpos[qt])  # a loaded platform: the robot stands on it
         mujoco.mj_step(m, d)
         err.append(d.qpos[qt] - cmd(d.time)[0])
     err = np.abs(err)
@@ -468,7 +552,7 @@ def test_contact_foot_forces(tilt_deg):
     th1 = tilt_deg * DEG
     mujoco.mj_resetDataKeyframe(m, d, 0)
     d.qpos[ix.qpos["platform_tilt"]] = th1
-    d.qpos[ix.qpos["ankle"]] = -th1                   # leg vertical from the start
+    d.qpos[ix.qpos["ankle"]] = -th1  # leg vertical from the start
     d.ctrl[ix.actuator["platform_tilt_drive"]] = platform_ctrl(th1, 0.0, 0.0)
     mujoco.mj_forward(m, d)
     while d.time < 3.0:
@@ -479,18 +563,18 @@ def test_contact_foot_forces(tilt_deg):
     assert np.all(d.warning.number == 0)
     W = p.mass_total * p.g
     c = ix.read(d, "foot_contact")
-    assert c[0] == 2                                  # found: both spheres in contact
+    assert c[0] == 2  # found: both spheres in contact
     F = c[1:4]
     Fs = -(F[0] * math.cos(th1) - F[2] * math.sin(th1))
     N = F[0] * math.sin(th1) + F[2] * math.cos(th1)
     assert abs(Fs - W * math.sin(th1)) <= 0.1
     assert abs(N - W * math.cos(th1)) <= 0.1
     Ff, Fb = ix.read(d, "toe_touch")[0], ix.read(d, "heel_touch")[0]
-    assert abs(Ff + Fb - N) <= 1e-6 * W               # the same normal forces, summed two ways
+    assert abs(Ff + Fb - N) <= 1e-6 * W  # the same normal forces, summed two ways
     # Static split about the ankle: the COM's distance along the sole (x_c) and the shear's moment Fs L1.
     com = analytic.centre_of_mass(p, [-th1, 0.0], th1)
-    xc = com[0] * math.cos(th1) - com[1] * math.sin(th1)      # along the platform, from the ankle
-    zc = com[0] * math.sin(th1) + com[1] * math.cos(th1)      # normal to it, above the ankle
+    xc = com[0] * math.cos(th1) - com[1] * math.sin(th1)  # along the platform, from the ankle
+    zc = com[0] * math.sin(th1) + com[1] * math.cos(th1)  # normal to it, above the ankle
     # Moments about the ankle of the weight (N, Fs components at the COM) and of Ff, Fb, Fs at the sole.
     Fb_static = (N * (p.Df - xc) - W * math.sin(th1) * (zc + p.L1)) / (p.Df + p.Db)
     assert abs(Fb - Fb_static) <= 0.5
@@ -561,9 +645,9 @@ def test_model_index(foot):
         assert s.start == adr
         adr = s.stop
     assert adr == m.nsensordata
-    assert ix.sensor["foot_contact"][1] == 10        # found, force(3), torque(3), pos(3)
+    assert ix.sensor["foot_contact"][1] == 10  # found, force(3), torque(3), pos(3)
     assert ix.actuator == {n: i for i, n in enumerate(ACTUATOR_NAMES)}
     with pytest.raises(TypeError):
-        ix.qpos["ankle"] = 0                           # read-only mapping
+        ix.qpos["ankle"] = 0  # read-only mapping
     with pytest.raises(dataclasses.FrozenInstanceError):
         ix.foot = "other"

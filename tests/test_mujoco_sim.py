@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from posturob_mj import analytic
-from posturob_mj.analytic_sim import simulate as analytic_simulate
-from posturob_mj.controllers import JointPD
-from posturob_mj.disturbance import Disturbance
-from posturob_mj.mujoco_sim import SENSOR_MAP, Engine, simulate
-from posturob_mj.stimuli import PulseTrain, Ramp, Sine
-from posturob_mj.trajectory import SIGNALS
+from posturob_mj.control.controllers import JointPD
+from posturob_mj.physics import analytic
+from posturob_mj.simulation.analytic_engine import simulate as analytic_simulate
+from posturob_mj.simulation.mujoco_engine import SENSOR_MAP, Engine, simulate
+from posturob_mj.simulation.trajectory import SIGNALS
+from posturob_mj.stimuli.disturbance import Disturbance
+from posturob_mj.stimuli.waveforms import PulseTrain, Ramp, Sine
 
 TILT = Disturbance(tilt=Sine(amplitude=math.radians(1.0), freq_hz=0.5, fade_s=0.5))
 
@@ -43,7 +43,7 @@ def test_rollout_and_python_loop_give_identical_runs():
         return loop(ctrl, np.zeros((len(ctrl), 2)), np.zeros(len(ctrl)), None, None)
 
     chunked = Engine(foot="contact", inside=JointPD())
-    chunked.ROLLOUT_CHUNK = 37             # many chunks, one of them short
+    chunked.ROLLOUT_CHUNK = 37  # many chunks, one of them short
     seen = []
     c = chunked.run(TILT, duration_s=0.5, progress=seen.append)
     eng._rollout = no_rollout
@@ -51,7 +51,7 @@ def test_rollout_and_python_loop_give_identical_runs():
     assert np.array_equal(a.state, b.state) and np.array_equal(a.outputs, b.outputs)
     assert np.array_equal(a.platform, b.platform)
     assert np.array_equal(a.outputs, c.outputs) and np.array_equal(a.foot, c.foot)
-    assert seen[-1] == 1.0 and len(seen) == 14       # progress told after each chunk
+    assert seen[-1] == 1.0 and len(seen) == 14  # progress told after each chunk
 
 
 def test_runs_are_deterministic():
@@ -66,10 +66,11 @@ def test_python_controller_matches_analytic_engine():
     # states agree to 1e-6 rad, as for the controller inside MuJoCo (tests/test_crosscheck.py).
     ctrl = JointPD(sensory_delay_s=0.002, motor_delay_s=0.003)
     tm = simulate(disturbance=TILT, controller=ctrl, duration_s=3.0, foot="rigid")
-    from posturob_mj.crosscheck import analytic_run_of
+    from posturob_mj.simulation.crosscheck import analytic_run_of
+
     ta = analytic_run_of(tm, TILT, ctrl)
     assert np.abs(ta.state[:, :2] - tm.state[:, :2]).max() < 1e-6
-    assert np.abs(ta.inputs[:, :2] - tm.inputs[:, :2]).max() < 1e-3   # N m, from 1e-6 rad x kp 800
+    assert np.abs(ta.inputs[:, :2] - tm.inputs[:, :2]).max() < 1e-3  # N m, from 1e-6 rad x kp 800
 
 
 def test_gravity_compensation_inside_mujoco_equals_analytic_law():
@@ -79,7 +80,7 @@ def test_gravity_compensation_inside_mujoco_equals_analytic_law():
     tr = simulate(disturbance=TILT, controller=ctrl, duration_s=2.0, foot="rigid")
     ctrl.reset(tr.params, tr.dt)
     law = ctrl.continuous_torques(tr.state, tr.platform[:, 3])
-    assert np.abs(law - tr.inputs[:, :2]).max() < 1e-9   # N m: the same formula, rounding only
+    assert np.abs(law - tr.inputs[:, :2]).max() < 1e-9  # N m: the same formula, rounding only
 
 
 def test_standing_foot_does_not_creep_under_static_tilt():
@@ -115,10 +116,10 @@ def test_strong_push_lifts_the_heel_in_contact_mode_only():
     push = Disturbance(push=PulseTrain(amplitude_N=50.0, t0=0.5, period_s=3.0, duration_s=2.0, count=1))
     rigid = simulate(disturbance=push, controller=JointPD(), duration_s=1.8, foot="rigid")
     contact = simulate(disturbance=push, controller=JointPD(), duration_s=1.8, foot="contact")
-    assert rigid.signal("Fb").min() < -10.0                  # N: a pull no floor can give
-    assert contact.signal("Fb").min() >= 0.0                  # touch sensors never pull
-    assert not contact.contact[:, 1].all() and contact.contact[:, 0].all()   # heel off, toe down
-    assert contact.foot[-1, 2] > 0.01                        # rad: the foot pitches onto its toe
+    assert rigid.signal("Fb").min() < -10.0  # N: a pull no floor can give
+    assert contact.signal("Fb").min() >= 0.0  # touch sensors never pull
+    assert not contact.contact[:, 1].all() and contact.contact[:, 0].all()  # heel off, toe down
+    assert contact.foot[-1, 2] > 0.01  # rad: the foot pitches onto its toe
 
 
 def test_unknown_foot_mode_and_bad_duration():
@@ -135,7 +136,8 @@ def test_unknown_foot_mode_and_bad_duration():
 def test_analytic_engine_diverging_state_is_an_error():
     # A NaN is never silent: an absurd push makes the analytic state blow up and the engine raises with
     # the time it happened.
-    from posturob_mj.trajectory import DivergenceError
+    from posturob_mj.simulation.trajectory import DivergenceError
+
     wild = Disturbance(push=PulseTrain(amplitude_N=1e12, t0=0.0, period_s=1.0, duration_s=0.5, count=1))
     with pytest.raises(DivergenceError, match="diverged at t ="):
         analytic_simulate(disturbance=wild, duration_s=1.0)
@@ -144,7 +146,8 @@ def test_analytic_engine_diverging_state_is_an_error():
 def test_mujoco_resetting_a_bad_state_is_an_error():
     # MuJoCo answers a NaN or huge acceleration by resetting the state and carrying on (with a warning):
     # the engine turns that into a DivergenceError instead of a record that silently restarts.
-    from posturob_mj.trajectory import DivergenceError
+    from posturob_mj.simulation.trajectory import DivergenceError
+
     absurd = Disturbance(push=PulseTrain(amplitude_N=1e30, t0=0.0, period_s=1.0, duration_s=0.2, count=1))
     with pytest.raises(DivergenceError, match="diverged at t ="):
         simulate(disturbance=absurd, controller=JointPD(), duration_s=0.3, foot="rigid")
@@ -153,6 +156,8 @@ def test_mujoco_resetting_a_bad_state_is_an_error():
 def test_divergence_error_pickles():
     # Sweeps send errors across processes.
     import pickle
-    from posturob_mj.trajectory import DivergenceError
+
+    from posturob_mj.simulation.trajectory import DivergenceError
+
     err = pickle.loads(pickle.dumps(DivergenceError(1.25, "detail")))
     assert err.time == 1.25 and "1.2500 s (detail)" in str(err)

@@ -1,4 +1,4 @@
-"""The linearized closed loop's FRF (posturob_mj.prediction) against simulated runs of the analytic model.
+"""The linearized closed loop's FRF (posturob_mj.analysis.prediction) against simulated runs of the analytic model.
 
 At a small stimulus (0.5 deg peak to peak) the simulated FRF and the prediction must agree: the robot
 is then linear to second order in the stimulus. The controllers cover the three ways a law is
@@ -15,10 +15,15 @@ import math
 import numpy as np
 import pytest
 
-from posturob_mj import analysis, analytic, analytic_sim, controllers, prediction, stimuli
-from posturob_mj.controllers import Controller
-from posturob_mj.disturbance import Disturbance
-from posturob_mj.parameters import Parameters
+from posturob_mj.analysis import prediction
+from posturob_mj.analysis import report as analysis
+from posturob_mj.control import controllers
+from posturob_mj.control.controllers import Controller
+from posturob_mj.physics import analytic
+from posturob_mj.physics.parameters import Parameters
+from posturob_mj.simulation import analytic_engine as analytic_sim
+from posturob_mj.stimuli import waveforms as stimuli
+from posturob_mj.stimuli.disturbance import Disturbance
 
 PARAMS = Parameters()
 DT = 1e-3
@@ -29,8 +34,9 @@ AMPLITUDE_RAD = math.radians(0.5)
 CONTROLLERS = {
     "joint_pd_continuous": lambda: controllers.JointPD(),
     # Stable with this 30 ms lumped delay (slowest closed-loop pole -0.67 1/s, checked by the test below).
-    "joint_pd_delayed": lambda: controllers.JointPD(kp=(400.0, 150.0), kd=(150.0, 30.0),
-                                                    sensory_delay_s=0.02, motor_delay_s=0.01),
+    "joint_pd_delayed": lambda: controllers.JointPD(
+        kp=(400.0, 150.0), kd=(150.0, 30.0), sensory_delay_s=0.02, motor_delay_s=0.01
+    ),
     "independent_channel": lambda: controllers.IndependentChannel(sensory_delay_s=0.02, motor_delay_s=0.01),
 }
 
@@ -49,9 +55,14 @@ def runs(prts):
     def get(name):
         if name not in cache:
             c = CONTROLLERS[name]()
-            cache[name] = c, analytic_sim.simulate(PARAMS, Disturbance(tilt=prts), c,
-                                                   duration_s=1.0 + CYCLES * prts.period_s, dt=DT)
+            cache[name] = (
+                c,
+                analytic_sim.simulate(
+                    PARAMS, Disturbance(tilt=prts), c, duration_s=1.0 + CYCLES * prts.period_s, dt=DT
+                ),
+            )
         return cache[name]
+
     return get
 
 
@@ -91,8 +102,12 @@ def test_delays_are_needed(runs, prts):
     """
     c, traj = runs("joint_pd_delayed")
     loop = prediction.closed_loop(c, PARAMS, dt=DT)
-    no_delay = dataclasses.replace(loop, controller=dataclasses.replace(
-        loop.controller, sensory_delay_s=0.0, motor_delay_s=0.0, sampled=False))
+    no_delay = dataclasses.replace(
+        loop,
+        controller=dataclasses.replace(
+            loop.controller, sensory_delay_s=0.0, motor_delay_s=0.0, sampled=False
+        ),
+    )
     info = analysis.stimulus_info(prts)
     est = analysis.trajectory_frf(traj, "com_angle", info=info, bins=None, skip_cycles=SKIP)
     wrong = analysis.predicted_frf(traj, "com_angle", info=info, bins=None, skip_cycles=SKIP, loop=no_delay)
@@ -101,11 +116,11 @@ def test_delays_are_needed(runs, prts):
 
 def test_delayed_loop_is_stable():
     """The delayed PD of these tests is stable (else its 'steady state' would not exist)."""
-    from posturob_mj import stability
+    from posturob_mj.control import stability
 
     c = CONTROLLERS["joint_pd_delayed"]()
     poles = stability.closed_loop_poles(c.linear_form(PARAMS), stability.plant(PARAMS), dt=DT)
-    assert poles[0].real < -0.5           # slowest mode decays within ~2 s
+    assert poles[0].real < -0.5  # slowest mode decays within ~2 s
 
 
 @pytest.mark.parametrize("name", list(CONTROLLERS), ids=list(CONTROLLERS))
@@ -165,15 +180,20 @@ def test_stateful_controller_without_linear_form_is_refused():
 def test_finite_differences_refused_for_stateful_controller():
     """Forcing finite differences on a stateful law is an error, not a silently wrong model."""
     with pytest.raises(ValueError, match="keeps state between calls"):
-        prediction.linearize_controller(controllers.IndependentChannel(), PARAMS, dt=DT,
-                                        method="finite_differences")
+        prediction.linearize_controller(
+            controllers.IndependentChannel(), PARAMS, dt=DT, method="finite_differences"
+        )
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(freq_hz=[0.0, 1.0]), "freq_hz"),
-    (dict(freq_hz=[1.0], responses="nope"), "responses"),
-    (dict(freq_hz=[1.0], stimulus="wind"), "channel"),
-], ids=["zero-frequency", "unknown-response", "unknown-channel"])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(freq_hz=[0.0, 1.0]), "freq_hz"),
+        (dict(freq_hz=[1.0], responses="nope"), "responses"),
+        (dict(freq_hz=[1.0], stimulus="wind"), "channel"),
+    ],
+    ids=["zero-frequency", "unknown-response", "unknown-channel"],
+)
 def test_bad_input(kwargs, match):
     """Bad arguments raise ValueError naming the argument."""
     loop = prediction.closed_loop(controllers.JointPD(), PARAMS, dt=DT)

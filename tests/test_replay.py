@@ -1,4 +1,4 @@
-"""Tests of :mod:`posturob_mj.replay` and ``posturob-mj replay``: the rerun recording of a run.
+"""Tests of :mod:`posturob_mj.replay.recording` and ``posturob-mj replay``: the rerun recording of a run.
 
 Each recording is read back with rerun-sdk 0.41's ``rerun.chunk.RrdReader`` (``stream()`` yields the
 recording store's chunks, ``stream(store=reader.blueprints()[0])`` the blueprint's;
@@ -22,19 +22,23 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
-from posturob_mj import analytic, analytic_sim, cli, replay
-from posturob_mj.analytic import OUTPUT_NAMES
-from posturob_mj.controllers import JointPD
-from posturob_mj.disturbance import Disturbance
-from posturob_mj.model import BODY_NAMES, build_model
-from posturob_mj.mujoco_sim import simulate
-from posturob_mj.parameters import Parameters
-from posturob_mj.stimuli import PushPulse, Sine
-from posturob_mj.trajectory import Event
+from posturob_mj import cli
+from posturob_mj.control.controllers import JointPD
+from posturob_mj.physics import analytic
+from posturob_mj.physics.analytic import OUTPUT_NAMES
+from posturob_mj.physics.mjcf import BODY_NAMES, build_model
+from posturob_mj.physics.parameters import Parameters
+from posturob_mj.replay import recording as replay
+from posturob_mj.simulation import analytic_engine as analytic_sim
+from posturob_mj.simulation.mujoco_engine import simulate
+from posturob_mj.simulation.trajectory import Event
+from posturob_mj.stimuli.disturbance import Disturbance
+from posturob_mj.stimuli.waveforms import PushPulse, Sine
 
 DURATION_S = 1.5
-DISTURBANCE = Disturbance(tilt=Sine(amplitude=0.017, freq_hz=0.5),
-                          push=PushPulse(amplitude_N=40.0, t0=0.5, duration_s=0.2))
+DISTURBANCE = Disturbance(
+    tilt=Sine(amplitude=0.017, freq_hz=0.5), push=PushPulse(amplitude_N=40.0, t0=0.5, duration_s=0.2)
+)
 EVENTS = (Event(0.25, "toe_liftoff", "test marker"), Event(0.75, "slip"), Event(1.2, "fall"))
 # Samples where the test blanks the centre of pressure (foot "off"): no CoP point may be drawn there.
 COP_OFF = slice(300, 400)
@@ -54,10 +58,10 @@ FK_TOL = 1e-12
 class Entity:
     """What one entity path holds: static components, and temporal ones row by row."""
 
-    static: dict = dataclasses.field(default_factory=dict)       # component -> list of instances
+    static: dict = dataclasses.field(default_factory=dict)  # component -> list of instances
     time_ns: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, np.int64))
-    lengths: dict = dataclasses.field(default_factory=dict)      # component -> instances per row (n,)
-    values: dict = dataclasses.field(default_factory=dict)       # component -> all instances (N, k)
+    lengths: dict = dataclasses.field(default_factory=dict)  # component -> instances per row (n,)
+    values: dict = dataclasses.field(default_factory=dict)  # component -> all instances (N, k)
 
 
 def _column(col: pa.ListArray) -> tuple[np.ndarray, np.ndarray | list]:
@@ -79,8 +83,7 @@ def read_rrd(path: Path) -> dict[str, Entity]:
     for chunk in RrdReader(path).stream():
         batch = chunk.to_record_batch()
         e = entities.setdefault(chunk.entity_path, Entity())
-        components = [f.name for f in batch.schema
-                      if f.metadata and f.metadata.get(b"rerun:kind") == b"data"]
+        components = [f.name for f in batch.schema if f.metadata and f.metadata.get(b"rerun:kind") == b"data"]
         if chunk.is_static:
             for c in components:
                 e.static[c] = _column(batch.column(c))[1]
@@ -91,8 +94,11 @@ def read_rrd(path: Path) -> dict[str, Entity]:
             lengths, values = _column(batch.column(c))
             if c in e.values:
                 e.lengths[c] = np.concatenate([e.lengths[c], lengths])
-                e.values[c] = (e.values[c] + values if isinstance(values, list)
-                               else np.concatenate([e.values[c], values]))
+                e.values[c] = (
+                    e.values[c] + values
+                    if isinstance(values, list)
+                    else np.concatenate([e.values[c], values])
+                )
             else:
                 e.lengths[c], e.values[c] = lengths, values
     return entities
@@ -158,20 +164,39 @@ def test_entity_paths(recording):
     _, ents = recording
     expected = {"/world", "/run"}
     for eng in ("mujoco", "analytic"):
-        expected |= {f"/world/{eng}", f"/world/{eng}/label", f"/world/{eng}/foot/forces",
-                     f"/world/{eng}/foot/cop", f"/world/{eng}/torso/push", f"/world/{eng}/com"}
+        expected |= {
+            f"/world/{eng}",
+            f"/world/{eng}/label",
+            f"/world/{eng}/foot/forces",
+            f"/world/{eng}/foot/cop",
+            f"/world/{eng}/torso/push",
+            f"/world/{eng}/com",
+        }
         expected |= {f"/world/{eng}/{b}" for b in BODY_NAMES}
-        expected |= {f"/world/{eng}/platform/platform_top", f"/world/{eng}/foot/foot_box",
-                     f"/world/{eng}/leg/leg_cylinder", f"/world/{eng}/torso/torso_cylinder"}
+        expected |= {
+            f"/world/{eng}/platform/platform_top",
+            f"/world/{eng}/foot/foot_box",
+            f"/world/{eng}/leg/leg_cylinder",
+            f"/world/{eng}/torso/torso_cylinder",
+        }
         expected |= {f"/outputs/{n}/{eng}" for n in OUTPUT_NAMES}
-        expected |= {f"/stimulus/tilt/{eng}", f"/stimulus/translation/{eng}", f"/stimulus/push/{eng}",
-                     f"/torques/Tl/{eng}", f"/torques/Tt/{eng}"}
+        expected |= {
+            f"/stimulus/tilt/{eng}",
+            f"/stimulus/translation/{eng}",
+            f"/stimulus/push/{eng}",
+            f"/torques/Tl/{eng}",
+            f"/torques/Tt/{eng}",
+        }
     expected |= {f"/outputs/{n}/difference" for n in OUTPUT_NAMES}
-    expected |= {"/stimulus/tilt/command", "/stimulus/translation/command", "/events/mujoco",
-                 "/events/mujoco/markers"}
+    expected |= {
+        "/stimulus/tilt/command",
+        "/stimulus/translation/command",
+        "/events/mujoco",
+        "/events/mujoco/markers",
+    }
     assert expected <= set(ents), sorted(expected - set(ents))
     extra = set(ents) - expected - {"/__properties"}
-    assert not extra, sorted(extra)           # nothing unexpected (the analytic run has no events)
+    assert not extra, sorted(extra)  # nothing unexpected (the analytic run has no events)
 
 
 def test_world_frame_is_static_z_up(recording):
@@ -190,7 +215,7 @@ def test_outputs_and_difference(recording, runs, name):
     for tr, eng in ((mj, "mujoco"), (an, "analytic")):
         e = ents[f"/outputs/{name}/{eng}"]
         assert_series(e, tr.time, tr.outputs[:, k])
-        assert len(e.time_ns) == len(tr)                      # no output is constant in this run
+        assert len(e.time_ns) == len(tr)  # no output is constant in this run
         assert e.static["SeriesLines:names"] == [f"{name} [{analytic.OUTPUT_UNITS[k]}] {eng}"]
     assert_series(ents[f"/outputs/{name}/difference"], mj.time, mj.outputs[:, k] - an.outputs[:, k])
 
@@ -206,7 +231,7 @@ def test_stimulus_and_torques(recording, runs):
         assert_series(ents[f"/stimulus/push/{eng}"], tr.time, tr.inputs[:, 6])
         assert_series(ents[f"/torques/Tl/{eng}"], tr.time, tr.inputs[:, 0])
         assert_series(ents[f"/torques/Tt/{eng}"], tr.time, tr.inputs[:, 1])
-    assert np.max(mj.inputs[:, 6]) > 39.0        # the push is in the data
+    assert np.max(mj.inputs[:, 6]) > 39.0  # the push is in the data
     # No translation: the command and the analytic run's (exact) platform are constant, two samples each.
     assert len(ents["/stimulus/translation/command"].time_ns) == 2
     assert len(ents["/stimulus/translation/analytic"].time_ns) == 2
@@ -214,13 +239,14 @@ def test_stimulus_and_torques(recording, runs):
 
 def test_constant_3d_column_is_one_row(runs, tmp_path):
     """Without a push the push arrow is the same at every sample: one row at the start, held."""
-    an = analytic_sim.simulate(duration_s=0.3, controller=JointPD(),
-                               disturbance=Disturbance(tilt=DISTURBANCE.tilt))
+    an = analytic_sim.simulate(
+        duration_s=0.3, controller=JointPD(), disturbance=Disturbance(tilt=DISTURBANCE.tilt)
+    )
     ents = read_rrd(replay.record(an, tmp_path / "c.rrd"))
     push = ents["/world/analytic/torso/push"]
     np.testing.assert_array_equal(push.time_ns, [0])
     np.testing.assert_array_equal(push.values["Arrows3D:vectors"], [[0.0, 0.0, 0.0]])
-    assert len(ents["/world/analytic/torso"].time_ns) == len(an)       # the tilt moves the torso
+    assert len(ents["/world/analytic/torso"].time_ns) == len(an)  # the tilt moves the torso
 
 
 def _expected_poses(tr):
@@ -237,8 +263,12 @@ def _expected_poses(tr):
     alpha = foot_angle + tr.state[:, 0]
     hip = ankle + p.L2 * np.stack([np.sin(alpha), zero, np.cos(alpha)], -1)
     beta = alpha + tr.state[:, 1]
-    return {"platform": (plat, quat_y(th1)), "foot": (ankle, quat_y(foot_angle)),
-            "leg": (ankle, quat_y(alpha)), "torso": (hip, quat_y(beta))}, beta
+    return {
+        "platform": (plat, quat_y(th1)),
+        "foot": (ankle, quat_y(foot_angle)),
+        "leg": (ankle, quat_y(alpha)),
+        "torso": (hip, quat_y(beta)),
+    }, beta
 
 
 def test_body_poses(recording, runs):
@@ -253,12 +283,14 @@ def test_body_poses(recording, runs):
     # Cross-check of the reference with the analytic model's own kinematics (rigid run: foot on platform).
     an = runs[1]
     hip = analytic.segment_points(an.params, an.state[:, :2], an.platform[:, 3], an.platform[:, 0])["hip"]
-    np.testing.assert_allclose(ents["/world/analytic/torso"].values["Transform3D:translation"][:, [0, 2]],
-                               hip, rtol=0, atol=F32_ATOL)
+    np.testing.assert_allclose(
+        ents["/world/analytic/torso"].values["Transform3D:translation"][:, [0, 2]], hip, rtol=0, atol=F32_ATOL
+    )
     # The runs stand side by side: run i is ENGINE_SPACING_M * i along +X.
     for i, eng in enumerate(("mujoco", "analytic")):
-        np.testing.assert_array_equal(ents[f"/world/{eng}"].static["Transform3D:translation"],
-                                      [[i * replay.ENGINE_SPACING_M, 0.0, 0.0]])
+        np.testing.assert_array_equal(
+            ents[f"/world/{eng}"].static["Transform3D:translation"], [[i * replay.ENGINE_SPACING_M, 0.0, 0.0]]
+        )
 
 
 def test_forces_push_cop_com(recording, runs):
@@ -267,13 +299,16 @@ def test_forces_push_cop_com(recording, runs):
     for tr, eng in zip(runs, ("mujoco", "analytic")):
         p, n = tr.params, len(tr)
         _, beta = _expected_poses(tr)
-        pitch = tr.foot[:, 2]                        # the platform's axes in the foot frame: turned by -pitch
+        pitch = tr.foot[:, 2]  # the platform's axes in the foot frame: turned by -pitch
         normal = rot_y(-pitch, np.tile([0.0, 0.0, 1.0], (n, 1)))
         surface = rot_y(-pitch, np.tile([1.0, 0.0, 0.0], (n, 1)))
         forces = ents[f"/world/{eng}/foot/forces"]
         assert forces.static["Arrows3D:labels"] == ["Ff", "Fb", "-Fs (friction)"]
-        np.testing.assert_allclose(forces.static["Arrows3D:origins"],
-                                   [[p.Df, 0, -p.L1], [-p.Db, 0, -p.L1], [0, 0, -p.L1]], atol=F32_ATOL)
+        np.testing.assert_allclose(
+            forces.static["Arrows3D:origins"],
+            [[p.Df, 0, -p.L1], [-p.Db, 0, -p.L1], [0, 0, -p.L1]],
+            atol=F32_ATOL,
+        )
         assert np.all(forces.lengths["Arrows3D:vectors"] == 3)
         v = forces.values["Arrows3D:vectors"].reshape(n, 3, 3)
         y = tr.outputs
@@ -289,12 +324,16 @@ def test_forces_push_cop_com(recording, runs):
         cop = ents[f"/world/{eng}/foot/cop"]
         on = np.isfinite(tr.cop)
         np.testing.assert_array_equal(cop.lengths["Points3D:positions"], on.astype(int))
-        np.testing.assert_allclose(cop.values["Points3D:positions"],
-                                   np.stack([tr.cop[on], 0 * tr.cop[on], -p.L1 + 0 * tr.cop[on]], -1),
-                                   rtol=0, atol=F32_ATOL)
+        np.testing.assert_allclose(
+            cop.values["Points3D:positions"],
+            np.stack([tr.cop[on], 0 * tr.cop[on], -p.L1 + 0 * tr.cop[on]], -1),
+            rtol=0,
+            atol=F32_ATOL,
+        )
         com = ents[f"/world/{eng}/com"].values["Points3D:positions"]
-        np.testing.assert_allclose(com, np.stack([tr.com[:, 0], np.zeros(n), tr.com[:, 1]], -1),
-                                   rtol=0, atol=F32_ATOL)
+        np.testing.assert_allclose(
+            com, np.stack([tr.com[:, 0], np.zeros(n), tr.com[:, 1]], -1), rtol=0, atol=F32_ATOL
+        )
     assert not np.any(ents["/world/mujoco/foot/cop"].lengths["Points3D:positions"][COP_OFF])
 
 
@@ -317,7 +356,7 @@ def test_geometry_from_the_compiled_model(tmp_path):
     np.testing.assert_allclose(top["Boxes3D:centers"], [[0, 0, -(params.L1 + 0.01)]], atol=F32_ATOL)
     torso = ents["/world/analytic/torso"].values["Transform3D:translation"]
     np.testing.assert_allclose(torso[0], [0, 0, params.L2], atol=F32_ATOL)
-    assert "/world/analytic/foot/toe_contact" not in ents      # hidden contact spheres are not drawn
+    assert "/world/analytic/foot/toe_contact" not in ents  # hidden contact spheres are not drawn
 
 
 def test_events(recording):
@@ -341,13 +380,22 @@ def test_blueprint_is_stored(recording):
         batch = chunk.to_record_batch()
         names = batch.schema.names
         if "ViewBlueprint:class_identifier" in names:
-            views.add((batch.column("ViewBlueprint:class_identifier").to_pylist()[0][0],
-                       batch.column("ViewBlueprint:display_name").to_pylist()[0][0]))
+            views.add(
+                (
+                    batch.column("ViewBlueprint:class_identifier").to_pylist()[0][0],
+                    batch.column("ViewBlueprint:display_name").to_pylist()[0][0],
+                )
+            )
         if "TimePanelBlueprint:timeline" in names:
             timeline = batch.column("TimePanelBlueprint:timeline").to_pylist()[0][0]
     assert ("3D", "robot") in views
-    for group in (*replay.PLOT_GROUPS, "torques [N m]", "platform tilt [rad]", "push Fe [N]",
-                  "angles: mujoco - analytic"):
+    for group in (
+        *replay.PLOT_GROUPS,
+        "torques [N m]",
+        "platform tilt [rad]",
+        "push Fe [N]",
+        "angles: mujoco - analytic",
+    ):
         assert ("TimeSeries", group) in views, group
     assert ("TextLog", "events") in views
     assert timeline == replay.TIMELINE
@@ -361,15 +409,30 @@ def test_pose_stride_decimates_3d_only(runs, tmp_path):
     for path in ("/world/mujoco/torso", "/world/mujoco/foot/forces", "/world/mujoco/com"):
         np.testing.assert_array_equal(ents[path].time_ns, ns(mj.time[index]))
     assert len(ents["/outputs/theta2/mujoco"].time_ns) == len(mj)
-    assert "/outputs/theta2/difference" not in ents              # one run: no difference
+    assert "/outputs/theta2/difference" not in ents  # one run: no difference
 
 
 def test_difference_on_different_grids(runs, tmp_path):
     """A second run on other times (decimated, stopped earlier) is interpolated over the overlap."""
     mj, an = runs
-    short = dataclasses.replace(an, **{g: np.asarray(getattr(an, g))[:1001:2] for g in (
-        "time", "state", "inputs", "outputs", "platform", "platform_command", "com", "cop", "contact",
-        "foot")})                                  # every 2 ms, to 1.0 s
+    short = dataclasses.replace(
+        an,
+        **{
+            g: np.asarray(getattr(an, g))[:1001:2]
+            for g in (
+                "time",
+                "state",
+                "inputs",
+                "outputs",
+                "platform",
+                "platform_command",
+                "com",
+                "cop",
+                "contact",
+                "foot",
+            )
+        },
+    )  # every 2 ms, to 1.0 s
     ents = read_rrd(replay.record([mj, short], tmp_path / "d.rrd"))
     diff = ents["/outputs/theta2/difference"]
     keep = mj.time <= short.time[-1]
@@ -401,6 +464,7 @@ def test_engine_labels_are_unique(runs):
 # ---- the file -------------------------------------------------------------------------------------------
 def test_headless_no_viewer_no_network(runs, tmp_path, monkeypatch):
     """record() never spawns a viewer nor connects anywhere."""
+
     def forbidden(*args, **kwargs):
         raise AssertionError("record() tried to start a viewer or open a connection")
 
@@ -438,13 +502,17 @@ def test_failure_leaves_nothing_behind(runs, tmp_path):
     assert os.listdir(tmp_path) == []
 
 
-@pytest.mark.parametrize("kwargs, error, match", [
-    ({"pose_stride": 0}, ValueError, "pose_stride"),
-    ({"pose_stride": -3}, ValueError, "pose_stride"),
-    ({"pose_stride": 1.5}, ValueError, "pose_stride"),
-    ({"pose_stride": True}, ValueError, "pose_stride"),
-    ({"application_id": ""}, ValueError, "application_id"),
-], ids=["stride-0", "stride-negative", "stride-float", "stride-bool", "empty-app-id"])
+@pytest.mark.parametrize(
+    "kwargs, error, match",
+    [
+        ({"pose_stride": 0}, ValueError, "pose_stride"),
+        ({"pose_stride": -3}, ValueError, "pose_stride"),
+        ({"pose_stride": 1.5}, ValueError, "pose_stride"),
+        ({"pose_stride": True}, ValueError, "pose_stride"),
+        ({"application_id": ""}, ValueError, "application_id"),
+    ],
+    ids=["stride-0", "stride-negative", "stride-float", "stride-bool", "empty-app-id"],
+)
 def test_bad_arguments(runs, tmp_path, kwargs, error, match):
     with pytest.raises(error, match=match):
         replay.record(runs[1], tmp_path / "b.rrd", **kwargs)
@@ -486,8 +554,8 @@ def test_cli_writes_both_runs_and_refuses_to_overwrite(results_dir, tmp_path, ca
     assert out.read_bytes() == before
     assert cli.main(["replay", str(results_dir), "-o", str(out), "--force", "--pose-stride", "10"]) == 0
     ents = read_rrd(out)
-    n = len(ents["/outputs/theta2/mujoco"].time_ns)              # every sample: 1501
-    assert len(ents["/world/mujoco/torso"].time_ns) == math.ceil(n / 10)   # 0, 10, ..., 1500
+    n = len(ents["/outputs/theta2/mujoco"].time_ns)  # every sample: 1501
+    assert len(ents["/world/mujoco/torso"].time_ns) == math.ceil(n / 10)  # 0, 10, ..., 1500
 
 
 def test_cli_accepts_one_npz(results_dir, tmp_path):
@@ -496,12 +564,16 @@ def test_cli_accepts_one_npz(results_dir, tmp_path):
     assert "/world/analytic/torso" in read_rrd(out)
 
 
-@pytest.mark.parametrize("make, match", [
-    (lambda d: d / "missing", "no such results folder"),
-    (lambda d: (d / "empty").mkdir() or d / "empty", "expected trajectory.npz"),
-    (lambda d: (d / "junk.npz").write_text("not a zip") and d / "junk.npz", "not a trajectory file"),
-    (lambda d: (d / "notes.txt").write_text("x") and d / "notes.txt", "expected a results folder"),
-], ids=["missing", "empty-folder", "junk-npz", "not-npz"])
+@pytest.mark.parametrize(
+    "make, match",
+    [
+        (lambda d: d / "missing", "no such results folder"),
+        (lambda d: (d / "empty").mkdir() or d / "empty", "expected trajectory.npz"),
+        (lambda d: (d / "junk.npz").write_text("not a zip") and d / "junk.npz", "not a trajectory file"),
+        (lambda d: (d / "notes.txt").write_text("x") and d / "notes.txt", "expected a results folder"),
+    ],
+    ids=["missing", "empty-folder", "junk-npz", "not-npz"],
+)
 def test_cli_bad_input_is_one_line(tmp_path, capsys, make, match):
     source = make(tmp_path)
     out = tmp_path / "x.rrd"

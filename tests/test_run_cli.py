@@ -1,5 +1,5 @@
-"""Tests for ``posturob-mj run`` and ``posturob-mj list`` (:mod:`posturob_mj.commands.run`,
-:mod:`posturob_mj.results`), run in-process through :func:`posturob_mj.cli.main`: the files and their
+"""Tests for ``posturob-mj run`` and ``posturob-mj list`` (:mod:`posturob_mj.cli.run`,
+:mod:`posturob_mj.experiments.results`), run in-process through :func:`posturob_mj.cli.main`: the files and their
 formats, determinism, never overwriting, all-or-nothing output, and the exit codes."""
 
 from __future__ import annotations
@@ -12,9 +12,10 @@ import textwrap
 import numpy as np
 import pytest
 
-from posturob_mj import cli, results
-from posturob_mj.scenario import Scenario, shipped
-from posturob_mj.trajectory import SIGNALS, Trajectory
+from posturob_mj import cli
+from posturob_mj.experiments import results
+from posturob_mj.experiments.scenario import Scenario, shipped
+from posturob_mj.simulation.trajectory import SIGNALS, Trajectory
 
 SHORT = textwrap.dedent("""\
     # a short run for the tests
@@ -80,7 +81,7 @@ def test_run_writes_complete_results(short, tmp_path, capsys):
         assert key in summary
     assert summary["sway"]["com_angle"]["rms_deg"] > 0
     assert summary["engine"] == "mujoco"
-    assert summary["simulated_s"] == pytest.approx(0.2, abs=1e-12)       # 200 * 0.001, rounding
+    assert summary["simulated_s"] == pytest.approx(0.2, abs=1e-12)  # 200 * 0.001, rounding
 
 
 def test_com_csv_is_comtest_s_format(short, tmp_path, capsys):
@@ -93,12 +94,13 @@ def test_com_csv_is_comtest_s_format(short, tmp_path, capsys):
     # Times are k * 0.001 printed with 10 significant digits: equal to k * 0.01 to rounding.
     np.testing.assert_allclose(rows[:, 0], np.arange(21) * 0.01, rtol=0, atol=1e-12)
     tr = Trajectory.load_npz(out / "trajectory.npz")
-    np.testing.assert_array_equal(rows[:, 1], np.degrees(tr.com_angle[::10]))   # repr: every bit kept
+    np.testing.assert_array_equal(rows[:, 1], np.degrees(tr.com_angle[::10]))  # repr: every bit kept
 
 
 def test_com_csv_with_an_input_column(short):
-    s = Scenario.from_toml(short).with_overrides({"outputs.comtest_input": "tilt",
-                                                  "outputs.comtest_start_s": 0.05})
+    s = Scenario.from_toml(short).with_overrides(
+        {"outputs.comtest_input": "tilt", "outputs.comtest_start_s": 0.05}
+    )
     tr = s.run().trajectory
     lines = results.comtest_csv(tr, start_s=0.05, input="tilt").splitlines()
     assert lines[0] == "time,input,COM_x" and lines[1].startswith("0.05,")
@@ -137,7 +139,7 @@ def test_decimation(tmp_path, capsys):
     assert run_cli(capsys, "run", path, "--out", tmp_path / "out")[0] == 0
     tr = Trajectory.load_npz(tmp_path / "out" / "trajectory.npz")
     assert len(tr) == 41 and tr.meta["decimation"] == 5
-    assert tr.dt == pytest.approx(0.005, rel=1e-12)                         # 5 * 0.001, rounding
+    assert tr.dt == pytest.approx(0.005, rel=1e-12)  # 5 * 0.001, rounding
 
 
 def test_an_existing_result_is_kept_and_checked_before_running(short, tmp_path, capsys, monkeypatch):
@@ -162,8 +164,9 @@ def test_force_replaces_the_files(tmp_path, capsys):
     assert run_cli(capsys, "run", write(tmp_path, "m.toml"), "--out", out, "--force")[0] == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["engine"] == "mujoco"
-    assert sorted(os.listdir(out)) == sorted(summary["files"] + ["notes.txt"]), \
+    assert sorted(os.listdir(out)) == sorted(summary["files"] + ["notes.txt"]), (
         "the stale analytic record is gone, the user's file stays"
+    )
 
 
 def test_default_folder_and_shipped_name(tmp_path, capsys, monkeypatch):
@@ -175,7 +178,7 @@ def test_default_folder_and_shipped_name(tmp_path, capsys, monkeypatch):
     summary = json.loads((tmp_path / "results" / "passive_fall" / "summary.json").read_text())
     assert summary["events"]["fall"]["occurred"] and summary["stopped_on_fall"]
     fall = summary["events"]["fall"]["first_s"]
-    assert summary["simulated_s"] == pytest.approx(fall + 0.5, abs=5e-4)   # the same 1 ms sample
+    assert summary["simulated_s"] == pytest.approx(fall + 0.5, abs=5e-4)  # the same 1 ms sample
     assert "after a fall" in stdout
 
 
@@ -189,30 +192,37 @@ def test_divergence_is_one_line_exit_1_and_no_output(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.parametrize("text, message", [
-    ("duration_s = -1\n", "duration_s: expected a finite number > 0"),
-    ("duration_s = 1\n[stimulus.tilt]\ntype = 'sine'\namplitude_deg = 'abc'\nfreq_hz = 1\n",
-     "stimulus.tilt.amplitude_deg: expected a finite number from -45 to 45 [deg], got 'abc'"),
-    ("duration_s = [1\n", "not valid TOML"),
-], ids=["negative", "wrong-type", "syntax"])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("duration_s = -1\n", "duration_s: expected a finite number > 0"),
+        (
+            "duration_s = 1\n[stimulus.tilt]\ntype = 'sine'\namplitude_deg = 'abc'\nfreq_hz = 1\n",
+            "stimulus.tilt.amplitude_deg: expected a finite number from -45 to 45 [deg], got 'abc'",
+        ),
+        ("duration_s = [1\n", "not valid TOML"),
+    ],
+    ids=["negative", "wrong-type", "syntax"],
+)
 def test_bad_file_is_one_line_exit_2_and_no_output(tmp_path, capsys, text, message):
     path = tmp_path / "x.toml"
     path.write_text(text)
     rc, stdout, stderr = run_cli(capsys, "run", path, "--out", tmp_path / "out")
     assert rc == 2 and stdout == ""
     assert stderr == f"posturob-mj run: error: {path}: {message}\n" or (
-        message in stderr and stderr.count("\n") == 1)
+        message in stderr and stderr.count("\n") == 1
+    )
     assert not (tmp_path / "out").exists()
 
 
 def test_rrd_without_the_replay_module(short, tmp_path, capsys, monkeypatch):
-    """With no posturob_mj.replay, --rrd is a clean error, given before the run."""
+    """With no posturob_mj.replay.recording, --rrd is a clean error, given before the run."""
     import importlib
 
     real = importlib.import_module
 
     def missing(name, *a, **kw):
-        if name == "posturob_mj.replay":
+        if name == "posturob_mj.replay.recording":
             raise ModuleNotFoundError("no module", name=name)
         return real(name, *a, **kw)
 
@@ -225,11 +235,12 @@ def test_rrd_without_the_replay_module(short, tmp_path, capsys, monkeypatch):
 
 def test_a_failure_while_writing_leaves_nothing(short, tmp_path, capsys, monkeypatch):
     """The recorder fails after the trajectory and com.csv were staged: no folder, no staging left."""
-    from posturob_mj.commands import run as run_cmd
+    from posturob_mj.cli import run as run_cmd
 
     def broken():
         def record(trajectories, path):
             raise ValueError("recorder broke")
+
         return record
 
     monkeypatch.setattr(run_cmd, "_recorder", broken)
@@ -239,7 +250,7 @@ def test_a_failure_while_writing_leaves_nothing(short, tmp_path, capsys, monkeyp
 
 
 def test_rrd_is_written_when_replay_is_available(short, tmp_path, capsys):
-    pytest.importorskip("posturob_mj.replay")
+    pytest.importorskip("posturob_mj.replay.recording")
     out = tmp_path / "out"
     rc, _, stderr = run_cli(capsys, "run", short, "--out", out, "--rrd")
     assert rc == 0, stderr

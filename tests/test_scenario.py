@@ -1,4 +1,4 @@
-"""Tests for :mod:`posturob_mj.scenario`: the experiment-file schema (conversion to SI, strictness, one-line
+"""Tests for :mod:`posturob_mj.experiments.scenario`: the experiment-file schema (conversion to SI, strictness, one-line
 errors naming the key), overrides, the controller registry, the shipped files, and running (engine
 ``both``'s cross-check, a divergence after a fall)."""
 
@@ -10,10 +10,11 @@ import textwrap
 import numpy as np
 import pytest
 
-from posturob_mj import mujoco_sim, stimuli
-from posturob_mj.controllers import IndependentChannel, JointPD, ZeroTorque
-from posturob_mj.scenario import CONTROLLERS, Scenario, resolve, shipped
-from posturob_mj.trajectory import DivergenceError
+from posturob_mj.control.controllers import IndependentChannel, JointPD, ZeroTorque
+from posturob_mj.experiments.scenario import CONTROLLERS, Scenario, resolve, shipped
+from posturob_mj.simulation import mujoco_engine as mujoco_sim
+from posturob_mj.simulation.trajectory import DivergenceError
+from posturob_mj.stimuli import waveforms as stimuli
 
 DEG = math.pi / 180.0
 
@@ -100,16 +101,17 @@ def test_example_converts_to_si(example):
     s = Scenario.from_toml(example)
     assert (s.name, s.engine, s.foot, s.dt_s, s.duration_s) == ("example", "mujoco", "contact", 1e-3, 0.05)
     assert s.params.m3 == 42.0
-    assert s.x0 == pytest.approx((2 * DEG, -0.01, 10 * DEG, 0.0), rel=1e-15)   # one multiplication
+    assert s.x0 == pytest.approx((2 * DEG, -0.01, 10 * DEG, 0.0), rel=1e-15)  # one multiplication
     assert s.disturbance.tilt == stimuli.Sine(1.5 * DEG, 0.5, 90 * DEG, 0.0, 0.5)
     assert s.disturbance.translation == stimuli.RaisedCosine(0.03, 1.0, 0.01)
-    assert s.disturbance.push == stimuli.Sum((stimuli.PushPulse(50.0, 0.01, 0.02),
-                                              stimuli.PulseTrain(-20.0, 0.0, 0.01, 0.005, 3)))
+    assert s.disturbance.push == stimuli.Sum(
+        (stimuli.PushPulse(50.0, 0.01, 0.02), stimuli.PulseTrain(-20.0, 0.0, 0.01, 0.005, 3))
+    )
     c = s.controller.build()
     assert isinstance(c, JointPD) and c.kp == (900.0, 450.0) and c.kd == (210.0, 65.0)
     assert c.q_ref == (0.01, 0.0)
     assert not s.events.stop_on_fall
-    assert s.events.fall_com_angle_rad == pytest.approx(20 * DEG, rel=1e-15)     # one multiplication
+    assert s.events.fall_com_angle_rad == pytest.approx(20 * DEG, rel=1e-15)  # one multiplication
     assert s.events.slip_m == 0.01
     assert (s.outputs.decimation, s.outputs.comtest_start_s, s.outputs.comtest_input) == (5, 0.01, "tilt")
 
@@ -127,8 +129,14 @@ def test_defaults(minimal):
 
 
 def test_prts_preset_and_sign():
-    s = Scenario.from_dict({"duration_s": 1.0, "stimulus": {"tilt": {
-        "type": "prts", "preset": "comtest", "amplitude_deg": -2.0, "cycles": 2, "t0_s": 0.5}}})
+    s = Scenario.from_dict(
+        {
+            "duration_s": 1.0,
+            "stimulus": {
+                "tilt": {"type": "prts", "preset": "comtest", "amplitude_deg": -2.0, "cycles": 2, "t0_s": 0.5}
+            },
+        }
+    )
     expect = -stimuli.PRTS.comtest(2.0 * DEG, cycles=2, t0=0.5)
     t = np.linspace(0, 45, 4501)
     np.testing.assert_array_equal(s.disturbance.tilt(t).pos, expect(t).pos)
@@ -136,10 +144,11 @@ def test_prts_preset_and_sign():
 
 def test_profile_relative_to_the_file(tmp_path):
     (tmp_path / "tilt.csv").write_text("time,deg\n0,0\n1,1\n2,0\n")
-    (tmp_path / "p.toml").write_text('duration_s = 1.0\n[stimulus.tilt]\ntype = "profile"\n'
-                                     'file = "tilt.csv"\nunit = "deg"\n')
+    (tmp_path / "p.toml").write_text(
+        'duration_s = 1.0\n[stimulus.tilt]\ntype = "profile"\nfile = "tilt.csv"\nunit = "deg"\n'
+    )
     s = Scenario.from_toml(tmp_path / "p.toml")
-    assert s.disturbance.tilt(1.0).pos == pytest.approx(DEG, rel=1e-12)   # a spline through the knot
+    assert s.disturbance.tilt(1.0).pos == pytest.approx(DEG, rel=1e-12)  # a spline through the knot
 
 
 @pytest.mark.parametrize("name", sorted(shipped()), ids=sorted(shipped()))
@@ -152,8 +161,14 @@ def test_shipped_scenarios_parse_and_say_what_they_show(name):
 
 
 def test_the_required_experiments_are_shipped():
-    assert {"tilt_prts", "tilt_sine", "translation_raised_cosine", "push_pulses", "combined",
-            "quiet_stance"} <= set(shipped())
+    assert {
+        "tilt_prts",
+        "tilt_sine",
+        "translation_raised_cosine",
+        "push_pulses",
+        "combined",
+        "quiet_stance",
+    } <= set(shipped())
 
 
 def test_tilt_prts_is_comtest_s_protocol():
@@ -162,10 +177,10 @@ def test_tilt_prts_is_comtest_s_protocol():
     s = Scenario.from_toml(resolve("tilt_prts"))
     tilt = s.disturbance.tilt
     assert isinstance(tilt, stimuli.PRTS) and tilt.period_s == 20.0 and tilt.cycles == 3
-    assert tilt.ideal_start_s == pytest.approx(2.01, abs=1e-12)          # 1.985 + 0.025, rounding
+    assert tilt.ideal_start_s == pytest.approx(2.01, abs=1e-12)  # 1.985 + 0.025, rounding
     t = np.arange(0, s.duration_s, 1e-3)
     pos = tilt(t).pos
-    assert pos.max() - pos.min() == pytest.approx(DEG, rel=1e-12)        # PRTS scales it exactly
+    assert pos.max() - pos.min() == pytest.approx(DEG, rel=1e-12)  # PRTS scales it exactly
     assert s.duration_s >= 63.89 and s.outputs.com_csv and s.outputs.comtest_start_s == 0.0
 
 
@@ -183,53 +198,95 @@ BAD = [
     ({"duration_s": 1.0, "engine": "analytic", "foot": "contact"}, r"^w: foot: the analytic engine's foot"),
     ({"duration_s": 1.0, "parameters": {"m3": -1.0}}, r"^w: parameters\.m3: expected > 0 \[kg\]"),
     ({"duration_s": 1.0, "parameters": {"mass": 1.0}}, r"^w: parameters\.mass: unknown parameter"),
-    ({"duration_s": 1.0, "parameters": {"m3": 10**400}},
-     r"^w: parameters\.m3: expected a finite number within"),
+    (
+        {"duration_s": 1.0, "parameters": {"m3": 10**400}},
+        r"^w: parameters\.m3: expected a finite number within",
+    ),
     ({"duration_s": 1.0, "parameters": {"L2": 1e300}}, r"^w: parameters\.L2: expected .* within \+-1e\+06"),
     ({"duration_s": 1.0, "parameters": {"m3": "heavy"}}, r"^w: parameters\.m3: expected a real number"),
     ({"duration_s": 1.0, "parameters": 3}, r"^w: parameters: expected a table"),
-    ({"duration_s": 1.0, "initial": {"theta2_deg": 90.0}},
-     r"^w: initial\.theta2_deg: expected .* from -60 to 60"),
-    ({"duration_s": 1.0, "initial": {"theta2_deg": 1.0, "theta2_rad": 0.0}},
-     r"^w: initial\.theta2_rad: give one of theta2_deg, theta2_rad, not both$"),
-    ({"duration_s": 1.0, "stimulus": {"tilt": {"type": "sine", "amplitude_deg": "abc", "freq_hz": 1.0}}},
-     r"^w: stimulus\.tilt\.amplitude_deg: expected a finite number from -45 to 45 \[deg\], got 'abc'$"),
-    ({"duration_s": 1.0, "stimulus": {"tilt": {"type": "sine", "amplitude_m": 0.1, "freq_hz": 1.0}}},
-     r"^w: stimulus\.tilt\.amplitude_m: unknown key; wrong unit: stimulus\.tilt takes amplitude_deg or "
-     r"amplitude_rad$"),
-    ({"duration_s": 1.0, "stimulus": {"tilt": {"type": "sine", "freq_hz": 1.0}}},
-     r"^w: stimulus\.tilt: expected amplitude_deg or amplitude_rad, but it is missing$"),
-    ({"duration_s": 1.0, "stimulus": {"tilt": {"type": "sine", "amplitude_deg": 1.0, "freq_hz": 200.0}}},
-     r"^w: stimulus\.tilt\.freq_hz: expected .*<= 100 \[Hz; 10 samples a period"),
-    ({"duration_s": 1.0, "stimulus": {"tilt": {"amplitude_deg": 1.0}}},
-     r"^w: stimulus\.tilt\.type: expected one of 'step', "),
-    ({"duration_s": 1.0, "stimulus": {"tilt": {"type": "push_pulse", "amplitude_deg": 1.0}}},
-     r"^w: stimulus\.tilt\.type: expected one of "),
+    (
+        {"duration_s": 1.0, "initial": {"theta2_deg": 90.0}},
+        r"^w: initial\.theta2_deg: expected .* from -60 to 60",
+    ),
+    (
+        {"duration_s": 1.0, "initial": {"theta2_deg": 1.0, "theta2_rad": 0.0}},
+        r"^w: initial\.theta2_rad: give one of theta2_deg, theta2_rad, not both$",
+    ),
+    (
+        {"duration_s": 1.0, "stimulus": {"tilt": {"type": "sine", "amplitude_deg": "abc", "freq_hz": 1.0}}},
+        r"^w: stimulus\.tilt\.amplitude_deg: expected a finite number from -45 to 45 \[deg\], got 'abc'$",
+    ),
+    (
+        {"duration_s": 1.0, "stimulus": {"tilt": {"type": "sine", "amplitude_m": 0.1, "freq_hz": 1.0}}},
+        r"^w: stimulus\.tilt\.amplitude_m: unknown key; wrong unit: stimulus\.tilt takes amplitude_deg or "
+        r"amplitude_rad$",
+    ),
+    (
+        {"duration_s": 1.0, "stimulus": {"tilt": {"type": "sine", "freq_hz": 1.0}}},
+        r"^w: stimulus\.tilt: expected amplitude_deg or amplitude_rad, but it is missing$",
+    ),
+    (
+        {"duration_s": 1.0, "stimulus": {"tilt": {"type": "sine", "amplitude_deg": 1.0, "freq_hz": 200.0}}},
+        r"^w: stimulus\.tilt\.freq_hz: expected .*<= 100 \[Hz; 10 samples a period",
+    ),
+    (
+        {"duration_s": 1.0, "stimulus": {"tilt": {"amplitude_deg": 1.0}}},
+        r"^w: stimulus\.tilt\.type: expected one of 'step', ",
+    ),
+    (
+        {"duration_s": 1.0, "stimulus": {"tilt": {"type": "push_pulse", "amplitude_deg": 1.0}}},
+        r"^w: stimulus\.tilt\.type: expected one of ",
+    ),
     ({"duration_s": 1.0, "stimulus": {"sway": {"type": "sine"}}}, r"^w: stimulus\.sway: unknown key"),
-    ({"duration_s": 1.0,
-      "stimulus": {"push": [{"type": "push_pulse", "amplitude_N": 1.0, "duration_s": -1}]}},
-     r"^w: stimulus\.push\.0\.duration_s: expected a finite number >= 1e-06 and <= 3600 \[s\], got -1$"),
-    ({"duration_s": 1.0, "stimulus": {"tilt": {"type": "prts", "preset": "comtest", "amplitude_deg": 1.0,
-                                               "n_stages": 5}}},
-     r"^w: stimulus\.tilt\.n_stages: fixed by preset = 'comtest'"),
-    ({"duration_s": 1.0, "stimulus": {"tilt": {"type": "prts", "amplitude_deg": 1.0, "edge_s": 1.0}}},
-     r"^w: stimulus\.tilt: PRTS: edge_s must be <="),
-    ({"duration_s": 1.0, "stimulus": {"tilt": {"type": "prts", "amplitude_deg": 0.0}}},
-     r"^w: stimulus\.tilt\.amplitude_deg: expected .*above 0 in size"),
+    (
+        {
+            "duration_s": 1.0,
+            "stimulus": {"push": [{"type": "push_pulse", "amplitude_N": 1.0, "duration_s": -1}]},
+        },
+        r"^w: stimulus\.push\.0\.duration_s: expected a finite number >= 1e-06 and <= 3600 \[s\], got -1$",
+    ),
+    (
+        {
+            "duration_s": 1.0,
+            "stimulus": {"tilt": {"type": "prts", "preset": "comtest", "amplitude_deg": 1.0, "n_stages": 5}},
+        },
+        r"^w: stimulus\.tilt\.n_stages: fixed by preset = 'comtest'",
+    ),
+    (
+        {"duration_s": 1.0, "stimulus": {"tilt": {"type": "prts", "amplitude_deg": 1.0, "edge_s": 1.0}}},
+        r"^w: stimulus\.tilt: PRTS: edge_s must be <=",
+    ),
+    (
+        {"duration_s": 1.0, "stimulus": {"tilt": {"type": "prts", "amplitude_deg": 0.0}}},
+        r"^w: stimulus\.tilt\.amplitude_deg: expected .*above 0 in size",
+    ),
     ({"duration_s": 1.0, "controller": {"type": "lqr"}}, r"^w: controller\.type: expected one of 'joint_pd'"),
-    ({"duration_s": 1.0, "controller": {"type": "joint_pd", "kp": [1.0]}},
-     r"^w: controller\.kp: expected two finite numbers"),
-    ({"duration_s": 1.0, "controller": {"type": "joint_pd", "kp": ["a", 1]}},
-     r"^w: controller\.kp: expected a list"),
-    ({"duration_s": 1.0, "controller": {"type": "joint_pd", "gain": 1.0}},
-     r"^w: controller\.gain: unknown key; a joint_pd takes"),
-    ({"duration_s": 1.0, "controller": {"type": "joint_pd", "sensory_delay_s": 0.0005}},
-     r"^w: controller\.sensory_delay_s: expected a multiple of the time step"),
+    (
+        {"duration_s": 1.0, "controller": {"type": "joint_pd", "kp": [1.0]}},
+        r"^w: controller\.kp: expected two finite numbers",
+    ),
+    (
+        {"duration_s": 1.0, "controller": {"type": "joint_pd", "kp": ["a", 1]}},
+        r"^w: controller\.kp: expected a list",
+    ),
+    (
+        {"duration_s": 1.0, "controller": {"type": "joint_pd", "gain": 1.0}},
+        r"^w: controller\.gain: unknown key; a joint_pd takes",
+    ),
+    (
+        {"duration_s": 1.0, "controller": {"type": "joint_pd", "sensory_delay_s": 0.0005}},
+        r"^w: controller\.sensory_delay_s: expected a multiple of the time step",
+    ),
     ({"duration_s": 1.0, "events": {"cop_margin_m": 0.2}}, r"^w: events\.cop_margin_m: expected .*<= 0\.1"),
-    ({"duration_s": 1.0, "events": {"stop_on_fall": "yes"}},
-     r"^w: events\.stop_on_fall: expected true or false"),
-    ({"duration_s": 1.0, "outputs": {"decimation": 0}},
-     r"^w: outputs\.decimation: expected an integer from 1"),
+    (
+        {"duration_s": 1.0, "events": {"stop_on_fall": "yes"}},
+        r"^w: events\.stop_on_fall: expected true or false",
+    ),
+    (
+        {"duration_s": 1.0, "outputs": {"decimation": 0}},
+        r"^w: outputs\.decimation: expected an integer from 1",
+    ),
     ({"duration_s": 0.9, "dt_s": 0.003}, r"^w: outputs\.com_csv: COMTEST's 100 Hz needs dt_s to divide"),
     ({"duration_s": 1.0, "name": "../x"}, r"^w: name: expected a name of letters"),
     ({"duration_s": 1.0, "description": "two\nlines"}, r"^w: description: expected one line"),
@@ -246,12 +303,16 @@ def test_bad_values_give_one_line_naming_the_key(data, message):
     assert "\n" not in str(err.value)
 
 
-@pytest.mark.parametrize("text, message", [
-    ("duration_s = \n", r"^.*bad\.toml: not valid TOML \("),
-    ("duration_s = 1.0\nduration_s = 2.0\n", r"not valid TOML"),
-    ("duration_s = nan\n", r"bad\.toml: duration_s: expected a finite number .*got nan$"),
-    ("duration_s = 1.0\n[stimulus]\ntilt = 3\n", r"bad\.toml: stimulus\.tilt: expected a table, got 3"),
-], ids=["syntax", "duplicate", "nan", "not-a-table"])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("duration_s = \n", r"^.*bad\.toml: not valid TOML \("),
+        ("duration_s = 1.0\nduration_s = 2.0\n", r"not valid TOML"),
+        ("duration_s = nan\n", r"bad\.toml: duration_s: expected a finite number .*got nan$"),
+        ("duration_s = 1.0\n[stimulus]\ntilt = 3\n", r"bad\.toml: stimulus\.tilt: expected a table, got 3"),
+    ],
+    ids=["syntax", "duplicate", "nan", "not-a-table"],
+)
 def test_bad_files(tmp_path, text, message):
     path = tmp_path / "bad.toml"
     path.write_text(text)
@@ -272,12 +333,19 @@ def test_missing_file_and_unknown_name(tmp_path):
 # ---- overrides ---------------------------------------------------------------------------------------
 def test_with_overrides(example):
     s = Scenario.from_toml(example)
-    o = s.with_overrides({"controller.kp": [1000.0, 500.0], "stimulus.tilt.amplitude_deg": 2.0,
-                          "stimulus.push.1.count": 5, "events.slip_m": None, "parameters.m2": 21.0})
+    o = s.with_overrides(
+        {
+            "controller.kp": [1000.0, 500.0],
+            "stimulus.tilt.amplitude_deg": 2.0,
+            "stimulus.push.1.count": 5,
+            "events.slip_m": None,
+            "parameters.m2": 21.0,
+        }
+    )
     assert o.controller.build().kp == (1000.0, 500.0)
-    assert o.disturbance.tilt.amplitude == pytest.approx(2.0 * DEG, rel=1e-15)   # one multiplication
+    assert o.disturbance.tilt.amplitude == pytest.approx(2.0 * DEG, rel=1e-15)  # one multiplication
     assert o.disturbance.push.terms[1].count == 5
-    assert o.events.slip_m == 0.005                   # removed: back to the default
+    assert o.events.slip_m == 0.005  # removed: back to the default
     assert (o.params.m2, o.params.m3) == (21.0, 42.0)
     assert s.controller.build().kp == (900.0, 450.0), "the original is unchanged"
     assert o.source.endswith("(overrides)")
@@ -307,13 +375,24 @@ def test_every_registered_controller_builds_from_its_defaults(kind):
 
 
 def test_controller_keys_are_the_class_arguments():
-    s = Scenario.from_dict({"duration_s": 0.01, "controller": {
-        "type": "independent_channel", "w_vest": 0.7, "kp": [[190.0, 30.0], [35.0, 10.0]], "kd": [400, 10]}})
+    s = Scenario.from_dict(
+        {
+            "duration_s": 0.01,
+            "controller": {
+                "type": "independent_channel",
+                "w_vest": 0.7,
+                "kp": [[190.0, 30.0], [35.0, 10.0]],
+                "kd": [400, 10],
+            },
+        }
+    )
     c = s.controller.build()
     assert isinstance(c, IndependentChannel) and c.w_vest == 0.7
     assert c.kp == ((190.0, 30.0), (35.0, 10.0)) and c.kd == ((400.0, 0.0), (0.0, 10.0))
-    assert isinstance(Scenario.from_dict({"duration_s": 0.01, "controller": {"type": "zero_torque"}})
-                      .controller.build(), ZeroTorque)
+    assert isinstance(
+        Scenario.from_dict({"duration_s": 0.01, "controller": {"type": "zero_torque"}}).controller.build(),
+        ZeroTorque,
+    )
 
 
 # ---- running -----------------------------------------------------------------------------------------
@@ -323,13 +402,31 @@ def test_engine_both_cross_checks_mujoco_with_the_analytic_model():
     remains is the reconstruction of the platform drive's tracking error between samples, observed at
     1e-5 to 1e-4 of the motion (1e-4 for a 2 Hz tilt faded in over 50 ms, the harshest case tried), so
     0.1 % leaves a margin of 10 and still fails on any modelling or sign error."""
-    s = Scenario.from_dict({"duration_s": 2.0, "engine": "both", "foot": "rigid", "stimulus": {
-        "tilt": {"type": "sine", "amplitude_deg": 1.0, "freq_hz": 1.0, "fade_s": 0.5},
-        "push": {"type": "push_pulse", "amplitude_N": 40.0, "t0_s": 1.0, "duration_s": 0.2}}})
+    s = Scenario.from_dict(
+        {
+            "duration_s": 2.0,
+            "engine": "both",
+            "foot": "rigid",
+            "stimulus": {
+                "tilt": {"type": "sine", "amplitude_deg": 1.0, "freq_hz": 1.0, "fade_s": 0.5},
+                "push": {"type": "push_pulse", "amplitude_N": 40.0, "t0_s": 1.0, "duration_s": 0.2},
+            },
+        }
+    )
     r = s.run()
     assert r.trajectory.meta["engine"] == "mujoco" and r.analytic.meta["engine"] == "analytic"
-    assert set(r.crosscheck) == {"theta2", "theta3", "theta2_dot", "theta3_dot", "omega", "ax", "ay",
-                                 "Fs", "Ff", "Fb"}
+    assert set(r.crosscheck) == {
+        "theta2",
+        "theta3",
+        "theta2_dot",
+        "theta3_dot",
+        "omega",
+        "ax",
+        "ay",
+        "Fs",
+        "Ff",
+        "Fb",
+    }
     for i, name in enumerate(("theta2", "theta3")):
         peak = np.abs(r.trajectory.state[:, i]).max()
         assert peak > 1e-3, "the check compares a real motion"
@@ -359,11 +456,15 @@ def test_a_divergence_after_a_fall_keeps_the_fall(monkeypatch):
         return tr
 
     monkeypatch.setattr(mujoco_sim.Engine, "run", run)
-    data = {"duration_s": 4.0, "controller": {"type": "zero_torque"}, "initial": {"theta2_deg": 0.5},
-            "events": {"stop_margin_s": 10.0}}
+    data = {
+        "duration_s": 4.0,
+        "controller": {"type": "zero_torque"},
+        "initial": {"theta2_deg": 0.5},
+        "events": {"stop_margin_s": 10.0},
+    }
     tr = Scenario.from_dict(data).run().trajectory
     assert tr.meta["diverged_at_s"] == 3.0 and tr.meta["stopped_on_fall"]
-    assert tr.time[-1] == pytest.approx(2.999, abs=1e-9)                  # sample 2999, k * dt rounding
+    assert tr.time[-1] == pytest.approx(2.999, abs=1e-9)  # sample 2999, k * dt rounding
     assert any(e.kind == "fall" for e in tr.events)
     data["events"]["stop_on_fall"] = False
     with pytest.raises(DivergenceError, match="3.0000 s"):

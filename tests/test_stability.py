@@ -1,4 +1,4 @@
-"""Tests of :mod:`posturob_mj.stability` and of the controllers' stability with their delays.
+"""Tests of :mod:`posturob_mj.control.stability` and of the controllers' stability with their delays.
 
 The linear analysis is checked three ways: the delay margin from the eigenvalue loci of the return
 ratio against the Padé closed loop and against the exact sampled loop, and then against the nonlinear
@@ -28,11 +28,13 @@ import math
 import numpy as np
 import pytest
 
-from posturob_mj import analytic_sim, mujoco_sim, stability
-from posturob_mj.controllers import IndependentChannel, JointPD, LinearForm, ZeroTorque
-from posturob_mj.disturbance import Disturbance
-from posturob_mj.parameters import Parameters
-from posturob_mj.stimuli import PRTS, PushPulse, Sine
+from posturob_mj.control import stability
+from posturob_mj.control.controllers import IndependentChannel, JointPD, LinearForm, ZeroTorque
+from posturob_mj.physics.parameters import Parameters
+from posturob_mj.simulation import analytic_engine as analytic_sim
+from posturob_mj.simulation import mujoco_engine as mujoco_sim
+from posturob_mj.stimuli.disturbance import Disturbance
+from posturob_mj.stimuli.waveforms import PRTS, PushPulse, Sine
 
 PARAMS = Parameters()
 DT = 1e-3
@@ -66,16 +68,22 @@ def test_pade_cascade_matches_the_delay():
     """
     tau = 0.1515
     A, B, C, D = stability.pade(tau)
-    assert A.shape == (48, 48)                                           # 16 sections of 3
-    assert np.max(np.linalg.eigvals(A).real) < 0                         # a stable approximant
+    assert A.shape == (48, 48)  # 16 sections of 3
+    assert np.max(np.linalg.eigvals(A).real) < 0  # a stable approximant
     for w, tol in ((1.0, 1e-12), (10.0, 1e-10), (50.0, 1e-6), (100.0, 2e-4)):
         H = (C @ np.linalg.solve(1j * w * np.eye(48) - A, B) + D)[0, 0]
         assert abs(H - np.exp(-1j * w * tau)) < tol, w
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(delay_s=-0.1), "delay_s"), (dict(delay_s=0.1, order=0), "order"),
-    (dict(delay_s=0.1, section_s=0.0), "section_s")], ids=["negative-delay", "order", "section"])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(delay_s=-0.1), "delay_s"),
+        (dict(delay_s=0.1, order=0), "order"),
+        (dict(delay_s=0.1, section_s=0.0), "section_s"),
+    ],
+    ids=["negative-delay", "order", "section"],
+)
 def test_pade_rejects_bad_input(kwargs, match):
     delay = kwargs.pop("delay_s")
     with pytest.raises(ValueError, match=match):
@@ -87,7 +95,7 @@ def test_no_control_is_unstable(plant):
     plant's (its characteristic polynomial s^4 - tr(M^-1 K) s^2 + det(M^-1 K)), and no margin exists."""
     poles = stability.closed_loop_poles(ZeroTorque().linear_form(PARAMS), plant)
     expected = np.max(np.linalg.eigvals(plant.A).real)
-    assert poles[0].real == pytest.approx(expected, rel=1e-9)            # same matrix, rounding only
+    assert poles[0].real == pytest.approx(expected, rel=1e-9)  # same matrix, rounding only
     m = stability.analyze(ZeroTorque())
     assert not m.stable and math.isnan(m.gain_margin_upper) and math.isinf(m.delay_margin_s)
 
@@ -112,7 +120,7 @@ def test_default_margins_are_positive(margins, name):
     """Stable, with > 20 ms of delay margin, > 10 deg of phase margin and a gain range around 1 of at
     least -1 dB to +6 dB (numbers in the module docstring)."""
     m = margins[name]
-    assert m.stable and m.spectral_abscissa < -0.3          # slowest mode decays within ~3 s
+    assert m.stable and m.spectral_abscissa < -0.3  # slowest mode decays within ~3 s
     assert m.delay_margin_s > 0.020
     assert m.phase_margin_deg > 10.0
     assert m.gain_margin_lower < 0.89 and m.gain_margin_upper > 2.0
@@ -141,8 +149,12 @@ def test_gain_margins_bound_the_stable_gains(plant, margins):
     ten times the bisection's resolution)."""
     form = IndependentChannel().linear_form(PARAMS)
     m = margins["independent_channel"]
-    for k, stable in ((m.gain_margin_lower * 1.01, True), (m.gain_margin_lower / 1.01, False),
-                      (m.gain_margin_upper / 1.01, True), (m.gain_margin_upper * 1.01, False)):
+    for k, stable in (
+        (m.gain_margin_lower * 1.01, True),
+        (m.gain_margin_lower / 1.01, False),
+        (m.gain_margin_upper / 1.01, True),
+        (m.gain_margin_upper * 1.01, False),
+    ):
         assert (stability.closed_loop_poles(form, plant, dt=DT, gain=k)[0].real < 0) == stable, k
 
 
@@ -172,8 +184,8 @@ def test_controller_keeps_the_robot_upright(name, scenario):
     com = np.degrees(np.abs(run.com_angle - run.com_angle[0]))
     assert com.max() < MAX_COM_DEG
     assert np.degrees(np.abs(run.trunk_in_space)).max() < MAX_TRUNK_DEG
-    assert run.outputs[:, 8:10].min() > 50.0                             # Ff, Fb [N]
-    assert np.abs(run.inputs[:, :2]).max() < 80.0                         # [N m]
+    assert run.outputs[:, 8:10].min() > 50.0  # Ff, Fb [N]
+    assert np.abs(run.inputs[:, :2]).max() < 80.0  # [N m]
 
 
 @pytest.mark.parametrize("name", DELAYED, ids=DELAYED)
@@ -199,7 +211,7 @@ def test_delay_beyond_the_margin_makes_the_robot_fall(margins, name):
     assert last < 0.5 and last < 0.25 * first
     first, last, min_load = sway["beyond"]
     assert last > 5.0 and last > 2.0 * first
-    assert min_load < 0.0                                                # [N]: the foot would tip
+    assert min_load < 0.0  # [N]: the foot would tip
 
 
 def test_independent_channel_stands_flat_in_mujoco():

@@ -1,4 +1,4 @@
-"""Tests for :mod:`posturob_mj.stimuli`.
+"""Tests for :mod:`posturob_mj.stimuli.waveforms`.
 
 Sequences are checked against their definition (shift-register recurrence, maximal
 length, balance, antisymmetry) and against COMTEST (a line-by-line transliteration of its
@@ -14,8 +14,8 @@ import math
 import numpy as np
 import pytest
 
-from posturob_mj import stimuli as st
-from posturob_mj.stimuli import (
+from posturob_mj.stimuli import waveforms as st
+from posturob_mj.stimuli.waveforms import (
     COMTEST_FEEDBACK,
     COMTEST_SEED,
     COMTEST_START_S,
@@ -55,19 +55,19 @@ def octave_pseudogen3(n, fb, seed, ppdt):
     i = 3**n - 1
     x = [0] * i
     for j in range(1, i + 1):
-        v = math.fmod(sum(f * s for f, s in zip(fb, shiftreg)), 3)   # rem(fb*shiftreg',3)
+        v = math.fmod(sum(f * s for f, s in zip(fb, shiftreg)), 3)  # rem(fb*shiftreg',3)
         if v < 0:
             v += 3
         x[j - 1] = int(v)
-        shiftreg = [x[j - 1]] + shiftreg[: n - 1]                    # shift to right
+        shiftreg = [x[j - 1]] + shiftreg[: n - 1]  # shift to right
     for j in range(1, i + 1):
         if x[j - 1] == 2:
             x[j - 1] = -1
-    xi = [0.0] * (ppdt * i + 1)                   # zeros(1,ppdt*i), grown by one on write
+    xi = [0.0] * (ppdt * i + 1)  # zeros(1,ppdt*i), grown by one on write
     for j in range(1, i + 1):
         for jj in range(1, ppdt + 1):
             xi[jj + (j - 1) * ppdt + 1 - 1] = xi[jj + (j - 1) * ppdt - 1] + x[j - 1]
-    return np.array(x), np.array(xi[: ppdt * i])                  # drop the repeated point
+    return np.array(x), np.array(xi[: ppdt * i])  # drop the repeated point
 
 
 def octave_genstim():
@@ -75,18 +75,34 @@ def octave_genstim():
     x, x3out = octave_pseudogen3(4, [0, 0, -1, 1], [0, 0, 0, 1], 25)
     prts = x3out * 100 / (x3out.max() - x3out.min())
     ln = 913
-    prts = np.concatenate([prts[ln - 1:], prts[: ln - 1]]) - prts[ln - 1]
+    prts = np.concatenate([prts[ln - 1 :], prts[: ln - 1]]) - prts[ln - 1]
     return x, prts / prts.max()
 
 
 #: (time [s], tilt [deg]) copied from COMTEST PLATFORM/TablePhyPos_CPPComtest/
 #: prtsShort_1.csv (3 cycles after 1.97 s of zeros, 5 decimals).
 COMTEST_FILE = [
-    (1.00, 0.0), (1.97, 0.0), (1.98, -0.00446), (2.10, -0.05804), (2.85, -0.05804),
-    (3.10, -0.16964), (3.60, -0.16964), (3.85, -0.05804), (5.10, -0.50446),
-    (5.35, -0.39286), (21.97, 0.0), (22.10, -0.05804), (25.10, -0.50446),
-    (26.85, -0.28125), (27.10, -0.28125), (60.35, 0.38839), (60.60, 0.27679),
-    (61.10, 0.38839), (61.96, 0.00446), (61.97, 0.0), (62.50, 0.0),
+    (1.00, 0.0),
+    (1.97, 0.0),
+    (1.98, -0.00446),
+    (2.10, -0.05804),
+    (2.85, -0.05804),
+    (3.10, -0.16964),
+    (3.60, -0.16964),
+    (3.85, -0.05804),
+    (5.10, -0.50446),
+    (5.35, -0.39286),
+    (21.97, 0.0),
+    (22.10, -0.05804),
+    (25.10, -0.50446),
+    (26.85, -0.28125),
+    (27.10, -0.28125),
+    (60.35, 0.38839),
+    (60.60, 0.27679),
+    (61.10, 0.38839),
+    (61.96, 0.00446),
+    (61.97, 0.0),
+    (62.50, 0.0),
 ]
 #: The file's values are rounded to 5 decimals: error <= 0.5e-5 deg.
 FILE_ROUNDING = 0.5e-5
@@ -109,14 +125,14 @@ def test_sequence_length_values_and_balance(n):
     assert np.issubdtype(x.dtype, np.integer)
     assert set(np.unique(x)) <= {-1, 0, 1}
     assert [(x == v).sum() for v in (-1, 0, 1)] == [3 ** (n - 1), 3 ** (n - 1) - 1, 3 ** (n - 1)]
-    assert x.sum() == 0            # zero mean velocity: position returns after a cycle
+    assert x.sum() == 0  # zero mean velocity: position returns after a cycle
 
 
 @pytest.mark.parametrize("n", STAGES, ids=STAGE_IDS)
 def test_sequence_obeys_recurrence_cyclically(n):
     """x_j = sum_i c_i x_{j-i} mod 3 for every j, including across the cycle wrap."""
     fb, seed = PRTS_REGISTERS[n]
-    d = prts_sequence(n) % 3                       # back to digits: -1 -> 2
+    d = prts_sequence(n) % 3  # back to digits: -1 -> 2
     N = d.size
     for j in range(N):
         assert d[j] == sum(c * d[(j - i) % N] for i, c in enumerate(fb, start=1)) % 3
@@ -143,7 +159,8 @@ def test_sequence_half_period_antisymmetry(n):
 @pytest.mark.parametrize(
     "n, seed",
     [(4, (2, 0, 1, 1)), (5, (2, 0, 2, 0, 2)), (5, (0, 0, 2, 0, 2))],
-    ids=["4-stage-2011", "5-stage-20202", "5-stage-00202"])
+    ids=["4-stage-2011", "5-stage-20202", "5-stage-00202"],
+)
 def test_other_seeds_give_cyclic_shifts(n, seed):
     """Seeds seen with pseudogen3 in public code only change the phase of the sequence."""
     assert _is_cyclic_shift(prts_sequence(n), prts_sequence(n, seed=seed))
@@ -184,7 +201,7 @@ def test_comtest_samples_match_comtest_platform_file():
 
 def test_prts_waveform_matches_comtest_platform_file():
     """PRTS with COMTEST's start, no smoothing and COMTEST's peak-to-peak gives the file."""
-    pp_file = 0.5 * np.ptp(comtest_prts_samples())               # 1.00446 deg, not 1
+    pp_file = 0.5 * np.ptp(comtest_prts_samples())  # 1.00446 deg, not 1
     stim = PRTS(pp_file, n_stages=4, cycles=3, t0=1.97, edge_s=0.0, start_s=COMTEST_START_S)
     t = np.array([p[0] for p in COMTEST_FILE])
     deg = np.array([p[1] for p in COMTEST_FILE])
@@ -194,14 +211,16 @@ def test_prts_waveform_matches_comtest_platform_file():
 
 @pytest.mark.parametrize(
     "kwargs, match",
-    [({"n_stages": 1}, r"n_stages must be an integer >= 2"),
-     ({"n_stages": 6}, r"no default register for n_stages=6"),
-     ({"n_stages": 4, "feedback": (0, 0, 0, 1)}, r"not maximal-length"),
-     ({"n_stages": 4, "feedback": (1, 0, 0)}, r"feedback must be 4 integers"),
-     ({"n_stages": 4, "seed": (0, 0, 0, 0)}, r"seed must not be all zeros"),
-     ({"n_stages": 4, "seed": (0, 0, 3, 1)}, r"seed must be 4 integers")],
-    ids=["too-few-stages", "no-default", "non-primitive", "short-feedback",
-         "zero-seed", "bad-digit"])
+    [
+        ({"n_stages": 1}, r"n_stages must be an integer >= 2"),
+        ({"n_stages": 6}, r"no default register for n_stages=6"),
+        ({"n_stages": 4, "feedback": (0, 0, 0, 1)}, r"not maximal-length"),
+        ({"n_stages": 4, "feedback": (1, 0, 0)}, r"feedback must be 4 integers"),
+        ({"n_stages": 4, "seed": (0, 0, 0, 0)}, r"seed must not be all zeros"),
+        ({"n_stages": 4, "seed": (0, 0, 3, 1)}, r"seed must be 4 integers"),
+    ],
+    ids=["too-few-stages", "no-default", "non-primitive", "short-feedback", "zero-seed", "bad-digit"],
+)
 def test_prts_sequence_rejects_bad_arguments(kwargs, match):
     with pytest.raises(ValueError, match=match):
         prts_sequence(**kwargs)
@@ -229,7 +248,8 @@ def test_ideal_prts_is_the_integrated_sequence(n):
 @pytest.mark.parametrize(
     "factory, states_pp, period",
     [(PRTS.comtest, 9, 20.0), (PRTS.peterka, 17, 60.5)],
-    ids=["comtest-80", "peterka-242"])
+    ids=["comtest-80", "peterka-242"],
+)
 def test_prts_rate_and_period(factory, states_pp, period):
     """The integrated sequences span 9 (80 states) and 17 (242 states) state durations."""
     stim = factory(1.0 * DEG, edge_s=0.0)
@@ -238,12 +258,21 @@ def test_prts_rate_and_period(factory, states_pp, period):
 
 
 PP_CASES = [
-    (PRTS.comtest, 0.5 * DEG, 0.0), (PRTS.comtest, 8 * DEG, 0.0),
-    (PRTS.comtest, 0.5 * DEG, 0.05), (PRTS.comtest, 8 * DEG, 0.05),
-    (PRTS.peterka, 1 * DEG, 0.0), (PRTS.peterka, 4 * DEG, 0.05),
+    (PRTS.comtest, 0.5 * DEG, 0.0),
+    (PRTS.comtest, 8 * DEG, 0.0),
+    (PRTS.comtest, 0.5 * DEG, 0.05),
+    (PRTS.comtest, 8 * DEG, 0.05),
+    (PRTS.peterka, 1 * DEG, 0.0),
+    (PRTS.peterka, 4 * DEG, 0.05),
 ]
-PP_IDS = ["comtest-0.5deg-ideal", "comtest-8deg-ideal", "comtest-0.5deg-smooth",
-          "comtest-8deg-smooth", "peterka-1deg-ideal", "peterka-4deg-smooth"]
+PP_IDS = [
+    "comtest-0.5deg-ideal",
+    "comtest-8deg-ideal",
+    "comtest-0.5deg-smooth",
+    "comtest-8deg-smooth",
+    "peterka-1deg-ideal",
+    "peterka-4deg-smooth",
+]
 
 
 @pytest.mark.parametrize("factory, amplitude, edge_s", PP_CASES, ids=PP_IDS)
@@ -294,7 +323,7 @@ def test_smoothed_prts_is_delayed_ideal_outside_edges(start_s):
     tau = tau[tau < 20.0]
     ps = smooth(tau + e / 2).pos / smooth.rate
     pi = ideal(tau).pos / ideal.rate
-    np.testing.assert_allclose(ps, pi, rtol=0, atol=1e-12)        # units of rate*s
+    np.testing.assert_allclose(ps, pi, rtol=0, atol=1e-12)  # units of rate*s
 
 
 # --------------------------------------------------------------------------------------
@@ -314,17 +343,19 @@ CONSISTENCY = [
     ("ramp-from-rate", Ramp.from_rate(-0.03, 0.1, 0.4, edge_s=0.2), (0.0, 0.7), ()),
     ("sine-faded", Sine(0.01, 0.8, phase_rad=0.7, t0=0.5, fade_s=1.0), (0.0, 4.0), ()),
     ("sine-abrupt", Sine(0.01, 0.8, phase_rad=0.7, t0=0.5), (0.5, 4.0), ()),
-    ("sum-of-sines", SumOfSines([0.01, 0.005, 0.002], [0.3, 1.1, 2.7], [0.0, 1.0, 2.0],
-                                t0=0.2, fade_s=0.5), (0.0, 5.0), ()),
+    (
+        "sum-of-sines",
+        SumOfSines([0.01, 0.005, 0.002], [0.3, 1.1, 2.7], [0.0, 1.0, 2.0], t0=0.2, fade_s=0.5),
+        (0.0, 5.0),
+        (),
+    ),
     ("raised-cosine", RaisedCosine(0.1, 1.5, t0=0.25), (0.0, 2.0), (0.25, 1.75)),
     ("prts-comtest", PRTS.comtest(2 * DEG, edge_s=0.05), (0.0, 20.1), ()),
     ("prts-peterka", PRTS.peterka(2 * DEG, edge_s=0.05), (0.0, 60.6), ()),
     ("profile", _profile_case(), (0.0, 3.0), ()),
     ("push", PushPulse(50.0, 0.4, 0.2), (0.0, 1.0), (0.4, 0.6)),
-    ("pulse-train", PulseTrain(-30.0, 0.1, 0.5, 0.15, 3), (0.0, 2.0),
-     (0.1, 0.25, 0.6, 0.75, 1.1, 1.25)),
-    ("combined", Step(0.02, t0=0.1) - 2 * RaisedCosine(0.01, 0.5, t0=0.3) + Zero(),
-     (0.0, 1.0), (0.3, 0.8)),
+    ("pulse-train", PulseTrain(-30.0, 0.1, 0.5, 0.15, 3), (0.0, 2.0), (0.1, 0.25, 0.6, 0.75, 1.1, 1.25)),
+    ("combined", Step(0.02, t0=0.1) - 2 * RaisedCosine(0.01, 0.5, t0=0.3) + Zero(), (0.0, 1.0), (0.3, 0.8)),
 ]
 CONSISTENCY_IDS = [c[0] for c in CONSISTENCY]
 
@@ -372,7 +403,7 @@ def test_derivatives_integrate_back(name, stim, span, kinks):
         integral = np.concatenate([[0.0], np.cumsum(0.5 * (f[1:] + f[:-1]) * dt)])
         bound = _trapezoid_bound(f, dt, n_jumps)
         scale = np.abs(F - F[0]).max()
-        assert bound < 0.01 * scale                   # the check is tight enough to matter
+        assert bound < 0.01 * scale  # the check is tight enough to matter
         np.testing.assert_allclose(integral, F - F[0], rtol=0, atol=2 * bound + 1e-15)
 
 
@@ -435,14 +466,12 @@ def test_abrupt_sine_jumps_as_documented():
 
 
 C1_JOINTS = [
-    ("raised-cosine", RaisedCosine(0.1, 1.5, t0=0.25), [0.25, 1.75],
-     [math.pi**2 * 0.1 / (2 * 1.5**2)] * 2),
+    ("raised-cosine", RaisedCosine(0.1, 1.5, t0=0.25), [0.25, 1.75], [math.pi**2 * 0.1 / (2 * 1.5**2)] * 2),
     ("push", PushPulse(50.0, 0.4, 0.2), [0.4, 0.6], [2 * math.pi**2 * 50.0 / 0.2**2] * 2),
 ]
 
 
-@pytest.mark.parametrize("name, stim, joints, acc_jumps", C1_JOINTS,
-                         ids=[c[0] for c in C1_JOINTS])
+@pytest.mark.parametrize("name, stim, joints, acc_jumps", C1_JOINTS, ids=[c[0] for c in C1_JOINTS])
 def test_joints_are_c1_with_documented_acc_jump(name, stim, joints, acc_jumps):
     """Raised-cosine shapes: pos and vel continuous, acc jumps by the stated amount."""
     scales = _scales(stim, (min(joints) - 0.5, max(joints) + 0.5))
@@ -460,8 +489,11 @@ def test_joints_are_c1_with_documented_acc_jump(name, stim, joints, acc_jumps):
 
 def test_step_ramp_and_raised_cosine_reach_amplitude_at_rest():
     """Final value = amplitude with vel = acc = 0, exactly at the end of the motion."""
-    cases = [(Step(-0.03, t0=0.2, rise_s=0.3), 0.5), (Ramp(0.05, 0.2, 1.0, 0.1), 1.2),
-             (RaisedCosine(0.1, 1.5, t0=0.25), 1.75)]
+    cases = [
+        (Step(-0.03, t0=0.2, rise_s=0.3), 0.5),
+        (Ramp(0.05, 0.2, 1.0, 0.1), 1.2),
+        (RaisedCosine(0.1, 1.5, t0=0.25), 1.75),
+    ]
     for stim, t_end in cases:
         m = stim(np.array([t_end, t_end + 3.0]))
         np.testing.assert_allclose(m.pos, stim.amplitude, rtol=1e-12)
@@ -546,7 +578,7 @@ def test_profile_reproduces_a_cubic_between_samples():
     acc, one more division by the 0.01 s spacing) allows for the rounding of the spline
     solve at 100 Hz."""
     t = np.arange(101) * 0.01
-    coef = [0.3, -0.2, 0.05, 0.01]                                  # highest power first
+    coef = [0.3, -0.2, 0.05, 0.01]  # highest power first
     prof = Profile(t, np.polyval(coef, t))
     tm = np.linspace(0.0, 1.0, 997)
     m = prof(tm)
@@ -575,18 +607,31 @@ def test_profile_column_selection(tmp_path):
 
 @pytest.mark.parametrize(
     "text, kwargs, match",
-    [(None, {}, r"no such CSV file"),
-     ("time,value\n0,1\n1,2\n", {"column": "tilt"}, r"no column 'tilt'"),
-     ("t,x,theta\n0,1,10\n1,2,20\n", {}, r"3 columns .* say which"),
-     ("time,value\n0,1\n1,nan\n2,3\n", {}, r"line 3 column 'value' is 'nan'"),
-     ("time,value\n0,1\n1,2\n1,3\n", {}, r"strictly increasing, line 4"),
-     ("time,value\n0,1\n0.5,2\n0.2,3\n", {}, r"strictly increasing, line 4"),
-     ("time,value\n0,1\n1,abc\n", {}, r"line 3 column 'value': 'abc' is not a number"),
-     ("0,1\n1,2,3\n", {}, r"line 2 has 3 cells, expected 2"),
-     ("0,1\n1,2\n", {"column": "value"}, r"no header row"),
-     ("time,value\n", {}, r"header row but no data rows")],
-    ids=["missing-file", "missing-column", "ambiguous-column", "nan", "repeated-time",
-         "decreasing-time", "not-a-number", "ragged-row", "name-without-header", "no-data"])
+    [
+        (None, {}, r"no such CSV file"),
+        ("time,value\n0,1\n1,2\n", {"column": "tilt"}, r"no column 'tilt'"),
+        ("t,x,theta\n0,1,10\n1,2,20\n", {}, r"3 columns .* say which"),
+        ("time,value\n0,1\n1,nan\n2,3\n", {}, r"line 3 column 'value' is 'nan'"),
+        ("time,value\n0,1\n1,2\n1,3\n", {}, r"strictly increasing, line 4"),
+        ("time,value\n0,1\n0.5,2\n0.2,3\n", {}, r"strictly increasing, line 4"),
+        ("time,value\n0,1\n1,abc\n", {}, r"line 3 column 'value': 'abc' is not a number"),
+        ("0,1\n1,2,3\n", {}, r"line 2 has 3 cells, expected 2"),
+        ("0,1\n1,2\n", {"column": "value"}, r"no header row"),
+        ("time,value\n", {}, r"header row but no data rows"),
+    ],
+    ids=[
+        "missing-file",
+        "missing-column",
+        "ambiguous-column",
+        "nan",
+        "repeated-time",
+        "decreasing-time",
+        "not-a-number",
+        "ragged-row",
+        "name-without-header",
+        "no-data",
+    ],
+)
 def test_profile_from_csv_rejects_bad_files(tmp_path, text, kwargs, match):
     path = tmp_path / "bad.csv"
     if text is not None:
@@ -631,12 +676,37 @@ BAD_ARGS = [
     (lambda: Step(1.0)([0.0, math.nan]), r"t must be finite seconds, got nan at index 1"),
     (lambda: sample("step", 0.0), r"sample: stimulus must be a Stimulus"),
 ]
-BAD_IDS = ["step-nan", "step-rise-0", "step-str", "ramp-edge", "ramp-duration", "sine-freq",
-           "sine-fade", "sos-lengths", "sos-freq", "sos-empty", "rc-duration", "prts-amp",
-           "prts-cycles-0", "prts-cycles-frac", "prts-edge", "prts-edge-comtest",
-           "prts-start", "prts-feedback", "push-duration", "push-inf", "train-overlap",
-           "train-count", "sum-term", "scaled-gain", "profile-nan", "profile-time",
-           "t-2d", "t-nan", "sample-type"]
+BAD_IDS = [
+    "step-nan",
+    "step-rise-0",
+    "step-str",
+    "ramp-edge",
+    "ramp-duration",
+    "sine-freq",
+    "sine-fade",
+    "sos-lengths",
+    "sos-freq",
+    "sos-empty",
+    "rc-duration",
+    "prts-amp",
+    "prts-cycles-0",
+    "prts-cycles-frac",
+    "prts-edge",
+    "prts-edge-comtest",
+    "prts-start",
+    "prts-feedback",
+    "push-duration",
+    "push-inf",
+    "train-overlap",
+    "train-count",
+    "sum-term",
+    "scaled-gain",
+    "profile-nan",
+    "profile-time",
+    "t-2d",
+    "t-nan",
+    "sample-type",
+]
 
 
 @pytest.mark.parametrize("factory, match", BAD_ARGS, ids=BAD_IDS)
@@ -684,8 +754,8 @@ def test_combinators():
     np.testing.assert_allclose(sample(2.5 * a, t), 2.5 * A, rtol=0, atol=0)
     np.testing.assert_allclose(sample(sum([a, b, Zero()]), t), A + B, rtol=0, atol=1e-15)
     assert np.all(sample(Zero(), t) == 0.0)
-    assert (a + b + a).terms == (a, b, a)                         # sums flatten
-    pos, vel, acc = a(0.15)                                       # Motion unpacks
+    assert (a + b + a).terms == (a, b, a)  # sums flatten
+    pos, vel, acc = a(0.15)  # Motion unpacks
     assert pos == a(0.15).pos and vel == a(0.15).vel and acc == a(0.15).acc
 
 

@@ -1,0 +1,1461 @@
+"""COMTEST's performance indicators (PIs) for a recorded centre-of-mass sway.
+
+COMTEST (public repository ``VittorioFreiburg/COMTEST``, ``ANALYSIS/OCTAVE``)
+is the Eurobench benchmark for upright stance on a moving support surface.
+This module reimplements its Octave indicators in numpy:
+
+* **PRTS** (``PRTSinfo.m``, ``PRTS2012.m``, ``pseudogen3.m``, ``dft.m``): the
+  11-bin frequency-response function (FRF) of the sway to COMTEST's
+  pseudorandom ternary sequence (PRTS) of support-surface tilt, and the
+  human-likeness score, a Mahalanobis-type distance of the FRF from reference
+  human data -- :func:`prts_indicators`.
+* **Sine** (``sinResp.m``): peak-to-peak gain, gain, phase and power ratio --
+  :func:`sine_indicators`.
+* **Raised cosine** (``RCinfo.m``): settling time, peak time, settling
+  max/min, overshoot, rise time, delay time -- :func:`raised_cosine_indicators`.
+
+Input is COMTEST's CSV (:func:`read_comtest_csv`): a header ``time,COM_x``
+(PRTS, raised cosine) or ``time,input,COM_x`` (sine), then one row per sample.
+COMTEST writes ``COM_x`` as the centre-of-mass sway angle in degrees; it is
+used here as stored, and gains are in file units per stimulus unit.  Output
+is COMTEST's YAML (:func:`write_prts_yaml`, :func:`write_sine_yaml`,
+:func:`write_raised_cosine_yaml`), numbers printed like Octave's ``%g``
+(6 significant digits).
+
+Every indicator takes ``mode``: ``"comtest"`` reproduces COMTEST's results,
+quirks included, and is checked against COMTEST's stored reference outputs;
+``"corrected"`` fixes the quirks listed below.
+
+Quirks of COMTEST, and what each mode does
+-------------------------------------------
+PRTS (FRF and score)
+
+1. *Sample rate.* COMTEST assumes 100 Hz whatever the time column says
+   (``PRTSinfo.m``: "this version does not generalize over t"): windows,
+   stimulus and the frequency axis are in 100 Hz samples.  comtest: same.
+   corrected: the rate is the time column's (uniform sampling required, and
+   the 20 s cycle must be a whole number of samples); stimulus, windows and
+   the 40 ms platform delay are built in seconds at that rate.
+   Note: COMTEST's own sample file ``com_PRTS_Sample_np_PF_110208_a1_1_c_z.csv``
+   has 0.02 s time steps although its samples are the 100 Hz samples of
+   ``PRTS_Sample_np_PF_110208_a1_1_c_z.csv`` (0.01 s steps, same values); the
+   stored outputs are right only under the 100 Hz assumption, so corrected
+   mode, which trusts the time column, is wrong for that file.
+2. *Cycle windows.* COMTEST cuts windows of ``N1 + 3 = 2000`` samples (one
+   cycle) spaced ``N1 = 80*25 - 3 = 1997`` samples apart, so consecutive
+   windows overlap by 3 samples and drift 3 samples per cycle against the
+   stimulus period (harmless only while the response is exactly periodic).
+   comtest: same.  corrected: consecutive whole cycles, stride = window =
+   one period, starting at the first sample of the first cycle.
+3. *Number of cycles.* COMTEST counts cycles from its synthetic stimulus
+   (``fix(6389 / 1997) = 3``), not from the recording, and discards the first,
+   so it always averages cycles 2 and 3 and fails (index out of bounds) on a
+   recording shorter than 6193 samples.  comtest: same, as a ValueError.
+   corrected: the whole cycles present in both stimulus and recording, first
+   discarded (at most 2, fewer if the recording is short).
+4. *Stimulus.* Not measured but rebuilt: ``pseudogen3(4, [0 0 -1 1],
+   [0 0 0 1], 25)`` (80 states, 25 samples per state, 20 s per cycle),
+   integrated, rotated to start at sample 913, offset to start at 0,
+   normalised to a maximum of 1, scaled by 0.5, repeated 3 times after 197
+   and before 192 zero samples.  The recording must be aligned to this
+   onset (1.97 s after its first sample).  Both modes use this stimulus
+   (corrected: the same waveform, in seconds, sampled at the real rate).
+5. *Platform delay.* The stimulus window starts 4 samples before the
+   response window (``stimdel = -4``, "delay between platform command and
+   movement"), i.e. the FRF is multiplied by ``exp(+i 2 pi f 0.04 s)``.
+   comtest: 4 samples (40 ms only if the data really are 100 Hz).
+   corrected: 0.04 s at the real rate, applied per harmonic as
+   ``exp(+i 2 pi f 0.04)``.
+6. *Bins.* 11 bins of 1,1,2,2,3,4,4,4,5,5,6 odd harmonics that overlap at
+   their edges (:data:`posturob_mj.analysis.frf.COMTEST_PRTS_BINS`); the bin
+   frequency is the mean of its harmonics.  Both modes (it defines the 11
+   FRF values the score is built on).  Only odd harmonics are kept
+   (``decimate2(G, 2)``; ``decimate2.m`` is not in COMTEST's repository and is
+   taken as plain undersampling ``G(1:2:end)``, "no filtering, just
+   undersampling", which reproduces the stored outputs).
+7. *Phase.* COMTEST outputs the complex FRF; its internal phase
+   "unwrapping" loop adds or subtracts 360 deg to the whole vector instead of
+   one element.  comtest: ``phase_rad`` is the per-bin principal value
+   ``angle(H)`` in (-pi, pi], not unwrapped.  corrected: unwrapped across
+   bins.
+8. *Confidence limits.* COMTEST computes them (not written to its output)
+   with degrees of freedom for ``cycles1 = 3`` cycles while it averages 2,
+   and with tabulated F quantiles.  Both modes: the limits of
+   :func:`posturob_mj.analysis.frf.frf_from_spectra` for the cycles actually averaged.
+9. *Score.* ``abs(sqrt(d S invSigma S' d'))``; the ``abs`` would hide a
+   negative quadratic form, but ``S invSigma S`` is positive definite (least
+   eigenvalue of ``invSigma`` 0.066), so both modes compute the same real
+   distance.
+
+Sine (``sinResp.m``, ``computePI_SIN.m``)
+
+10. *Header row.* ``csvread`` reads the header line as a row of zeros, so a
+    sample ``u = y = 0`` is prepended.  comtest: same.  corrected: no.
+11. *Spectral peak.* The stimulus bin is the first maximum of ``|fft(u)|``
+    over all bins including DC, on the raw signals; with a DC offset larger
+    than half the amplitude it is the DC bin.  And a record that is not a
+    whole number of periods leaks, biasing gain and phase.  comtest: same.
+    corrected: means removed, the stimulus frequency found by a least-squares
+    sinusoid fit (coarse FFT peak, refined), gain and phase from the fitted
+    complex amplitudes of ``u`` and ``y`` at that frequency.
+12. *Phase range.* ``angle(Y) - angle(U)``, in (-2 pi, 2 pi), not wrapped.
+    comtest: same.  corrected: wrapped to (-pi, pi].
+13. *Power.* ``sum|Y|^2 / sum|U|^2`` over all bins including DC, i.e. the
+    ratio of mean squares, offsets included.  comtest: same.  corrected:
+    ratio of variances.
+14. *Time.* Unused by COMTEST.  ``freq_hz`` (not a COMTEST output) is
+    reported at 100 Hz in comtest mode and at the time column's rate in
+    corrected mode.
+
+Raised cosine (``RCinfo.m``)
+
+15. *Delay time.* Copy-paste bug: COMTEST's delay time is
+    ``t(riseIdx-1) + dt * (0.9 yf - y(delayIdx-1)) / (y(delayIdx) - y(delayIdx-1))``
+    (rise-time indices and the 90 % level with the 50 % crossing's samples),
+    not the 50 % crossing.  comtest: same.  corrected: linear-interpolated
+    crossing of 50 % of the final value.
+16. *Negative final value.* The ±2 % band divides by the signed final value
+    and the thresholds are ``y > 0.9 yf``, so for a negative final value no
+    sample leaves the band and the crossings are wrong.  comtest: same.
+    corrected: the indicators are computed on ``y * sign(yf)`` (what
+    ``RCtiltResp.m`` intends: "the final value is always positive"); values
+    are reported in that sign-flipped frame.
+17. *Empty results.* No sample outside the band, or a level never crossed,
+    gives an empty value in Octave (a gap in its YAML); one corner case
+    (negative final value, first sample between 90 % and 50 % of it) stops
+    Octave with an index error.  comtest: NaN.
+    corrected: settling time ``t[0]`` if the response never leaves the band;
+    NaN for a level never crossed.
+18. *Definitions kept in both modes*: the final value is the last sample;
+    ``peak`` is the time of the first maximum; the settling minimum is taken
+    from the peak on; the rise time is the time of the 90 % crossing (not a
+    10-90 % interval); all times are on the file's time axis, not relative to
+    the stimulus onset.
+
+Notes
+-----
+Sign conventions: the FRF is ``H = Y / X`` (response over stimulus); a
+response that lags has negative phase.  Phases are in radians.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import tempfile
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from scipy import optimize
+
+from posturob_mj.analysis.frf import COMTEST_PRTS_BINS, FRF, cycle_spectra, frf_from_spectra
+
+__all__ = [
+    "COMTEST_SAMPLE_RATE_HZ",
+    "ComtestRecord",
+    "Mode",
+    "PRTS_PERIOD_S",
+    "PrtsResult",
+    "RaisedCosineResult",
+    "SineResult",
+    "format_prts_frf_yaml",
+    "format_prts_score_yaml",
+    "format_vector_yaml",
+    "prts_indicators",
+    "prts_score",
+    "prts_sequence",
+    "prts_stimulus",
+    "raised_cosine_indicators",
+    "read_comtest_csv",
+    "sine_indicators",
+    "write_prts_yaml",
+    "write_raised_cosine_yaml",
+    "write_sine_yaml",
+]
+
+Mode = Literal["comtest", "corrected"]
+_MODES = ("comtest", "corrected")
+
+#: The rate COMTEST assumes for every file [Hz].
+COMTEST_SAMPLE_RATE_HZ = 100.0
+
+# --- PRTS stimulus, as built in PRTSinfo.m -----------------------------------
+_PRTS_STAGES = 4
+_PRTS_FEEDBACK = (0, 0, -1, 1)
+_PRTS_SEED = (0, 0, 0, 1)
+_PRTS_SAMPLES_PER_STATE = 25  # at 100 Hz: 0.25 s per state
+_PRTS_STATES = 3**_PRTS_STAGES - 1  # 80
+_PRTS_CYCLE_SAMPLES = _PRTS_STATES * _PRTS_SAMPLES_PER_STATE  # 2000 at 100 Hz
+#: PRTS cycle length [s]: 80 states * 25 samples / 100 Hz.
+PRTS_PERIOD_S = _PRTS_CYCLE_SAMPLES / COMTEST_SAMPLE_RATE_HZ
+_PRTS_SHIFT = 913 - 1  # rotation start, 0-based
+_PRTS_AMPLITUDE = 0.5  # peak of the normalised PRTS
+_PRTS_REPETITIONS = 3
+_PRTS_LEADING_ZEROS = 197  # samples at 100 Hz (1.97 s)
+_PRTS_TRAILING_ZEROS = 192  # samples at 100 Hz (1.92 s)
+
+# --- PRTS analysis, as in PRTS2012.m (1-based Octave indices) ---------------
+_COMTEST_STRIDE = _PRTS_CYCLE_SAMPLES - 3  # N1 = 80*25-3 = 1997
+_COMTEST_WINDOW = _COMTEST_STRIDE + 3  # N1+3 = 2000 samples
+_COMTEST_START = 200  # startidx1
+_COMTEST_STIM_DELAY = -4  # stimdel [samples]
+_PLATFORM_DELAY_S = -_COMTEST_STIM_DELAY / COMTEST_SAMPLE_RATE_HZ  # 0.04 s
+_PRTS_HARMONICS = np.arange(1, 50, 2)  # odd harmonics 1..49 (decimate2)
+
+# --- Human-likeness score, PRTSinfo.m ("values computed on EC TILT DATASET") --
+# Weights of the 11 bins, applied to the real and to the imaginary parts.
+_SCORE_WEIGHTS = np.array(
+    [
+        1,
+        0.331373521580086,
+        0.244170630839062,
+        0.176813361212228,
+        0.158255384340563,
+        0.143019258172137,
+        0.104908277222552,
+        0.0821655856881506,
+        0.0700324606487870,
+        0.0462056556494213,
+        0.0329904440826550,
+    ]
+)
+# Mean of [real(FRF), imag(FRF)] (22,) and inverse covariance (22, 22).
+_SCORE_MEAN = np.array(
+    [
+        2.88966411490562,
+        4.30171276853011,
+        3.07116433186756,
+        1.65169885073674,
+        0.355669696188084,
+        -0.711948627331972,
+        -1.46715506890365,
+        -1.40695459041993,
+        -1.13245256517045,
+        -0.486213329009666,
+        -0.168961443385927,
+        1.26308497331590,
+        -0.742698089727794,
+        -2.93130086175759,
+        -3.82175033192058,
+        -3.67533247728104,
+        -2.81078249234543,
+        -1.67508865938885,
+        -0.854190765914096,
+        -0.169436767404806,
+        0.243623304347569,
+        0.148596044633691,
+    ]
+)
+_SCORE_INV_SIGMA = np.array(
+    [
+        [
+            1.65555146433233,
+            -0.0743859528674930,
+            -0.159173396477947,
+            0.251616028890373,
+            -0.241034181730027,
+            0.465238625091663,
+            0.252106442139734,
+            -0.255344111838048,
+            0.373918059579025,
+            -0.479223881426588,
+            0.726193851590616,
+            0.318302636484133,
+            0.633539452492353,
+            0.116796592899910,
+            -0.0989487236656392,
+            0.380893226893436,
+            -0.142599885998538,
+            0.0231288959456433,
+            -0.0424693039536184,
+            -1.04885752618067,
+            0.283697974337906,
+            0.202795489299636,
+        ],
+        [
+            -0.0743859528674930,
+            0.637737900166818,
+            -0.0798292131277895,
+            0.116575306184696,
+            -0.127252144637475,
+            0.131691322496275,
+            0.0666619259636417,
+            0.338116657813819,
+            -0.264182481961781,
+            -0.00777724516963966,
+            0.348843104917403,
+            -0.0185637340067671,
+            -0.00886091487689364,
+            0.195380142057254,
+            -0.0637899427763997,
+            0.227842335375362,
+            -0.197704056309993,
+            -0.0137614484726346,
+            0.0104115507992638,
+            0.0655322314120353,
+            0.326857539643826,
+            -0.266660689220821,
+        ],
+        [
+            -0.159173396477947,
+            -0.0798292131277895,
+            0.756862422290946,
+            -0.279806612594319,
+            0.185127485372927,
+            0.0994776425030845,
+            -0.131720349398245,
+            0.189820815958062,
+            0.183678462091355,
+            0.0177544574899737,
+            -0.658659617017108,
+            -0.193333687902760,
+            -0.114322147437514,
+            -0.0728290484514244,
+            0.135177164427581,
+            -0.0198721885181382,
+            0.00543365216445108,
+            -0.180403661735867,
+            0.247913073664435,
+            0.536387544157516,
+            -0.0455158298934611,
+            -0.559842332792321,
+        ],
+        [
+            0.251616028890373,
+            0.116575306184696,
+            -0.279806612594319,
+            1.06252761313828,
+            -1.06149893057748,
+            0.765301780099984,
+            -0.206967040281843,
+            0.273888395045228,
+            -0.159453100860005,
+            -0.0868916669307105,
+            -0.00433228410184182,
+            -0.00397688508942540,
+            0.141556959246335,
+            -0.105291279332633,
+            -0.0853201758707126,
+            0.269020175107432,
+            0.0195029487621079,
+            0.0172557228824819,
+            0.252439985200049,
+            -0.262379837551954,
+            0.234696694965528,
+            -0.156169164378123,
+        ],
+        [
+            -0.241034181730027,
+            -0.127252144637475,
+            0.185127485372927,
+            -1.06149893057748,
+            3.01995341561413,
+            -2.71753632596341,
+            1.37865893311355,
+            -0.735553773605844,
+            -0.191625671515790,
+            -0.209278303373577,
+            0.155634170485781,
+            0.593947440024040,
+            -0.131914480771180,
+            -0.298823976909908,
+            0.302890262066204,
+            -0.393739627412920,
+            0.643195646944508,
+            0.142786057131060,
+            -0.302949808253132,
+            -0.284615885744407,
+            -0.320348355885992,
+            -1.51624487821402,
+        ],
+        [
+            0.465238625091663,
+            0.131691322496275,
+            0.0994776425030845,
+            0.765301780099984,
+            -2.71753632596341,
+            4.38954545043642,
+            -2.07945233941084,
+            1.80887436186455,
+            0.474316078943591,
+            0.496194586649714,
+            0.0675058843773789,
+            -0.292385892887444,
+            0.269893624410432,
+            0.230731326933476,
+            -0.192568601744687,
+            0.133447299450626,
+            -0.490047251124890,
+            0.286186782488282,
+            0.785467375105949,
+            0.299277254206290,
+            -0.0596510478617399,
+            2.15528555472312,
+        ],
+        [
+            0.252106442139734,
+            0.0666619259636417,
+            -0.131720349398245,
+            -0.206967040281843,
+            1.37865893311355,
+            -2.07945233941084,
+            4.25752417078317,
+            -3.76859648427348,
+            0.995533582335334,
+            -0.507046210364734,
+            0.265754413376286,
+            0.343719607557762,
+            -9.37386189298894e-05,
+            -0.0853423481768414,
+            0.176004443643555,
+            -0.317724038323918,
+            0.470630906293544,
+            0.447931192980566,
+            -0.479961186590734,
+            -0.745937260228593,
+            1.12173114620033,
+            -2.01461021402023,
+        ],
+        [
+            -0.255344111838048,
+            0.338116657813819,
+            0.189820815958062,
+            0.273888395045228,
+            -0.735553773605844,
+            1.80887436186455,
+            -3.76859648427348,
+            10.2072080806529,
+            -4.83408537631055,
+            2.46229723881097,
+            1.43850599147053,
+            -0.00359209357757463,
+            -0.200917023440395,
+            -0.185737369492744,
+            0.304458229054068,
+            -0.406965010980982,
+            0.0355350927456568,
+            -1.91280281112027,
+            2.39363099142045,
+            0.589735518767877,
+            -0.692142916120112,
+            4.81201665447022,
+        ],
+        [
+            0.373918059579025,
+            -0.264182481961781,
+            0.183678462091355,
+            -0.159453100860005,
+            -0.191625671515790,
+            0.474316078943591,
+            0.995533582335334,
+            -4.83408537631055,
+            13.9784930348644,
+            -3.98309462692585,
+            0.463513405870911,
+            -0.201197546543605,
+            0.136744168120505,
+            0.228575796912953,
+            -0.527599488224277,
+            0.825052451709232,
+            -1.52007043578937,
+            -0.764130305424687,
+            -0.671565896542615,
+            0.738772853781688,
+            5.32105621107350,
+            3.41866266280854,
+        ],
+        [
+            -0.479223881426588,
+            -0.00777724516963966,
+            0.0177544574899737,
+            -0.0868916669307105,
+            -0.209278303373577,
+            0.496194586649714,
+            -0.507046210364734,
+            2.46229723881097,
+            -3.98309462692585,
+            20.8652121432848,
+            -3.62113513250004,
+            0.487004168442588,
+            -0.189798371714114,
+            0.204489801312223,
+            0.0941640936091905,
+            -0.691141574251426,
+            -0.310053904643100,
+            0.515107607347084,
+            -1.59682342985341,
+            -2.90162772820488,
+            2.43814400716697,
+            5.22718170162958,
+        ],
+        [
+            0.726193851590616,
+            0.348843104917403,
+            -0.658659617017108,
+            -0.00433228410184182,
+            0.155634170485781,
+            0.0675058843773789,
+            0.265754413376286,
+            1.43850599147053,
+            0.463513405870911,
+            -3.62113513250004,
+            41.3430416535730,
+            0.133902489393279,
+            0.0524645111754600,
+            0.108671487388959,
+            -0.0240852037783830,
+            -1.59713943268249,
+            0.613963602268303,
+            -3.03674630195700,
+            1.56474210067579,
+            -4.95277339381717,
+            -4.96481543587654,
+            4.32769474479659,
+        ],
+        [
+            0.318302636484133,
+            -0.0185637340067671,
+            -0.193333687902760,
+            -0.00397688508942540,
+            0.593947440024040,
+            -0.292385892887444,
+            0.343719607557762,
+            -0.00359209357757463,
+            -0.201197546543605,
+            0.487004168442588,
+            0.133902489393279,
+            1.73752448984712,
+            0.172035599535107,
+            0.171117639816693,
+            -0.00387249895873720,
+            0.285610718377118,
+            -0.0598959346429863,
+            0.260029115630190,
+            -0.224402587733141,
+            -0.453156797695670,
+            -0.0831953731704258,
+            -0.0280117278180415,
+        ],
+        [
+            0.633539452492353,
+            -0.00886091487689364,
+            -0.114322147437514,
+            0.141556959246335,
+            -0.131914480771180,
+            0.269893624410432,
+            -9.37386189298894e-05,
+            -0.200917023440395,
+            0.136744168120505,
+            -0.189798371714114,
+            0.0524645111754600,
+            0.172035599535107,
+            0.913578145504167,
+            -0.0285275322959195,
+            0.0501892118190464,
+            0.212043793199558,
+            0.203838784428552,
+            0.126003038163086,
+            0.300064266367987,
+            -0.463376940951623,
+            0.372709358197624,
+            -0.169514482966974,
+        ],
+        [
+            0.116796592899910,
+            0.195380142057254,
+            -0.0728290484514244,
+            -0.105291279332633,
+            -0.298823976909908,
+            0.230731326933476,
+            -0.0853423481768414,
+            -0.185737369492744,
+            0.228575796912953,
+            0.204489801312223,
+            0.108671487388959,
+            0.171117639816693,
+            -0.0285275322959195,
+            0.726210766854945,
+            -0.482105758193247,
+            0.608163945473527,
+            -0.571675656327167,
+            0.292468635215050,
+            -0.135694822703521,
+            0.356070871422193,
+            0.0190886738275889,
+            0.789534112331849,
+        ],
+        [
+            -0.0989487236656392,
+            -0.0637899427763997,
+            0.135177164427581,
+            -0.0853201758707126,
+            0.302890262066204,
+            -0.192568601744687,
+            0.176004443643555,
+            0.304458229054068,
+            -0.527599488224277,
+            0.0941640936091905,
+            -0.0240852037783830,
+            -0.00387249895873720,
+            0.0501892118190464,
+            -0.482105758193247,
+            0.908107659779847,
+            -1.09539672414262,
+            1.04760638294487,
+            -0.441944831178430,
+            0.526682663740307,
+            0.0876502676381535,
+            -0.377869942086794,
+            -0.977957378329076,
+        ],
+        [
+            0.380893226893436,
+            0.227842335375362,
+            -0.0198721885181382,
+            0.269020175107432,
+            -0.393739627412920,
+            0.133447299450626,
+            -0.317724038323918,
+            -0.406965010980982,
+            0.825052451709232,
+            -0.691141574251426,
+            -1.59713943268249,
+            0.285610718377118,
+            0.212043793199558,
+            0.608163945473527,
+            -1.09539672414262,
+            3.24723627693685,
+            -2.91424767245447,
+            1.87532436504296,
+            -0.753427760112559,
+            0.0457977508065704,
+            0.902830018294679,
+            0.888878846341514,
+        ],
+        [
+            -0.142599885998538,
+            -0.197704056309993,
+            0.00543365216445108,
+            0.0195029487621079,
+            0.643195646944508,
+            -0.490047251124890,
+            0.470630906293544,
+            0.0355350927456568,
+            -1.52007043578937,
+            -0.310053904643100,
+            0.613963602268303,
+            -0.0598959346429863,
+            0.203838784428552,
+            -0.571675656327167,
+            1.04760638294487,
+            -2.91424767245447,
+            5.04754490523749,
+            -3.04299240408981,
+            2.33119509422228,
+            -0.711983852666203,
+            -1.37309093700204,
+            -1.62512140614633,
+        ],
+        [
+            0.0231288959456433,
+            -0.0137614484726346,
+            -0.180403661735867,
+            0.0172557228824819,
+            0.142786057131060,
+            0.286186782488282,
+            0.447931192980566,
+            -1.91280281112027,
+            -0.764130305424687,
+            0.515107607347084,
+            -3.03674630195700,
+            0.260029115630190,
+            0.126003038163086,
+            0.292468635215050,
+            -0.441944831178430,
+            1.87532436504296,
+            -3.04299240408981,
+            6.80642074415528,
+            -4.53049134069076,
+            1.42242149239710,
+            0.208160828992498,
+            0.157420942422969,
+        ],
+        [
+            -0.0424693039536184,
+            0.0104115507992638,
+            0.247913073664435,
+            0.252439985200049,
+            -0.302949808253132,
+            0.785467375105949,
+            -0.479961186590734,
+            2.39363099142045,
+            -0.671565896542615,
+            -1.59682342985341,
+            1.56474210067579,
+            -0.224402587733141,
+            0.300064266367987,
+            -0.135694822703521,
+            0.526682663740307,
+            -0.753427760112559,
+            2.33119509422228,
+            -4.53049134069076,
+            8.05710475598883,
+            -3.83140597231427,
+            -0.791354613525467,
+            1.71393164087039,
+        ],
+        [
+            -1.04885752618067,
+            0.0655322314120353,
+            0.536387544157516,
+            -0.262379837551954,
+            -0.284615885744407,
+            0.299277254206290,
+            -0.745937260228593,
+            0.589735518767877,
+            0.738772853781688,
+            -2.90162772820488,
+            -4.95277339381717,
+            -0.453156797695670,
+            -0.463376940951623,
+            0.356070871422193,
+            0.0876502676381535,
+            0.0457977508065704,
+            -0.711983852666203,
+            1.42242149239710,
+            -3.83140597231427,
+            13.0755952829645,
+            1.11684074497453,
+            -4.35009611490460,
+        ],
+        [
+            0.283697974337906,
+            0.326857539643826,
+            -0.0455158298934611,
+            0.234696694965528,
+            -0.320348355885992,
+            -0.0596510478617399,
+            1.12173114620033,
+            -0.692142916120112,
+            5.32105621107350,
+            2.43814400716697,
+            -4.96481543587654,
+            -0.0831953731704258,
+            0.372709358197624,
+            0.0190886738275889,
+            -0.377869942086794,
+            0.902830018294679,
+            -1.37309093700204,
+            0.208160828992498,
+            -0.791354613525467,
+            1.11684074497453,
+            10.5543435080795,
+            4.43243534007609,
+        ],
+        [
+            0.202795489299636,
+            -0.266660689220821,
+            -0.559842332792321,
+            -0.156169164378123,
+            -1.51624487821402,
+            2.15528555472312,
+            -2.01461021402023,
+            4.81201665447022,
+            3.41866266280854,
+            5.22718170162958,
+            4.32769474479659,
+            -0.0280117278180415,
+            -0.169514482966974,
+            0.789534112331849,
+            -0.977957378329076,
+            0.888878846341514,
+            -1.62512140614633,
+            0.157420942422969,
+            1.71393164087039,
+            -4.35009611490460,
+            4.43243534007609,
+            26.4532141380107,
+        ],
+    ]
+)
+
+
+# =============================================================================
+# Input
+# =============================================================================
+
+
+@dataclass(frozen=True)
+class ComtestRecord:
+    """One COMTEST input file.
+
+    Attributes
+    ----------
+    time_s : ndarray, shape (n,)
+        Time column [s], strictly increasing.
+    com_x : ndarray, shape (n,)
+        ``COM_x`` column as stored (COMTEST: centre-of-mass sway angle [deg]).
+    input : ndarray, shape (n,) or None
+        ``input`` column (the stimulus of a sine file), if present.
+    """
+
+    time_s: np.ndarray
+    com_x: np.ndarray
+    input: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        columns = {"time_s": self.time_s, "com_x": self.com_x}
+        if self.input is not None:
+            columns["input"] = self.input
+        n = None
+        for name, values in columns.items():
+            array = np.array(values, dtype=float)
+            if array.ndim != 1:
+                raise ValueError(f"{name} must have shape (n,), got {array.shape}")
+            if n is not None and array.size != n:
+                raise ValueError(f"{name} has {array.size} samples, time_s has {n}")
+            n = array.size
+            bad = np.flatnonzero(~np.isfinite(array))
+            if bad.size:
+                raise ValueError(f"{name} is not finite (NaN or inf) at sample {bad[0]}")
+            array.setflags(write=False)
+            object.__setattr__(self, name, array)
+        if n < 2:
+            raise ValueError(f"need at least 2 samples, got {n}")
+        steps = np.diff(self.time_s)
+        if np.any(steps <= 0):
+            i = int(np.flatnonzero(steps <= 0)[0])
+            raise ValueError(
+                f"time must be strictly increasing: time[{i + 1}] = {self.time_s[i + 1]} "
+                f"after time[{i}] = {self.time_s[i]}"
+            )
+
+    @property
+    def sample_rate_hz(self) -> float:
+        """Rate from the time column, ``1 / median(diff(time_s))`` [Hz]."""
+        return float(1.0 / np.median(np.diff(self.time_s)))
+
+
+def read_comtest_csv(path: str | os.PathLike) -> ComtestRecord:
+    """Read a COMTEST input CSV.
+
+    Parameters
+    ----------
+    path : path-like
+        CSV with header ``time,COM_x`` or ``time,input,COM_x`` (COMTEST reads
+        columns by position, so this order is required), then numeric rows.
+
+    Returns
+    -------
+    ComtestRecord
+
+    Raises
+    ------
+    ValueError
+        Naming the problem: wrong or missing column, ragged row, empty or
+        non-numeric value, NaN or inf, fewer than 2 rows, time not strictly
+        increasing.
+    """
+    path = Path(path)
+    with path.open(newline="") as handle:
+        rows = list(csv.reader(handle))
+    if not rows:
+        raise ValueError(f"{path}: empty file, expected header 'time,COM_x'")
+    header = [name.strip() for name in rows[0]]
+    accepted = (["time", "COM_x"], ["time", "input", "COM_x"])
+    if header not in accepted:
+        missing = [c for c in ("time", "COM_x") if c not in header]
+        why = f"missing column(s) {', '.join(missing)}; " if missing else ""
+        raise ValueError(
+            f"{path}: {why}expected header 'time,COM_x' or 'time,input,COM_x', got {','.join(header)!r}"
+        )
+    data = np.empty((len(rows) - 1, len(header)))
+    for i, row in enumerate(rows[1:]):
+        line = i + 2
+        if len(row) != len(header):
+            raise ValueError(f"{path}, line {line}: {len(row)} fields, expected {len(header)}")
+        for j, field in enumerate(row):
+            text = field.strip()
+            if not text:
+                raise ValueError(f"{path}, line {line}: empty value in column {header[j]}")
+            try:
+                value = float(text)
+            except ValueError:
+                raise ValueError(
+                    f"{path}, line {line}: column {header[j]} is not a number: {text!r}"
+                ) from None
+            if not math.isfinite(value):
+                raise ValueError(f"{path}, line {line}: column {header[j]} is {text} (NaN or inf)")
+            data[i, j] = value
+    columns = dict(zip(header, data.T))
+    try:
+        return ComtestRecord(time_s=columns["time"], com_x=columns["COM_x"], input=columns.get("input"))
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from None
+
+
+def _check_mode(mode: str) -> None:
+    if mode not in _MODES:
+        raise ValueError(f"mode must be one of {_MODES}, got {mode!r}")
+
+
+def _uniform_rate_hz(record: ComtestRecord) -> float:
+    """Sample rate of a uniformly sampled record; ValueError if jitter > 1 % of a step."""
+    steps = np.diff(record.time_s)
+    dt = np.median(steps)
+    worst = np.max(np.abs(steps - dt))
+    if worst > 0.01 * dt:
+        raise ValueError(
+            f"time column is not uniformly sampled: steps deviate from the median {dt:g} s "
+            f"by up to {worst:g} s"
+        )
+    return float(1.0 / dt)
+
+
+# =============================================================================
+# PRTS: stimulus, FRF, score
+# =============================================================================
+
+
+def prts_sequence() -> np.ndarray:
+    """COMTEST's 80-state pseudorandom ternary sequence (``pseudogen3.m``).
+
+    A 4-stage ternary shift register with feedback ``[0, 0, -1, 1]`` and seed
+    ``[0, 0, 0, 1]``: each new state is ``mod(fb . register, 3)``, shifted in
+    from the left; finally 2 is replaced by -1.
+
+    Returns
+    -------
+    ndarray of int, shape (80,)
+        Values in {-1, 0, 1}: the stimulus *velocity* of each state.
+    """
+    register = list(_PRTS_SEED)
+    states = np.empty(_PRTS_STATES, dtype=int)
+    for j in range(_PRTS_STATES):
+        value = int(np.dot(_PRTS_FEEDBACK, register)) % 3
+        states[j] = value
+        register = [value] + register[:-1]
+    states[states == 2] = -1
+    return states
+
+
+def _prts_cycle_100hz() -> np.ndarray:
+    """One normalised PRTS position cycle at 100 Hz, shape (2000,), max 1, starts at 0."""
+    velocity = np.repeat(prts_sequence(), _PRTS_SAMPLES_PER_STATE)
+    position = np.concatenate([[0.0], np.cumsum(velocity)[:-1]])  # pseudogen3's xi
+    # Same operations in the same order as PRTSinfo.m, for bitwise-equal samples.
+    prts = position * 100 / (position.max() - position.min())
+    prts = np.roll(prts, -_PRTS_SHIFT) - prts[_PRTS_SHIFT]
+    return prts / prts.max()
+
+
+def prts_stimulus(sample_rate_hz: float = COMTEST_SAMPLE_RATE_HZ) -> np.ndarray:
+    """COMTEST's PRTS tilt stimulus, as rebuilt in ``PRTSinfo.m``.
+
+    1.97 s of zeros, 3 cycles of 20 s of the normalised PRTS position
+    (peak 0.5, starting at 0), 1.92 s of zeros: 63.89 s in all.
+
+    Parameters
+    ----------
+    sample_rate_hz : float, optional
+        At 100 Hz (default) the result is COMTEST's ``stim.rot`` sample for
+        sample.  At other rates the same piecewise-linear waveform is sampled
+        at ``k / sample_rate_hz``.
+
+    Returns
+    -------
+    ndarray, shape (floor(63.89 * sample_rate_hz),)
+        Stimulus in COMTEST's units (the FRF is COM_x per unit of this).
+    """
+    cycle = _prts_cycle_100hz()
+    if sample_rate_hz == COMTEST_SAMPLE_RATE_HZ:
+        return np.concatenate(
+            [
+                np.zeros(_PRTS_LEADING_ZEROS),
+                *[cycle * _PRTS_AMPLITUDE] * _PRTS_REPETITIONS,
+                np.zeros(_PRTS_TRAILING_ZEROS),
+            ]
+        )
+    if sample_rate_hz <= 0:
+        raise ValueError(f"sample_rate_hz must be > 0, got {sample_rate_hz}")
+    total_100 = _PRTS_LEADING_ZEROS + _PRTS_REPETITIONS * _PRTS_CYCLE_SAMPLES + _PRTS_TRAILING_ZEROS
+    n = int(np.floor(total_100 / COMTEST_SAMPLE_RATE_HZ * sample_rate_hz + 1e-9))
+    # Time since onset in 100 Hz samples; the cycle ends where it starts (sum of states 0).
+    tau = np.arange(n) * (COMTEST_SAMPLE_RATE_HZ / sample_rate_hz) - _PRTS_LEADING_ZEROS
+    inside = (tau >= -1e-9) & (tau < _PRTS_REPETITIONS * _PRTS_CYCLE_SAMPLES - 1e-9)
+    knots = np.append(cycle, cycle[0])
+    values = np.interp(np.mod(tau, _PRTS_CYCLE_SAMPLES), np.arange(knots.size), knots)
+    return np.where(inside, values * _PRTS_AMPLITUDE, 0.0)
+
+
+def prts_score(h: np.ndarray) -> float:
+    """COMTEST's human-likeness score of a PRTS FRF (``PRTSinfo.m``).
+
+    .. math::
+
+        d = [\\Re H, \\Im H] - m,\\qquad
+        D = \\sqrt{d\\, S\\, \\Sigma^{-1} S\\, d^T},\\qquad
+        S = \\mathrm{diag}(w, w)
+
+    with the reference mean ``m`` (22,), bin weights ``w`` (11,) and inverse
+    covariance (22, 22) of COMTEST's eyes-closed tilt data set.
+
+    Parameters
+    ----------
+    h : array_like of complex, shape (11,)
+        FRF at COMTEST's 11 bins.
+
+    Returns
+    -------
+    float
+        Distance (dimensionless); 0 at the reference mean.
+    """
+    h = np.asarray(h, dtype=complex)
+    if h.shape != (11,):
+        raise ValueError(f"h must have shape (11,), got {h.shape}")
+    d = np.concatenate([h.real, h.imag]) - _SCORE_MEAN
+    s = np.diag(np.concatenate([_SCORE_WEIGHTS, _SCORE_WEIGHTS]))
+    return float(np.sqrt(d @ s @ _SCORE_INV_SIGMA @ s.T @ d))
+
+
+@dataclass(frozen=True)
+class PrtsResult:
+    """PRTS indicators of one recording.
+
+    Attributes
+    ----------
+    mode : {"comtest", "corrected"}
+        How they were computed (module docstring).
+    sample_rate_hz : float
+        Rate used for the analysis [Hz] (100 in comtest mode).
+    frf : posturob_mj.analysis.frf.FRF
+        11-bin FRF of COM_x to the tilt stimulus, with coherence and
+        confidence limits.  In comtest mode ``frf.phase_rad`` is the per-bin
+        principal value (quirk 7).
+    score : float
+        Human-likeness score (:func:`prts_score`).
+    """
+
+    mode: str
+    sample_rate_hz: float
+    frf: FRF
+    score: float
+
+    @property
+    def freq_hz(self) -> np.ndarray:
+        """Bin frequencies [Hz], shape (11,)."""
+        return self.frf.freq_hz
+
+    @property
+    def h(self) -> np.ndarray:
+        """Complex FRF, shape (11,): COMTEST's ``FRF`` output."""
+        return self.frf.h
+
+
+def _comtest_prts_spectra(com_x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-cycle spectra with COMTEST's windows (quirks 1-5), shapes (2, 25)."""
+    stimulus = prts_stimulus()
+    n_cycles = stimulus.size // _COMTEST_STRIDE  # cycles1 = fix(6389/1997) = 3
+    last = _COMTEST_START + (n_cycles - 1) * _COMTEST_STRIDE + _COMTEST_WINDOW - 1
+    if com_x.size < last:
+        raise ValueError(
+            f"COMTEST's PRTS analysis needs at least {last} samples (cycles 2-{n_cycles} of its "
+            f"stimulus at 100 Hz), got {com_x.size}"
+        )
+
+    def spectrum(signal: np.ndarray, first: int) -> np.ndarray:
+        window = signal[first - 1 : first - 1 + _COMTEST_WINDOW]  # 1-based first
+        return (2.0 / _COMTEST_WINDOW) * np.fft.fft(window)[_PRTS_HARMONICS]
+
+    x, y = [], []
+    for k in range(2, n_cycles + 1):  # the first cycle is skipped
+        offset = (k - 1) * _COMTEST_STRIDE
+        x.append(spectrum(stimulus, _COMTEST_START + _COMTEST_STIM_DELAY + offset))
+        y.append(spectrum(com_x, _COMTEST_START + offset))
+    return np.array(x), np.array(y)
+
+
+def _corrected_prts_spectra(record: ComtestRecord, rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per-cycle spectra over whole cycles at the real rate, delay compensated."""
+    exact = PRTS_PERIOD_S * rate_hz
+    per_cycle = int(round(exact))
+    if abs(exact - per_cycle) > 1e-3:
+        raise ValueError(
+            f"the {PRTS_PERIOD_S:g} s PRTS cycle is not a whole number of samples at "
+            f"{rate_hz:g} Hz ({exact:g})"
+        )
+    stimulus = prts_stimulus(rate_hz)
+    onset = _PRTS_LEADING_ZEROS / COMTEST_SAMPLE_RATE_HZ * rate_hz  # in samples
+    start = math.ceil(onset - 1e-9)
+    end = math.ceil(onset + _PRTS_REPETITIONS * per_cycle - 1e-9)  # periodic part
+    end = min(end, record.com_x.size)
+    if end - start < 2 * per_cycle:
+        raise ValueError(
+            f"corrected PRTS analysis needs the second stimulus cycle complete: at least "
+            f"{start + 2 * per_cycle} samples at {rate_hz:g} Hz, got {record.com_x.size}"
+        )
+    kwargs = dict(samples_per_cycle=per_cycle, harmonics=_PRTS_HARMONICS, start_index=start, skip_cycles=1)
+    x = cycle_spectra(stimulus[:end], **kwargs)
+    y = cycle_spectra(record.com_x[:end], **kwargs)
+    freq_hz = _PRTS_HARMONICS / PRTS_PERIOD_S
+    return x, y * np.exp(2j * np.pi * freq_hz * _PLATFORM_DELAY_S)
+
+
+def prts_indicators(record: ComtestRecord, *, mode: Mode = "comtest") -> PrtsResult:
+    """FRF and human-likeness score of a sway recorded under COMTEST's PRTS.
+
+    Parameters
+    ----------
+    record : ComtestRecord
+        ``COM_x`` sampled from the start of the trial (stimulus onset 1.97 s
+        after the first sample).
+    mode : {"comtest", "corrected"}
+        See the module docstring, quirks 1-9.
+
+    Returns
+    -------
+    PrtsResult
+    """
+    _check_mode(mode)
+    if mode == "comtest":
+        rate_hz = COMTEST_SAMPLE_RATE_HZ
+        x, y = _comtest_prts_spectra(record.com_x)
+    else:
+        rate_hz = _uniform_rate_hz(record)
+        x, y = _corrected_prts_spectra(record, rate_hz)
+    frf = frf_from_spectra(x, y, _PRTS_HARMONICS / PRTS_PERIOD_S, bins=COMTEST_PRTS_BINS)
+    if mode == "comtest":
+        principal = np.angle(frf.h)
+        half = 0.5 * (frf.phase_hi_rad - frf.phase_lo_rad)
+        frf = replace(frf, phase_rad=principal, phase_lo_rad=principal - half, phase_hi_rad=principal + half)
+    return PrtsResult(mode=mode, sample_rate_hz=rate_hz, frf=frf, score=prts_score(frf.h))
+
+
+# =============================================================================
+# Sine
+# =============================================================================
+
+
+@dataclass(frozen=True)
+class SineResult:
+    """Sine indicators (``sinResp.m``).
+
+    Attributes
+    ----------
+    mode : {"comtest", "corrected"}
+    pp_gain : float
+        ``(max y - min y) / (max u - min u)`` (COMTEST ``ppGain``).
+    gain : float
+        Response/stimulus amplitude ratio at the stimulus frequency (``gain``).
+    phase_rad : float
+        Response minus stimulus phase [rad]; negative = response lags
+        (``phase``; comtest mode: in (-2 pi, 2 pi), corrected: (-pi, pi]).
+    power : float
+        Response/stimulus power ratio (``power``).
+    freq_hz : float
+        Stimulus frequency found [Hz] (not a COMTEST output; quirk 14).
+    """
+
+    mode: str
+    pp_gain: float
+    gain: float
+    phase_rad: float
+    power: float
+    freq_hz: float
+
+
+def _sine_fit(signal: np.ndarray, t: np.ndarray, freq_hz: float) -> complex:
+    """Complex amplitude ``a - i b`` of the least-squares fit ``a cos + b sin + c``."""
+    w = 2 * np.pi * freq_hz * t
+    design = np.column_stack([np.cos(w), np.sin(w), np.ones_like(t)])
+    (a, b, _), *_ = np.linalg.lstsq(design, signal, rcond=None)
+    return complex(a, -b)
+
+
+def _sine_frequency(u: np.ndarray, t: np.ndarray, rate_hz: float) -> float:
+    """Stimulus frequency: zero-padded FFT peak refined by least squares [Hz]."""
+    pad = 8 * u.size
+    spectrum = np.abs(np.fft.rfft(u - u.mean(), pad))
+    spectrum[0] = 0.0
+    coarse = np.argmax(spectrum) * rate_hz / pad
+    step = rate_hz / pad
+
+    def residual(f: float) -> float:
+        w = 2 * np.pi * f * t
+        design = np.column_stack([np.cos(w), np.sin(w), np.ones_like(t)])
+        return float(np.sum((u - design @ np.linalg.lstsq(design, u, rcond=None)[0]) ** 2))
+
+    lo, hi = max(coarse - 2 * step, step / 2), coarse + 2 * step
+    fit = optimize.minimize_scalar(
+        residual, bounds=(lo, hi), method="bounded", options={"xatol": 1e-12 * rate_hz}
+    )
+    return float(fit.x)
+
+
+def sine_indicators(record: ComtestRecord, *, mode: Mode = "comtest") -> SineResult:
+    """Gain, phase and power of a sway response to a sinusoidal stimulus.
+
+    Parameters
+    ----------
+    record : ComtestRecord
+        Must have the ``input`` column (the stimulus ``u``); ``com_x`` is the
+        response ``y``.
+    mode : {"comtest", "corrected"}
+        See the module docstring, quirks 10-14.
+
+    Returns
+    -------
+    SineResult
+    """
+    _check_mode(mode)
+    if record.input is None:
+        raise ValueError("sine indicators need the 'input' column (header 'time,input,COM_x')")
+    u, y = record.input, record.com_x
+    if mode == "comtest":
+        u, y = np.concatenate([[0.0], u]), np.concatenate([[0.0], y])  # csvread's header row
+    pp_gain = float(np.ptp(y) / np.ptp(u))
+
+    if mode == "comtest":
+        big_u, big_y = np.fft.fft(u), np.fft.fft(y)
+        # First maximum, as Octave's max(): a real signal's mirror bins have equal magnitudes, which
+        # rounding may order either way; ties within 1e-12 go to the first (positive-frequency) bin.
+        mag = np.abs(big_u)
+        pitch = int(np.flatnonzero(mag >= mag.max() * (1.0 - 1e-12))[0])
+        return SineResult(
+            mode=mode,
+            pp_gain=pp_gain,
+            gain=float(np.abs(big_y[pitch]) / np.abs(big_u[pitch])),
+            phase_rad=float(np.angle(big_y[pitch]) - np.angle(big_u[pitch])),
+            power=float(np.sum(np.abs(big_y) ** 2) / np.sum(np.abs(big_u) ** 2)),
+            freq_hz=pitch * COMTEST_SAMPLE_RATE_HZ / u.size,
+        )
+
+    rate_hz = _uniform_rate_hz(record)
+    t = record.time_s - record.time_s[0]
+    freq_hz = _sine_frequency(u, t, rate_hz)
+    h = _sine_fit(y, t, freq_hz) / _sine_fit(u, t, freq_hz)
+    return SineResult(
+        mode=mode,
+        pp_gain=pp_gain,
+        gain=float(np.abs(h)),
+        phase_rad=float(np.angle(h)),
+        power=float(np.var(y) / np.var(u)),
+        freq_hz=freq_hz,
+    )
+
+
+# =============================================================================
+# Raised cosine
+# =============================================================================
+
+
+@dataclass(frozen=True)
+class RaisedCosineResult:
+    """Raised-cosine (step-like) indicators (``RCinfo.m``); NaN where undefined.
+
+    Attributes
+    ----------
+    mode : {"comtest", "corrected"}
+    settling_time_s : float
+        First sample time after the last sample outside ±2 % of the final
+        value [s] (``setlingTime``).
+    peak_time_s : float
+        Time of the first maximum [s] (``peak``).
+    settling_max : float
+        Maximum of the response (``setlingMax``).
+    settling_min : float
+        Minimum from the peak on (``setlingMin``).
+    overshoot_pct : float
+        ``(max / final - 1) * 100`` [%] (``overshoot``).
+    rise_time_s : float
+        Interpolated time of the first crossing of 90 % of the final value [s]
+        (``riseTime``).
+    delay_time_s : float
+        Corrected: interpolated first crossing of 50 % [s]; comtest: quirk 15
+        (``delayTime``).
+    """
+
+    mode: str
+    settling_time_s: float
+    peak_time_s: float
+    settling_max: float
+    settling_min: float
+    overshoot_pct: float
+    rise_time_s: float
+    delay_time_s: float
+
+
+def _first_above(y: np.ndarray, level: float) -> int | None:
+    above = np.flatnonzero(y > level)
+    return int(above[0]) if above.size else None
+
+
+def _crossing_time(t: np.ndarray, y: np.ndarray, level: float) -> float:
+    """Linear-interpolated time of the first sample above ``level``; t[0] if the first is."""
+    i = _first_above(y, level)
+    if i is None:
+        return math.nan
+    if i == 0:
+        return float(t[0])
+    return float(t[i - 1] + (t[i] - t[i - 1]) * (level - y[i - 1]) / (y[i] - y[i - 1]))
+
+
+def raised_cosine_indicators(record: ComtestRecord, *, mode: Mode = "comtest") -> RaisedCosineResult:
+    """Step-response indicators of a sway response to a raised-cosine tilt.
+
+    Parameters
+    ----------
+    record : ComtestRecord
+        ``time_s`` and response ``com_x``; the time column is used as is
+        (COMTEST does too).
+    mode : {"comtest", "corrected"}
+        See the module docstring, quirks 15-18.
+
+    Returns
+    -------
+    RaisedCosineResult
+    """
+    _check_mode(mode)
+    t, y = record.time_s, record.com_x
+    if mode == "corrected":
+        if y[-1] == 0:
+            raise ValueError("final value is 0: overshoot and the ±2 % band are undefined")
+        y = y * np.sign(y[-1])
+    final = y[-1]
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        error = np.abs(y - final) / final
+    outside = np.flatnonzero(error > 0.02)
+    if outside.size:
+        settling = float(t[min(t.size - 1, outside[-1] + 1)])
+    else:
+        settling = math.nan if mode == "comtest" else float(t[0])
+
+    peak = int(np.argmax(y))  # first maximum
+    with np.errstate(divide="ignore", invalid="ignore"):
+        overshoot = float((y.max() / final - 1) * 100)
+    rise_level, delay_level = 0.9 * final, 0.5 * final
+    rise = _crossing_time(t, y, rise_level)
+
+    if mode == "corrected":
+        delay = _crossing_time(t, y, delay_level)
+    else:  # RCinfo.m, verbatim logic
+        rise_i, delay_i = _first_above(y, rise_level), _first_above(y, delay_level)
+        if delay_i == 0:
+            delay = float(t[0])
+        elif delay_i is None or rise_i is None or rise_i == 0:
+            delay = math.nan
+        else:
+            v1, v2 = y[delay_i - 1], y[delay_i]
+            delay = float(t[rise_i - 1] + (t[rise_i] - t[rise_i - 1]) * (rise_level - v1) / (v2 - v1))
+
+    return RaisedCosineResult(
+        mode=mode,
+        settling_time_s=settling,
+        peak_time_s=float(t[peak]),
+        settling_max=float(y.max()),
+        settling_min=float(y[peak:].min()),
+        overshoot_pct=overshoot,
+        rise_time_s=rise,
+        delay_time_s=delay,
+    )
+
+
+# =============================================================================
+# YAML output, as computePI_*.m print it
+# =============================================================================
+
+
+def _g(value: float) -> str:
+    """A number as Octave's ``%g`` prints it; non-finite values as YAML's .nan/.inf."""
+    if math.isnan(value):
+        return ".nan"
+    if math.isinf(value):
+        return ".inf" if value > 0 else "-.inf"
+    return "%g" % value
+
+
+def format_vector_yaml(labels: list[str], values: list[float]) -> str:
+    """COMTEST's vector YAML: ``type: 'vector'``, ``label: [...]``, ``value: [...]``."""
+    if len(labels) != len(values):
+        raise ValueError(f"{len(labels)} labels for {len(values)} values")
+    return f"type: 'vector'\nlabel: [{', '.join(labels)}]\nvalue: [{', '.join(_g(v) for v in values)}]\n"
+
+
+def format_prts_frf_yaml(h: np.ndarray) -> str:
+    """``pi_prts_frf.yaml`` text: the 11 complex FRF values as ``re+imj`` / ``re-imj``."""
+    h = np.asarray(h, dtype=complex)
+    if h.shape != (11,):
+        raise ValueError(f"h must have shape (11,), got {h.shape}")
+    items = [f"{_g(v.real)}{'-' if v.imag < 0 else '+'}{_g(abs(v.imag))}j" for v in h]
+    return f"type: 'vector'\nlabel: [FRF]\nvalue: [{', '.join(items)}]\n"
+
+
+def format_prts_score_yaml(score: float) -> str:
+    """``pi_prts_sway.yaml`` text: the score as a scalar."""
+    return f"type: 'scalar'\nlabel: [score]\nvalue: [{_g(score)}]\n"
+
+
+def _write_text_atomic(path: Path, text: str, *, overwrite: bool) -> Path:
+    """Write ``text`` via a temporary file in the same folder and os.replace."""
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
+    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", newline="\n") as handle:
+            handle.write(text)
+        os.replace(tmp_name, path)
+    except BaseException:
+        Path(tmp_name).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def write_prts_yaml(
+    result: PrtsResult, out_dir: str | os.PathLike, *, overwrite: bool = False
+) -> tuple[Path, Path]:
+    """Write ``pi_prts_frf.yaml`` and ``pi_prts_sway.yaml`` into ``out_dir``.
+
+    Returns
+    -------
+    (Path, Path)
+        The FRF file and the score file.
+    """
+    out = Path(out_dir)
+    frf_path = _write_text_atomic(
+        out / "pi_prts_frf.yaml", format_prts_frf_yaml(result.h), overwrite=overwrite
+    )
+    score_path = _write_text_atomic(
+        out / "pi_prts_sway.yaml", format_prts_score_yaml(result.score), overwrite=overwrite
+    )
+    return frf_path, score_path
+
+
+def write_sine_yaml(result: SineResult, out_dir: str | os.PathLike, *, overwrite: bool = False) -> Path:
+    """Write ``pi_sinsway.yaml`` (labels ppGain, gain, phase, power) into ``out_dir``."""
+    text = format_vector_yaml(
+        ["ppGain", "gain", "phase", "power"], [result.pp_gain, result.gain, result.phase_rad, result.power]
+    )
+    return _write_text_atomic(Path(out_dir) / "pi_sinsway.yaml", text, overwrite=overwrite)
+
+
+def write_raised_cosine_yaml(
+    result: RaisedCosineResult, out_dir: str | os.PathLike, *, overwrite: bool = False
+) -> Path:
+    """Write ``pi_rcsway.yaml`` (COMTEST's seven labels, its spelling) into ``out_dir``."""
+    text = format_vector_yaml(
+        ["setlingTime", "peak", "setlingMax", "setlingMin", "overshoot", "riseTime", "delayTime"],
+        [
+            result.settling_time_s,
+            result.peak_time_s,
+            result.settling_max,
+            result.settling_min,
+            result.overshoot_pct,
+            result.rise_time_s,
+            result.delay_time_s,
+        ],
+    )
+    return _write_text_atomic(Path(out_dir) / "pi_rcsway.yaml", text, overwrite=overwrite)

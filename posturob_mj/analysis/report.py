@@ -1,0 +1,1156 @@
+r"""Analyses of perturbation experiments: frequency-response functions and COMTEST's indicators.
+
+A thin layer over :mod:`posturob_mj.analysis.frf` and :mod:`posturob_mj.analysis.comtest` that reads a run's
+:class:`~posturob_mj.simulation.trajectory.Trajectory` (or a results folder, or a COMTEST CSV) and knows which
+stimulus it saw:
+
+* :func:`stimulus_info` / :func:`scenario_stimuli` -- what a stimulus is (PRTS, sine, sum of sines,
+  raised cosine), its period and where its cycles start, from the stimulus object or from the
+  scenario a run came from (``summary.json``'s ``scenario_data``, or the scenario file named in
+  ``Trajectory.meta["source"]``).
+* :func:`trajectory_frf` -- the cycle-averaged FRF of any response (centre-of-mass angle, leg or trunk
+  in space, a joint angle, a torque, ...) to the platform tilt, translation or push, with coherence
+  and 95 % confidence limits, frequency-binned as in Peterka's method; the first cycle is skipped.
+* :func:`comtest_record` -- the run as COMTEST's input (COM sway angle [deg] at 100 Hz, aligned as
+  COMTEST expects), for :func:`posturob_mj.analysis.comtest.prts_indicators` and its siblings.
+* :func:`analyze_trajectory`, :func:`analyze_csv`, :func:`analyze_path` -- everything at once, as an
+  :class:`Analysis`; :func:`format_report` prints it, :func:`write_analysis` writes ``analysis.json``,
+  COMTEST's YAML files and Bode plots (``posturob-mj analyze``).
+
+Units and signs
+---------------
+Trajectory FRFs are in SI: rad of response per rad of tilt (= deg/deg), rad per m of translation, rad
+per N of push; the phase is that of ``response / stimulus``, negative when the response lags, in the
+sign conventions of :mod:`posturob_mj.physics.analytic` (tilt positive toes down, angles positive forward), so
+a body that follows the platform at low frequency has gain 1 and phase 0.
+
+COMTEST's PRTS FRF is not in these units. ``COM_x`` is the centre-of-mass sway angle in space in
+degrees (COMTEST's ``extractTest.m``: ``angleCOM = 180/pi*asin(COMx/hCOM)``; ``xsens2COM.m``:
+``LS + 0.2 (TS - LS)`` of segment pitch angles), but its stimulus is rebuilt, normalized, whatever the
+trial's amplitude: a PRTS of peak 0.5 and peak-to-peak 1.00446 (``PRTSinfo.m``). Its FRF is therefore
+COM degrees per *normalized* stimulus, :math:`H_{comtest} = H \cdot A_{pp} / 1.00446` for a trial of
+``A_pp`` degrees peak to peak, and equals the physical gain only at 1 deg peak to peak, which is the
+amplitude of its human reference set (``PRTSinfo.m`` "EC tilt dataset", built by ``sm_makeMatrices.m``
+from ``SAMPLES{EY=2, resp=1, rot=3, trans=1:3}``; rotation level 3 is 1 deg in ``reizNummer.m``).
+:attr:`PrtsIndicators.frf_per_deg` divides the amplitude out. Because COMTEST's stimulus is the
+commanded waveform (PostuRob's tilt positive toes down) and ``COM_x`` is :attr:`Trajectory.com_angle`
+(forward positive), a PostuRob run gives COMTEST a FRF with the reference data's sign: a body following
+the platform has phase 0, as the reference mean has at 0.05 Hz (+24 deg). COMTEST's own sample file
+does not: its FRF is 150-170 deg from the reference mean in every coherent bin, i.e. that recording
+has the opposite sign to COMTEST's rebuilt stimulus (the lab's pipeline negates its tilt channel,
+``SwayRunFuss.m``: ``stim.rot = data(:,38)*-1``, and ``PRTS2012.m`` models the stimulus as ``-prts``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from fractions import Fraction
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from posturob_mj.analysis import comtest, frf
+from posturob_mj.analysis.frf import COMTEST_PRTS_BINS, FRF
+from posturob_mj.simulation.trajectory import Trajectory, atomic_write
+from posturob_mj.stimuli import waveforms as stimuli
+
+__all__ = [
+    "CHANNEL_SIGNALS",
+    "DEFAULT_RESPONSES",
+    "COMTEST_ONSET_S",
+    "COMTEST_PRTS_PEAK_TO_PEAK",
+    "StimulusInfo",
+    "PrtsIndicators",
+    "Analysis",
+    "stimulus_info",
+    "scenario_of",
+    "scenario_stimuli",
+    "trajectory_frf",
+    "predicted_frf",
+    "comtest_record",
+    "prts_indicators",
+    "reference_human_frf",
+    "typical_human_score",
+    "analyze_trajectory",
+    "analyze_csv",
+    "analyze_path",
+    "format_report",
+    "write_analysis",
+    "output_files",
+]
+
+#: The trajectory signal of each stimulus channel (realized motion; the push as applied).
+CHANNEL_SIGNALS = {"tilt": "theta1", "translation": "x", "push": "Fe"}
+#: The responses analysed by default.
+DEFAULT_RESPONSES = ("com_angle", "leg_in_space", "trunk_in_space")
+#: Time from the first sample of COMTEST's input to the platform's movement [s]: COMTEST's stimulus
+#: starts 1.97 s in and its analysis assumes the platform follows its command 40 ms later (``stimdel``).
+COMTEST_ONSET_S = 2.01
+#: Peak-to-peak of COMTEST's normalized stimulus ``stim.rot`` (maximum 0.5, minimum -0.5044643).
+COMTEST_PRTS_PEAK_TO_PEAK = float(np.ptp(comtest.prts_stimulus()))
+#: Highest frequency analysed for a PRTS by default [Hz] (COMTEST's last harmonic is 2.45 Hz).
+PRTS_MAX_FREQ_HZ = 2.5
+_UNITS = {"tilt": "rad", "translation": "m", "push": "N"}
+
+
+# =============================================================================
+# What the stimulus is
+# =============================================================================
+
+
+@dataclasses.dataclass(frozen=True)
+class StimulusInfo:
+    """A stimulus, as far as its analysis needs to know it.
+
+    Attributes
+    ----------
+    channel : {"tilt", "translation", "push"}
+    kind : {"prts", "sine", "sum_of_sines", "raised_cosine", "other"}
+    period_s : float or None
+        Period of a periodic stimulus [s].
+    start_s : float or None
+        Start of the first cycle [s] (a PRTS's ideal onset ``t0 + edge_s / 2``; a sine's end of fade).
+    n_cycles : int or None
+        Cycles the stimulus lasts (None: until the record ends).
+    freqs_hz : tuple of float
+        Excited frequencies of a sine or sum of sines; empty for a PRTS.
+    amplitude : float
+        Peak to peak of a PRTS, zero to peak of a sine, the final value of a raised cosine, in the
+        channel's SI unit (rad, m, N); the largest of a sum of sines.
+    comtest : bool
+        COMTEST's 80-state PRTS (its bins and its human-likeness score apply).
+    """
+
+    channel: str
+    kind: str
+    period_s: float | None = None
+    start_s: float | None = None
+    n_cycles: int | None = None
+    freqs_hz: tuple[float, ...] = ()
+    amplitude: float = math.nan
+    comtest: bool = False
+
+    @property
+    def periodic(self) -> bool:
+        """True if the FRF can be estimated by cycle averaging."""
+        return self.period_s is not None
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready fields, with the amplitude's unit."""
+        d = dataclasses.asdict(self)
+        d["freqs_hz"] = list(self.freqs_hz)
+        d["amplitude_unit"] = _UNITS.get(self.channel, "")
+        d["amplitude"] = _num(self.amplitude)
+        return d
+
+
+def _common_period(freqs: Sequence[float]) -> float:
+    """Smallest period in which every frequency completes whole cycles [s]."""
+    fr = [Fraction(f).limit_denominator(10**6) for f in freqs]
+    num = math.gcd(*[f.numerator for f in fr])
+    den = math.lcm(*[f.denominator for f in fr])
+    return float(Fraction(den, num))
+
+
+def stimulus_info(stimulus, channel: str = "tilt") -> StimulusInfo:
+    """Describe a :mod:`posturob_mj.stimuli.waveforms` object (a sign flip or gain is looked through).
+
+    Parameters
+    ----------
+    stimulus : posturob_mj.stimuli.waveforms.Stimulus
+    channel : {"tilt", "translation", "push"}
+
+    Returns
+    -------
+    StimulusInfo
+        ``kind="other"`` (not periodic) for waveforms without a period (steps, profiles, sums of
+        different kinds).
+    """
+    if channel not in CHANNEL_SIGNALS:
+        raise ValueError(f"channel: expected one of {tuple(CHANNEL_SIGNALS)}, got {channel!r}")
+    gain = 1.0
+    while isinstance(stimulus, stimuli.Scaled):
+        gain *= stimulus.gain
+        stimulus = stimulus.stimulus
+    if isinstance(stimulus, stimuli.Sum) and len(stimulus.terms) == 1:
+        return stimulus_info(gain * stimulus.terms[0], channel)
+    if isinstance(stimulus, stimuli.PRTS):
+        is_comtest = (
+            stimulus.n_stages == 4
+            and stimulus.state_s == 0.25
+            and stimulus.feedback in (None, stimuli.COMTEST_FEEDBACK)
+            and stimulus.seed in (None, stimuli.COMTEST_SEED)
+            and abs(stimulus.start_s - stimuli.COMTEST_START_S) < 1e-9
+        )
+        return StimulusInfo(
+            channel,
+            "prts",
+            stimulus.period_s,
+            stimulus.ideal_start_s,
+            stimulus.cycles,
+            (),
+            abs(gain) * stimulus.amplitude,
+            is_comtest,
+        )
+    if isinstance(stimulus, stimuli.Sine):
+        return StimulusInfo(
+            channel,
+            "sine",
+            1.0 / stimulus.freq_hz,
+            stimulus.t0 + stimulus.fade_s,
+            None,
+            (stimulus.freq_hz,),
+            abs(gain * stimulus.amplitude),
+        )
+    if isinstance(stimulus, stimuli.SumOfSines):
+        return StimulusInfo(
+            channel,
+            "sum_of_sines",
+            _common_period(stimulus.freqs_hz),
+            stimulus.t0 + stimulus.fade_s,
+            None,
+            tuple(stimulus.freqs_hz),
+            float(np.max(np.abs(stimulus.amplitudes))) * abs(gain),
+        )
+    if isinstance(stimulus, stimuli.RaisedCosine):
+        return StimulusInfo(channel, "raised_cosine", None, stimulus.t0, None, (), gain * stimulus.amplitude)
+    return StimulusInfo(channel, "other")
+
+
+def scenario_of(
+    trajectory: Trajectory | None = None,
+    *,
+    summary: Mapping | None = None,
+    base_dir: str | os.PathLike | None = None,
+):
+    """The :class:`posturob_mj.experiments.scenario.Scenario` a run came from, or None if it cannot be known.
+
+    From ``summary["scenario_data"]`` (a results folder's ``summary.json``) if given, else from the
+    scenario file named in ``trajectory.meta["source"]`` if it still exists.
+    """
+    from posturob_mj.experiments.scenario import Scenario
+
+    if summary is not None and isinstance(summary.get("scenario_data"), Mapping):
+        src = str(summary.get("source", "summary.json"))
+        base = Path(base_dir) if base_dir is not None else Path(src).parent
+        return Scenario.from_dict(
+            summary["scenario_data"],
+            where=f"{src} (scenario_data)",
+            name=summary.get("scenario"),
+            base_dir=base,
+        )
+    source = (trajectory.meta.get("source") if trajectory is not None else None) or ""
+    if source and Path(source).is_file():
+        return Scenario.from_toml(source)
+    return None
+
+
+def scenario_stimuli(
+    trajectory: Trajectory | None = None, *, summary: Mapping | None = None
+) -> dict[str, StimulusInfo]:
+    """:class:`StimulusInfo` of each channel the run's scenario drives (empty if unknown)."""
+    scen = scenario_of(trajectory, summary=summary)
+    if scen is None:
+        return {}
+    out = {}
+    for channel in CHANNEL_SIGNALS:
+        s = getattr(scen.disturbance, channel)
+        if type(s).__name__ == "_Zero":
+            continue
+        out[channel] = stimulus_info(s, channel)
+    return out
+
+
+# =============================================================================
+# FRF of a trajectory
+# =============================================================================
+
+
+def _stimulus_channel(stimulus: str) -> tuple[str | None, str]:
+    """(channel or None, trajectory signal name) for a channel or a signal name."""
+    if stimulus in CHANNEL_SIGNALS:
+        return stimulus, CHANNEL_SIGNALS[stimulus]
+    for ch, sig in CHANNEL_SIGNALS.items():
+        if stimulus == sig:
+            return ch, sig
+    return None, stimulus
+
+
+def _command(trajectory: Trajectory, signal: str) -> np.ndarray:
+    """The noise-free commanded stimulus when the record has it, else the signal itself."""
+    from posturob_mj.simulation.trajectory import PLATFORM_NAMES
+
+    if signal in PLATFORM_NAMES:
+        return np.asarray(trajectory.platform_command)[:, PLATFORM_NAMES.index(signal)]
+    return trajectory.signal(signal)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Setup:
+    """What :func:`trajectory_frf` analyses: the cut records, harmonics, bins and cycle layout."""
+
+    x: np.ndarray
+    y: np.ndarray
+    harmonics: np.ndarray
+    bins: frf.Bins | None
+    first: int
+    samples_per_cycle: int
+    rate_hz: float
+    channel: str | None
+
+
+def _setup(
+    trajectory: Trajectory,
+    response: str,
+    stimulus: str,
+    info: StimulusInfo | None,
+    period_s: float | None,
+    start_s: float | None,
+    n_cycles: int | None,
+    harmonics: Sequence[int] | None,
+    max_freq_hz: float | None,
+    bins,
+    bins_per_decade: float,
+) -> _Setup:
+    channel, stim_name = _stimulus_channel(stimulus)
+    if info is None and period_s is None and channel is not None:
+        info = scenario_stimuli(trajectory).get(channel)
+    if info is not None:
+        period_s = info.period_s if period_s is None else period_s
+        start_s = info.start_s if start_s is None else start_s
+        n_cycles = info.n_cycles if n_cycles is None else n_cycles
+    if period_s is None:
+        raise ValueError(
+            f"period_s: the {stimulus} stimulus's period could not be inferred from the run's "
+            f"scenario; pass period_s (e.g. 20 for COMTEST's PRTS)"
+        )
+    dt = trajectory.dt
+    time = np.asarray(trajectory.time, dtype=float)
+    rate = 1.0 / dt
+    n_per = round(period_s * rate)
+    if n_per < 2 or abs(n_per - period_s * rate) > 1e-6 * n_per:
+        raise ValueError(f"period_s: {period_s:g} s is not a whole number of samples of {dt:g} s")
+    start_s = float(time[0]) if start_s is None else float(start_s)
+    first = max(0, math.ceil((start_s - time[0]) / dt - 1e-6))
+    last = len(time) if n_cycles is None else min(len(time), first + n_cycles * n_per)
+    if (last - first) // n_per < 1:
+        raise ValueError(
+            f"no whole {period_s:g} s cycle from t = {start_s:g} s in a record of {time[-1] - time[0]:g} s"
+        )
+    x = trajectory.signal(stim_name)[:last]
+    y = trajectory.signal(response)[:last]
+    prts = info is not None and info.kind == "prts"
+    if max_freq_hz is None and prts:
+        max_freq_hz = PRTS_MAX_FREQ_HZ
+    if harmonics is None:
+        if info is not None and info.freqs_hz:
+            harmonics = [round(f * period_s) for f in info.freqs_hz]
+        elif info is not None and info.comtest and max_freq_hz == PRTS_MAX_FREQ_HZ:
+            harmonics = np.arange(1, 50, 2)  # COMTEST's 25 odd harmonics, 0.05 .. 2.45 Hz
+        else:
+            cmd = _command(trajectory, stim_name)[:last]
+            harmonics = frf.excited_harmonics(cmd, samples_per_cycle=n_per, start_index=first)
+            if max_freq_hz is not None:
+                harmonics = harmonics[harmonics / period_s <= max_freq_hz + 1e-9]
+    k = np.asarray(harmonics, dtype=int)
+    if k.size == 0:
+        raise ValueError(f"no stimulated harmonic below {max_freq_hz} Hz")
+    if isinstance(bins, str):
+        if bins != "auto":
+            raise ValueError(f"bins: expected 'auto', None or a tuple of index tuples, got {bins!r}")
+        if info is not None and info.comtest and np.array_equal(k, np.arange(1, 50, 2)):
+            bins = COMTEST_PRTS_BINS
+        elif prts:
+            bins = frf.log_spaced_bins(k / period_s, bins_per_decade=bins_per_decade)
+        else:
+            bins = None
+    return _Setup(
+        x,
+        y,
+        k,
+        bins,
+        first,
+        n_per,
+        rate,
+        channel if channel is not None else (info.channel if info is not None else None),
+    )
+
+
+def trajectory_frf(
+    trajectory: Trajectory,
+    response: str = "com_angle",
+    *,
+    stimulus: str = "tilt",
+    info: StimulusInfo | None = None,
+    period_s: float | None = None,
+    start_s: float | None = None,
+    n_cycles: int | None = None,
+    skip_cycles: int = 1,
+    harmonics: Sequence[int] | None = None,
+    max_freq_hz: float | None = None,
+    bins: str | frf.Bins | None = "auto",
+    bins_per_decade: float = 8.0,
+    confidence: float = 0.95,
+) -> FRF:
+    """Cycle-averaged FRF from a stimulus to a response of one run.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+    response : str
+        Any name of :meth:`Trajectory.signal` (``"com_angle"``, ``"leg_in_space"``,
+        ``"trunk_in_space"``, ``"theta2"``, ``"Tl"``, ...).
+    stimulus : str
+        A channel (``"tilt"``, ``"translation"``, ``"push"``: the realized ``theta1``, ``x``, ``Fe``)
+        or any signal name.
+    info : StimulusInfo, optional
+        The stimulus; default from the run's scenario (:func:`scenario_stimuli`). Its fields are the
+        defaults of ``period_s``, ``start_s`` and ``n_cycles``.
+    period_s : float, optional
+        Stimulus period [s]; required if it cannot be inferred. ``period_s / dt`` must be whole.
+    start_s : float, optional
+        Start of the first cycle [s] (default: ``info.start_s``, else the first sample); rounded up to
+        a sample.
+    n_cycles : int, optional
+        Cycles the stimulus lasts; cycles after these are not analysed.
+    skip_cycles : int
+        Whole cycles dropped at the start (transients); Peterka and COMTEST drop the first.
+    harmonics : sequence of int, optional
+        Harmonic numbers of the period to analyse. Default: a sine's own frequencies; COMTEST's 25
+        odd harmonics for its PRTS; else those the commanded stimulus excites
+        (:func:`posturob_mj.analysis.frf.excited_harmonics`) up to ``max_freq_hz``.
+    max_freq_hz : float, optional
+        Highest harmonic analysed [Hz]; default 2.5 Hz for a PRTS, no limit otherwise.
+    bins : "auto", tuple of tuple of int, or None
+        ``"auto"``: COMTEST's 11 bins for COMTEST's PRTS, log-spaced bins (``bins_per_decade``) for
+        another PRTS, one bin per frequency for sines. None: one bin per harmonic.
+    bins_per_decade : float
+        For :func:`posturob_mj.analysis.frf.log_spaced_bins`.
+    confidence : float
+        Level of the confidence limits.
+
+    Returns
+    -------
+    posturob_mj.analysis.frf.FRF
+        Response unit per stimulus unit (rad/rad for tilt, rad/m for translation, ...).
+
+    Raises
+    ------
+    ValueError
+        If the period is unknown, not a whole number of samples, or no whole cycle remains.
+    """
+    st = _setup(
+        trajectory,
+        response,
+        stimulus,
+        info,
+        period_s,
+        start_s,
+        n_cycles,
+        harmonics,
+        max_freq_hz,
+        bins,
+        bins_per_decade,
+    )
+    return frf.periodic_frf(
+        st.x,
+        st.y,
+        sample_rate_hz=st.rate_hz,
+        period_s=st.samples_per_cycle / st.rate_hz,
+        harmonics=st.harmonics,
+        bins=st.bins,
+        skip_cycles=skip_cycles,
+        start_index=st.first,
+        confidence=confidence,
+    )
+
+
+def predicted_frf(
+    trajectory: Trajectory,
+    response: str = "com_angle",
+    controller=None,
+    *,
+    stimulus: str = "tilt",
+    info: StimulusInfo | None = None,
+    period_s: float | None = None,
+    start_s: float | None = None,
+    n_cycles: int | None = None,
+    skip_cycles: int = 1,
+    harmonics: Sequence[int] | None = None,
+    max_freq_hz: float | None = None,
+    bins: str | frf.Bins | None = "auto",
+    bins_per_decade: float = 8.0,
+    loop=None,
+) -> np.ndarray:
+    """The linear model's FRF at the bins of :func:`trajectory_frf` (same keywords), for overlay.
+
+    Each bin's prediction is weighted by the run's own stimulus power at its harmonics
+    (:func:`posturob_mj.analysis.prediction.predict_frf`), so that it is what the estimate of a linear,
+    noise-free run would be.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+    response : str
+        A name of :data:`posturob_mj.analysis.prediction.RESPONSES`.
+    controller : Controller, optional
+        The run's controller (default: the run's scenario's); ignored if ``loop`` is given.
+    loop : posturob_mj.analysis.prediction.ClosedLoop, optional
+        A closed loop already built (:func:`posturob_mj.analysis.prediction.closed_loop`).
+
+    Returns
+    -------
+    ndarray of complex, shape (nbin,)
+    """
+    from posturob_mj.analysis import prediction
+
+    st = _setup(
+        trajectory,
+        response,
+        stimulus,
+        info,
+        period_s,
+        start_s,
+        n_cycles,
+        harmonics,
+        max_freq_hz,
+        bins,
+        bins_per_decade,
+    )
+    if st.channel is None:
+        raise ValueError(
+            f"stimulus: expected a channel {tuple(CHANNEL_SIGNALS)} for a prediction, got {stimulus!r}"
+        )
+    if loop is None:
+        if controller is None:
+            scen = scenario_of(trajectory)
+            if scen is None:
+                raise ValueError("controller: the run's scenario is unknown; pass its controller")
+            controller = scen.controller.build()
+        loop = prediction.closed_loop(controller, trajectory.params, dt=trajectory.dt)
+    spectra = frf.cycle_spectra(
+        st.x,
+        samples_per_cycle=st.samples_per_cycle,
+        harmonics=st.harmonics,
+        start_index=st.first,
+        skip_cycles=skip_cycles,
+    )
+    period = st.samples_per_cycle / st.rate_hz
+    return prediction.predict_frf(
+        loop,
+        st.harmonics / period,
+        np.mean(np.abs(spectra) ** 2, axis=0),
+        bins=st.bins,
+        response=response,
+        stimulus=st.channel,
+    )
+
+
+# =============================================================================
+# COMTEST
+# =============================================================================
+
+
+def comtest_record(
+    trajectory: Trajectory,
+    *,
+    start_s: float | None = None,
+    input: str = "none",
+    info: StimulusInfo | None = None,
+) -> comtest.ComtestRecord:
+    """The run as COMTEST's input: COM sway angle [deg] at COMTEST's 100 Hz.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        Its step must divide 0.01 s.
+    start_s : float, optional
+        Simulation time of the first row [s]. Default: for COMTEST's PRTS, its onset minus
+        :data:`COMTEST_ONSET_S` (COMTEST's windows then fall on the stimulus's cycles); otherwise the
+        first sample.
+    input : {"none", "tilt", "translation"}
+        Add the realized tilt [deg] or translation [m] as the ``input`` column (COMTEST's sine files).
+    info : StimulusInfo, optional
+        The tilt stimulus (default: from the run's scenario).
+
+    Returns
+    -------
+    posturob_mj.analysis.comtest.ComtestRecord
+        ``com_x`` = :attr:`Trajectory.com_angle` in degrees, forward positive.
+    """
+    dt = trajectory.dt
+    step = round(0.01 / dt)
+    if step < 1 or abs(step * dt - 0.01) > 1e-9:
+        raise ValueError(f"COMTEST's 100 Hz needs a sample interval dividing 0.01 s, got {dt:g} s")
+    time = np.asarray(trajectory.time, dtype=float)
+    if start_s is None:
+        if info is None:
+            info = scenario_stimuli(trajectory).get("tilt")
+        start_s = info.start_s - COMTEST_ONSET_S if info is not None and info.comtest else float(time[0])
+    first = round((start_s - time[0]) / dt)
+    if first < 0 or first >= len(time):
+        raise ValueError(f"start_s: {start_s:g} s is outside the record ({time[0]:g} to {time[-1]:g} s)")
+    idx = np.arange(first, len(time), step)
+    column = None
+    if input == "tilt":
+        column = np.degrees(trajectory.signal("theta1")[idx])
+    elif input == "translation":
+        column = trajectory.signal("x")[idx]
+    elif input != "none":
+        raise ValueError(f"input: expected 'none', 'tilt' or 'translation', got {input!r}")
+    return comtest.ComtestRecord(time_s=time[idx], com_x=np.degrees(trajectory.com_angle[idx]), input=column)
+
+
+@dataclasses.dataclass(frozen=True)
+class PrtsIndicators:
+    """COMTEST's PRTS indicators of one record, with the amplitude that converts them to deg/deg.
+
+    Attributes
+    ----------
+    result : posturob_mj.analysis.comtest.PrtsResult
+        COMTEST's FRF (COM degrees per normalized stimulus) and human-likeness score.
+    amplitude_deg : float or None
+        The trial's tilt, peak to peak [deg], if known.
+    """
+
+    result: comtest.PrtsResult
+    amplitude_deg: float | None = None
+
+    @property
+    def score(self) -> float:
+        """Human-likeness score: distance from the human reference (0 at its mean; lower is more human)."""
+        return self.result.score
+
+    @property
+    def frf_per_deg(self) -> np.ndarray | None:
+        """COMTEST's FRF divided by the amplitude factor ``A_pp / 1.00446``: COM deg per deg of tilt."""
+        if self.amplitude_deg is None:
+            return None
+        return self.result.h * (COMTEST_PRTS_PEAK_TO_PEAK / self.amplitude_deg)
+
+
+def prts_indicators(
+    record: comtest.ComtestRecord, *, mode: str = "comtest", amplitude_deg: float | None = None
+) -> PrtsIndicators:
+    """:func:`posturob_mj.analysis.comtest.prts_indicators` with the trial's amplitude attached."""
+    return PrtsIndicators(comtest.prts_indicators(record, mode=mode), amplitude_deg)
+
+
+def reference_human_frf() -> np.ndarray:
+    """Mean FRF of COMTEST's human reference set (``PRTSinfo.m``), shape (11,), COMTEST's units."""
+    m = comtest._SCORE_MEAN
+    return m[:11] + 1j * m[11:]
+
+
+def typical_human_score(quantiles=(0.05, 0.5, 0.95), *, n: int = 200_000, seed: int = 0) -> np.ndarray:
+    r"""Quantiles of the score a member of COMTEST's reference population would get.
+
+    With the reference FRFs Gaussian, :math:`d \sim N(0, \Sigma)` and :math:`\Sigma` the inverse of
+    ``PRTSinfo.m``'s ``invSigma``, the score :math:`\sqrt{d S \Sigma^{-1} S d}` is a weighted sum of
+    22 chi-squares with the eigenvalues of :math:`L^T S\Sigma^{-1}S L` (:math:`\Sigma = LL^T`); its
+    quantiles are estimated from ``n`` draws (seeded; 2e5 draws give them to about 0.01).
+    Its mean square is :math:`\mathrm{tr}(S\Sigma^{-1}S\Sigma) = 4.05`.
+    """
+    inv_sigma = comtest._SCORE_INV_SIGMA
+    weights = np.concatenate([comtest._SCORE_WEIGHTS, comtest._SCORE_WEIGHTS])
+    L = np.linalg.cholesky(np.linalg.inv(inv_sigma))
+    lam = np.linalg.eigvalsh(L.T @ (weights[:, None] * inv_sigma * weights[None, :]) @ L)
+    z = np.random.default_rng(seed).standard_normal((n, lam.size))
+    return np.quantile(np.sqrt((z * z) @ np.clip(lam, 0.0, None)), quantiles)
+
+
+# =============================================================================
+# Everything at once
+# =============================================================================
+
+
+@dataclasses.dataclass(frozen=True)
+class Analysis:
+    """The analyses of one run or one COMTEST file.
+
+    Attributes
+    ----------
+    source : str
+        What was analysed (a path).
+    kind : {"prts", "sine", "sum_of_sines", "raised_cosine", "other"}
+    mode : {"comtest", "corrected"}
+        COMTEST indicator mode.
+    stimulus : StimulusInfo or None
+    frfs : dict of str to FRF
+        Trajectory FRFs by response name (SI, see the module docstring).
+    predicted : dict of str to ndarray of complex
+        Model predictions (:mod:`posturob_mj.analysis.prediction`) at the bins of ``frfs``.
+    prts : PrtsIndicators or None
+        COMTEST's FRF and score (tilt PRTS only).
+    sine : posturob_mj.analysis.comtest.SineResult or None
+    raised_cosine : posturob_mj.analysis.comtest.RaisedCosineResult or None
+    notes : tuple of str
+        What was skipped and why.
+    """
+
+    source: str
+    kind: str
+    mode: str
+    stimulus: StimulusInfo | None = None
+    frfs: Mapping[str, FRF] = dataclasses.field(default_factory=dict)
+    predicted: Mapping[str, np.ndarray] = dataclasses.field(default_factory=dict)
+    prts: PrtsIndicators | None = None
+    sine: comtest.SineResult | None = None
+    raised_cosine: comtest.RaisedCosineResult | None = None
+    notes: tuple[str, ...] = ()
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready (NaN as null; complex as ``[re, im]``; phases in degrees)."""
+        out: dict[str, Any] = {
+            "source": self.source,
+            "kind": self.kind,
+            "mode": self.mode,
+            "stimulus": None if self.stimulus is None else self.stimulus.as_dict(),
+        }
+        out["frf"] = {name: _frf_dict(f, self.predicted.get(name)) for name, f in self.frfs.items()}
+        if self.prts is not None:
+            r = self.prts.result
+            d = _frf_dict(r.frf)
+            q = typical_human_score()
+            d.update(
+                score=_num(r.score),
+                sample_rate_hz=r.sample_rate_hz,
+                amplitude_deg=_num(self.prts.amplitude_deg),
+                reference_human_h=[[_num(v.real), _num(v.imag)] for v in reference_human_frf()],
+                typical_human_score={"q05": float(q[0]), "median": float(q[1]), "q95": float(q[2])},
+            )
+            per_deg = self.prts.frf_per_deg
+            d["h_per_deg"] = None if per_deg is None else [[_num(v.real), _num(v.imag)] for v in per_deg]
+            out["comtest_prts"] = d
+        if self.sine is not None:
+            out["comtest_sine"] = {
+                k: _num(v) if isinstance(v, float) else v for k, v in dataclasses.asdict(self.sine).items()
+            }
+        if self.raised_cosine is not None:
+            out["comtest_raised_cosine"] = {
+                k: _num(v) if isinstance(v, float) else v
+                for k, v in dataclasses.asdict(self.raised_cosine).items()
+            }
+        out["notes"] = list(self.notes)
+        return out
+
+
+def _num(x) -> float | None:
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _frf_dict(f: FRF, predicted: np.ndarray | None = None) -> dict[str, Any]:
+    d = {
+        "freq_hz": [_num(v) for v in f.freq_hz],
+        "h": [[_num(v.real), _num(v.imag)] for v in f.h],
+        "gain": [_num(v) for v in f.gain],
+        "phase_deg": [_num(v) for v in f.phase_deg],
+        "coherence": [_num(v) for v in f.coherence],
+        "gain_lo": [_num(v) for v in f.gain_lo],
+        "gain_hi": [_num(v) for v in f.gain_hi],
+        "phase_lo_deg": [_num(v) for v in f.phase_lo_deg],
+        "phase_hi_deg": [_num(v) for v in f.phase_hi_deg],
+        "n_cycles": int(f.n_cycles),
+        "n_points": [int(v) for v in f.n_points],
+        "confidence": float(f.confidence),
+    }
+    if predicted is not None:
+        d["predicted_h"] = [[_num(v.real), _num(v.imag)] for v in predicted]
+    return d
+
+
+def _predictions(
+    trajectory: Trajectory, scen, frfs: Mapping[str, FRF], info: StimulusInfo
+) -> tuple[dict[str, np.ndarray], list[str]]:
+    """The model's FRF for each estimate, or a note saying why there is none."""
+    from posturob_mj.analysis import prediction
+
+    try:
+        loop = prediction.closed_loop(scen.controller.build(), trajectory.params, dt=trajectory.dt)
+    except (ValueError, TypeError) as err:
+        return {}, [f"no model prediction: {str(err).splitlines()[0]}"]
+    out = {
+        name: predicted_frf(trajectory, name, stimulus=info.channel, info=info, loop=loop)
+        for name in frfs
+        if name in prediction.RESPONSES
+    }
+    return out, []
+
+
+def analyze_trajectory(
+    trajectory: Trajectory,
+    *,
+    summary: Mapping | None = None,
+    responses: Sequence[str] = DEFAULT_RESPONSES,
+    mode: str = "comtest",
+    record: comtest.ComtestRecord | None = None,
+    predict: bool = True,
+    source: str = "trajectory",
+) -> Analysis:
+    """FRFs, COMTEST's indicators and the model's prediction for one run.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+    summary : mapping, optional
+        The run's ``summary.json`` (its ``scenario_data`` says what the stimulus was).
+    responses : sequence of str
+        Responses for the FRFs (names of :meth:`Trajectory.signal`).
+    mode : {"comtest", "corrected"}
+        COMTEST indicator mode (:mod:`posturob_mj.analysis.comtest`).
+    record : ComtestRecord, optional
+        COMTEST's input for the run (a results folder's ``com.csv``); default :func:`comtest_record`.
+    predict : bool
+        Add the linearized closed loop's FRF (:mod:`posturob_mj.analysis.prediction`).
+    source : str
+        Label of the run.
+
+    Returns
+    -------
+    Analysis
+    """
+    if mode not in ("comtest", "corrected"):
+        raise ValueError(f"mode: expected 'comtest' or 'corrected', got {mode!r}")
+    scen = scenario_of(trajectory, summary=summary)
+    infos = {} if scen is None else scenario_stimuli(trajectory, summary=summary)
+    notes: list[str] = []
+    if not infos:
+        notes.append(
+            "the run's stimulus is unknown (no summary.json scenario_data, no scenario file): no "
+            "FRF; COMTEST's indicators of its COM sway, the record taken to follow COMTEST's timing"
+        )
+        rec = record if record is not None else comtest_record(trajectory, start_s=float(trajectory.time[0]))
+        return _analyze_record(rec, source=source, mode=mode, notes=notes)
+    info = (
+        infos.get("tilt")
+        or next((i for i in infos.values() if i.periodic), None)
+        or next(iter(infos.values()))
+    )
+    kind = info.kind
+    frfs: dict[str, FRF] = {}
+    predicted: dict[str, np.ndarray] = {}
+    prts = sine = rc = None
+    if info.periodic:
+        for name in responses:
+            try:
+                frfs[name] = trajectory_frf(trajectory, name, stimulus=info.channel, info=info)
+            except ValueError as err:
+                notes.append(f"no FRF of {name}: {str(err).splitlines()[0]}")
+        if predict and scen is not None and frfs:
+            predicted, more = _predictions(trajectory, scen, frfs, info)
+            notes += more
+    if info.channel == "tilt" and info.kind == "prts":
+        if info.comtest:
+            rec = record if record is not None else comtest_record(trajectory, info=info)
+            try:
+                prts = prts_indicators(rec, mode=mode, amplitude_deg=math.degrees(info.amplitude))
+            except ValueError as err:
+                notes.append(f"no COMTEST PRTS indicators: {str(err).splitlines()[0]}")
+        else:
+            notes.append("not COMTEST's 80-state PRTS: no COMTEST FRF or human-likeness score")
+    elif info.kind == "sine":
+        rec = (
+            record
+            if record is not None and record.input is not None
+            else comtest_record(
+                trajectory,
+                start_s=info.start_s,
+                input=info.channel if info.channel != "push" else "none",
+                info=info,
+            )
+        )
+        if rec.input is None:
+            notes.append("no stimulus column for COMTEST's sine indicators")
+        else:
+            sine = comtest.sine_indicators(rec, mode=mode)
+    elif info.kind == "raised_cosine":
+        rec = record if record is not None else comtest_record(trajectory, info=info)
+        rc = comtest.raised_cosine_indicators(rec, mode=mode)
+    return Analysis(source, kind, mode, info, frfs, predicted, prts, sine, rc, tuple(notes))
+
+
+def _analyze_record(
+    record: comtest.ComtestRecord, *, source: str, mode: str, kind: str = "auto", notes: Sequence[str] = ()
+) -> Analysis:
+    notes = list(notes)
+    if kind == "auto":
+        if record.input is not None:
+            kind = "sine"
+        elif record.com_x.size >= 6193:
+            kind = "prts"
+        else:
+            kind = "raised_cosine"
+        notes.append(f"stimulus taken as {kind} from the file's columns and length")
+    if kind == "prts":
+        return Analysis(source, "prts", mode, prts=prts_indicators(record, mode=mode), notes=tuple(notes))
+    if kind == "sine":
+        return Analysis(
+            source, "sine", mode, sine=comtest.sine_indicators(record, mode=mode), notes=tuple(notes)
+        )
+    if kind == "raised_cosine":
+        return Analysis(
+            source,
+            "raised_cosine",
+            mode,
+            raised_cosine=comtest.raised_cosine_indicators(record, mode=mode),
+            notes=tuple(notes),
+        )
+    raise ValueError(f"kind: expected 'auto', 'prts', 'sine' or 'raised_cosine', got {kind!r}")
+
+
+def analyze_csv(path: str | os.PathLike, *, mode: str = "comtest", kind: str = "auto") -> Analysis:
+    """COMTEST's indicators of a COMTEST CSV (``time,COM_x`` or ``time,input,COM_x``).
+
+    ``kind`` ``"auto"``: sine if the file has an ``input`` column, PRTS if it is long enough for
+    COMTEST's PRTS analysis (6193 samples), raised cosine otherwise.
+    """
+    if mode not in ("comtest", "corrected"):
+        raise ValueError(f"mode: expected 'comtest' or 'corrected', got {mode!r}")
+    return _analyze_record(comtest.read_comtest_csv(path), source=str(path), mode=mode, kind=kind)
+
+
+def analyze_path(
+    path: str | os.PathLike,
+    *,
+    mode: str = "comtest",
+    kind: str = "auto",
+    responses: Sequence[str] = DEFAULT_RESPONSES,
+    predict: bool = True,
+) -> Analysis:
+    """Analyse a results folder (``trajectory.npz``, ``summary.json``, ``com.csv``) or a COMTEST CSV.
+
+    In a results folder, COMTEST's indicators are computed from its ``com.csv`` (the file COMTEST
+    itself would read) when there is one, else from the trajectory.
+    """
+    path = Path(path)
+    if path.is_dir():
+        npz = path / "trajectory.npz"
+        if not npz.is_file():
+            if (path / "com.csv").is_file():
+                return analyze_csv(path / "com.csv", mode=mode, kind=kind)
+            raise ValueError(f"{path}: not a results folder (no trajectory.npz or com.csv)")
+        traj = Trajectory.load_npz(npz)
+        summary = None
+        if (path / "summary.json").is_file():
+            try:
+                summary = json.loads((path / "summary.json").read_text())
+            except json.JSONDecodeError as err:
+                raise ValueError(f"{path / 'summary.json'}: not valid JSON ({err.msg})") from None
+        record = None
+        if (path / "com.csv").is_file():
+            record = comtest.read_comtest_csv(path / "com.csv")
+        return analyze_trajectory(
+            traj,
+            summary=summary,
+            responses=responses,
+            mode=mode,
+            record=record,
+            predict=predict,
+            source=str(path),
+        )
+    if path.is_file():
+        if path.suffix == ".npz":
+            return analyze_trajectory(
+                Trajectory.load_npz(path), responses=responses, mode=mode, predict=predict, source=str(path)
+            )
+        return analyze_csv(path, mode=mode, kind=kind)
+    raise ValueError(f"{path}: no such results folder or file")
+
+
+# =============================================================================
+# Reporting
+# =============================================================================
+
+
+def _frf_table(f: FRF, title: str, predicted: np.ndarray | None = None, unit: str = "") -> list[str]:
+    head = f"{'f [Hz]':>7} {'gain':>9} {'phase':>8} {'coh':>5} {'gain 95% CI':>19} {'phase 95% CI':>17}"
+    if predicted is not None:
+        head += f" {'pred gain':>9} {'pred ph':>8}"
+    lines = [f"{title}{f' [{unit}]' if unit else ''}", head]
+    pred_phase = None
+    if predicted is not None:
+        pred_phase = np.degrees(np.unwrap(np.angle(predicted)))
+        pred_phase += 360.0 * np.round((f.phase_deg[0] - pred_phase[0]) / 360.0)
+    for i in range(f.freq_hz.size):
+        lo, hi = f.gain_lo[i], f.gain_hi[i]
+        plo, phi = f.phase_lo_deg[i], f.phase_hi_deg[i]
+        ci = f"{lo:8.4g} - {hi:<8.4g}" if math.isfinite(lo) else f"{'-':^19}"
+        pci = f"{plo:7.1f} - {phi:<7.1f}" if math.isfinite(plo) else f"{'-':^17}"
+        row = (
+            f"{f.freq_hz[i]:7.3f} {f.gain[i]:9.4g} {f.phase_deg[i]:8.1f} {f.coherence[i]:5.3f} "
+            f"{ci:>19} {pci:>17}"
+        )
+        if predicted is not None:
+            row += f" {abs(predicted[i]):9.4g} {pred_phase[i]:8.1f}"
+        lines.append(row)
+    return lines
+
+
+def format_report(analysis: Analysis) -> str:
+    """The analysis as text tables."""
+    out = [f"{analysis.source}: {analysis.kind} stimulus, COMTEST mode {analysis.mode}"]
+    if analysis.stimulus is not None:
+        s = analysis.stimulus
+        amp = (
+            f"{math.degrees(s.amplitude):g} deg"
+            if s.channel == "tilt"
+            else f"{s.amplitude:g} {_UNITS[s.channel]}"
+        )
+        per = f", period {s.period_s:g} s" if s.period_s else ""
+        out.append(f"stimulus: {s.channel} {s.kind}{' (COMTEST preset)' if s.comtest else ''}, {amp}{per}")
+    unit = {"tilt": "rad/rad", "translation": "rad/m", "push": "rad/N"}.get(
+        analysis.stimulus.channel if analysis.stimulus else "", ""
+    )
+    for name, f in analysis.frfs.items():
+        out.append("")
+        out += _frf_table(
+            f,
+            f"FRF {name} ({f.n_cycles} cycles averaged)",
+            analysis.predicted.get(name),
+            unit if name in DEFAULT_RESPONSES else "",
+        )
+    if analysis.prts is not None:
+        r = analysis.prts.result
+        out.append("")
+        out += _frf_table(r.frf, "COMTEST PRTS FRF (COM deg per normalized stimulus; phase principal value)")
+        ref = reference_human_frf()
+        out.append(f"human reference mean gain per bin: {' '.join(f'{abs(v):.3g}' for v in ref)}")
+        q = typical_human_score()
+        out.append(
+            f"human-likeness score: {r.score:.4g} (0 = the human reference mean, lower is more "
+            f"human-like; a reference human scores {q[1]:.2f}, 90 % between {q[0]:.2f} and "
+            f"{q[2]:.2f})"
+        )
+        if analysis.prts.amplitude_deg is not None and abs(analysis.prts.amplitude_deg - 1.0) > 1e-9:
+            factor = analysis.prts.amplitude_deg / COMTEST_PRTS_PEAK_TO_PEAK
+            out.append(
+                f"note: the trial is {analysis.prts.amplitude_deg:g} deg peak to peak; COMTEST's "
+                f"gains are {factor:.4g} x the deg/deg gains, "
+                f"and its reference is 1 deg data"
+            )
+    if analysis.sine is not None:
+        s = analysis.sine
+        out += [
+            "",
+            "COMTEST sine indicators",
+            f"  ppGain {s.pp_gain:.4g}   gain {s.gain:.4g}   phase "
+            f"{math.degrees(s.phase_rad):.2f} deg   power {s.power:.4g}   at {s.freq_hz:.4g} Hz",
+        ]
+    if analysis.raised_cosine is not None:
+        r = analysis.raised_cosine
+        out += [
+            "",
+            "COMTEST raised-cosine indicators",
+            f"  settling time {r.settling_time_s:.4g} s   peak {r.peak_time_s:.4g} s   max "
+            f"{r.settling_max:.4g}   min {r.settling_min:.4g}   overshoot {r.overshoot_pct:.4g} %",
+            f"  rise time {r.rise_time_s:.4g} s   delay time {r.delay_time_s:.4g} s",
+        ]
+    for n in analysis.notes:
+        out.append(f"note: {n}")
+    return "\n".join(out)
+
+
+def output_files(analysis: Analysis) -> list[str]:
+    """The file names :func:`write_analysis` writes for ``analysis``."""
+    names = ["analysis.json"]
+    if analysis.prts is not None:
+        names += ["pi_prts_frf.yaml", "pi_prts_sway.yaml", "bode_comtest.png"]
+    if analysis.sine is not None:
+        names.append("pi_sinsway.yaml")
+    if analysis.raised_cosine is not None:
+        names.append("pi_rcsway.yaml")
+    names += [f"bode_{name}.png" for name in analysis.frfs]
+    if _run_recording(analysis) is not None:
+        names.append("analysis.rrd")
+    return names
+
+
+def _run_recording(analysis: Analysis) -> Path | None:
+    """The run's rerun recording (``replay.rrd`` in the analysed results folder), if there is one."""
+    src = Path(analysis.source)
+    folder = src if src.is_dir() else src.parent
+    rrd = folder / "replay.rrd"
+    return rrd if analysis.frfs and rrd.is_file() else None
+
+
+def write_analysis(analysis: Analysis, out_dir: str | os.PathLike, *, force: bool = False) -> list[Path]:
+    """Write ``analysis.json``, COMTEST's YAML files and a Bode plot per FRF into ``out_dir``, and the
+    FRF curves as ``analysis.rrd`` when the analysed run has a rerun recording (``replay.rrd``).
+
+    Nothing is written if any target exists and ``force`` is off (``FileExistsError``, before the
+    first write); each file is written atomically.
+
+    Returns
+    -------
+    list of Path
+    """
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"{out}: exists and is not a folder")
+    names = output_files(analysis)
+    if not force:
+        existing = [n for n in names if (out / n).exists()]
+        if existing:
+            raise FileExistsError(f"{out}: {', '.join(existing)} exist(s); use --force to replace")
+    out.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(analysis.as_dict(), indent=1, allow_nan=False) + "\n"
+    written = [atomic_write(out / "analysis.json", lambda fh: fh.write(text), overwrite=force)]
+    if analysis.prts is not None:
+        written += list(comtest.write_prts_yaml(analysis.prts.result, out, overwrite=force))
+        ref = reference_human_frf()
+        freq = analysis.prts.result.freq_hz
+        written.append(
+            frf.plot_bode(
+                analysis.prts.result.frf,
+                out / "bode_comtest.png",
+                predicted=(freq, ref),
+                overwrite=force,
+                predicted_label="human reference mean",
+                title=f"COMTEST PRTS FRF (score {analysis.prts.score:.3g}); dashed: human reference mean",
+            )
+        )
+    if analysis.sine is not None:
+        written.append(comtest.write_sine_yaml(analysis.sine, out, overwrite=force))
+    if analysis.raised_cosine is not None:
+        written.append(comtest.write_raised_cosine_yaml(analysis.raised_cosine, out, overwrite=force))
+    for name, f in analysis.frfs.items():
+        pred = analysis.predicted.get(name)
+        written.append(
+            frf.plot_bode(
+                f,
+                out / f"bode_{name}.png",
+                predicted=None if pred is None else (f.freq_hz, pred),
+                overwrite=force,
+                predicted_label="linear model",
+                title=f"{name} / {analysis.stimulus.channel}"
+                + ("; dashed: linear model" if pred is not None else ""),
+            )
+        )
+    run_rrd = _run_recording(analysis)
+    if run_rrd is not None:
+        # The same curves into the run's recording: a file of its own with the run's recording id, so
+        # that `rerun replay.rrd analysis.rrd` shows them in the one recording.
+        from posturob_mj.replay import recording as replay
+
+        written.append(
+            replay.record_frfs(
+                dict(analysis.frfs),
+                out / "analysis.rrd",
+                predicted=dict(analysis.predicted),
+                recording_id=replay.recording_id_of(run_rrd),
+                overwrite=force,
+            )
+        )
+    mask = os.umask(0)  # the writers' temporary files are private (0600): give the user's modes
+    os.umask(mask)
+    for path in written:
+        os.chmod(path, 0o666 & ~mask)
+    return written

@@ -1,0 +1,84 @@
+"""``posturob-mj analyze RESULTS|CSV``: frequency responses and COMTEST's indicators of a run.
+
+``RESULTS`` is a results folder of ``posturob-mj run`` (``trajectory.npz``, ``summary.json``,
+``com.csv``); ``CSV`` a COMTEST input file (``time,COM_x`` or ``time,input,COM_x``). Prints the
+indicators as tables (:func:`posturob_mj.analysis.report.format_report`): per frequency bin the FRF's gain,
+phase, coherence and 95 % confidence limits, with the linear model's prediction for a run; for
+COMTEST's PRTS its FRF and the human-likeness score; for sine and raised-cosine runs their indicators.
+Writes ``analysis.json``, COMTEST's YAML files (``pi_prts_frf.yaml``, ``pi_prts_sway.yaml``,
+``pi_sinsway.yaml``, ``pi_rcsway.yaml``) and Bode plots (``bode_<response>.png``, ``bode_comtest.png``)
+into ``--out`` (default: the results folder, or the CSV's folder). Existing files are kept unless
+``--force``; bad input is one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+NAME = "analyze"
+HELP = (
+    "frequency-response functions, COMTEST's indicators and human-likeness score of a results folder "
+    "or a COMTEST CSV; writes analysis.json, COMTEST's YAML files and Bode plots"
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "path",
+        metavar="RESULTS|CSV",
+        help="a results folder (trajectory.npz, summary.json, com.csv) or a COMTEST CSV",
+    )
+    parser.add_argument(
+        "--out",
+        metavar="DIR",
+        type=Path,
+        default=None,
+        help="output folder (default: the results folder, or the CSV's folder)",
+    )
+    parser.add_argument("--force", action="store_true", help="replace existing analysis files")
+    parser.add_argument(
+        "--mode",
+        choices=("comtest", "corrected"),
+        default="comtest",
+        help="COMTEST's indicators as COMTEST computes them (default), or with its quirks "
+        "corrected (posturob_mj.analysis.comtest)",
+    )
+    parser.add_argument(
+        "--stimulus",
+        choices=("auto", "prts", "sine", "raised_cosine"),
+        default="auto",
+        help="for a CSV: which COMTEST analysis (default: sine if it has an input column, "
+        "PRTS if long enough, else raised cosine)",
+    )
+    parser.add_argument(
+        "--response",
+        action="append",
+        metavar="SIGNAL",
+        help="response of the FRFs of a run (repeatable; default com_angle, leg_in_space, trunk_in_space)",
+    )
+    parser.add_argument(
+        "--no-prediction", action="store_true", help="do not overlay the linearized closed loop's FRF"
+    )
+    parser.add_argument("--json", action="store_true", help="print analysis.json instead of the tables")
+
+
+def run(args: argparse.Namespace) -> int:
+    from posturob_mj.analysis import report as analysis
+
+    path = Path(args.path)
+    if not path.exists():
+        raise ValueError(f"{path}: no such results folder or file")
+    responses = tuple(args.response) if args.response else analysis.DEFAULT_RESPONSES
+    result = analysis.analyze_path(
+        path, mode=args.mode, kind=args.stimulus, responses=responses, predict=not args.no_prediction
+    )
+    out_dir = args.out if args.out is not None else (path if path.is_dir() else path.parent)
+    written = analysis.write_analysis(result, out_dir, force=args.force)
+    if args.json:
+        print(json.dumps(result.as_dict(), indent=1, allow_nan=False))
+    else:
+        print(analysis.format_report(result))
+        print(f"wrote {out_dir}/ ({', '.join(p.name for p in written)})")
+    return 0

@@ -1,0 +1,105 @@
+"""``posturob-mj run FILE``: run an experiment file and write its results.
+
+``FILE`` is a scenario file or the name of a shipped one (``posturob-mj list``). Results go to
+``results/<scenario name>/`` (or ``--out DIR``): ``trajectory.npz``, ``com.csv``, ``summary.json`` and,
+with ``--rrd``, ``replay.rrd`` (:mod:`posturob_mj.experiments.results`). An existing result is kept unless
+``--force``; that is checked before the run, and nothing is written unless the run succeeds.
+
+Exit codes: 0 done; 1 the simulation diverged (one line with the time, no output written); 2 bad
+input (a malformed or out-of-range scenario, an existing result, ``--rrd`` without the replay module).
+A progress bar (tqdm, on stderr) appears when a run takes longer than two seconds and stderr is a
+terminal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from pathlib import Path
+
+from posturob_mj.experiments import results
+from posturob_mj.experiments.scenario import Scenario, resolve
+from posturob_mj.simulation.trajectory import DivergenceError
+
+NAME = "run"
+HELP = "run an experiment file (or a shipped experiment by name) and write its results"
+
+#: Seconds of wall time before the progress bar appears.
+PROGRESS_DELAY_S = 2.0
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "file",
+        metavar="FILE",
+        help="scenario file, or the name of a shipped scenario (see `posturob-mj list`)",
+    )
+    parser.add_argument(
+        "--out",
+        metavar="DIR",
+        type=Path,
+        default=None,
+        help="output folder (default: results/<scenario name>/)",
+    )
+    parser.add_argument("--rrd", action="store_true", help="also write a rerun recording, replay.rrd")
+    parser.add_argument("--force", action="store_true", help="replace an existing result")
+
+
+def _recorder():
+    """``posturob_mj.replay.recording.record``, or a clean error if the replay module is not there."""
+    try:
+        replay = importlib.import_module("posturob_mj.replay.recording")
+    except ModuleNotFoundError as err:
+        if err.name not in ("posturob_mj.replay.recording", "rerun"):
+            raise
+        raise ValueError("--rrd: rerun replay not available") from None
+    record = getattr(replay, "record", None)
+    if record is None:
+        raise ValueError("--rrd: rerun replay not available (posturob_mj.replay.recording has no record())")
+    return lambda trajectories, path: record(trajectories, path, overwrite=False)
+
+
+def run(args: argparse.Namespace) -> int:
+    scenario = Scenario.from_toml(resolve(args.file))
+    out_dir = args.out if args.out is not None else Path("results") / scenario.name
+    results.check_target(out_dir, force=args.force)
+    record = _recorder() if args.rrd else None
+
+    from tqdm import tqdm
+
+    bar = tqdm(
+        total=100,
+        desc=scenario.name,
+        unit="%",
+        file=sys.stderr,
+        delay=PROGRESS_DELAY_S,
+        disable=not sys.stderr.isatty(),
+        leave=False,
+        bar_format="{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}",
+    )
+
+    def progress(fraction: float) -> None:
+        bar.update(round(100 * fraction) - bar.n)
+
+    try:
+        result = scenario.run(progress=progress)
+    except DivergenceError as err:
+        print(f"posturob-mj run: error: {scenario.source}: {str(err).splitlines()[0]}", file=sys.stderr)
+        return 1
+    finally:
+        bar.close()
+    written = results.write(result, out_dir, force=args.force, record=record)
+    events = result.trajectory.events
+    kinds = sorted({e.kind for e in events})
+    stopped = (
+        f"; stopped {result.simulated_s:.2f} s in, after a fall"
+        if result.trajectory.meta.get("stopped_on_fall")
+        else ""
+    )
+    print(
+        f"{scenario.name}: {result.simulated_s:g} s simulated in {result.wall_time_s:.1f} s "
+        f"({result.real_time_factor:.1f}x real time); events: {', '.join(kinds) or 'none'}{stopped}"
+    )
+    print(f"wrote {out_dir}/ ({', '.join(p.name for p in written)})")
+    return 0

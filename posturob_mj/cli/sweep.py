@@ -1,0 +1,131 @@
+"""``posturob-mj sweep FILE --set KEY=V1,V2,...``: run a grid of variants of an experiment file.
+
+``FILE`` is a scenario file or the name of a shipped one. Each ``--set`` names a dotted key path of the
+file (``controller.kp``, ``stimulus.tilt.amplitude_deg``, ``stimulus.push.1.amplitude_N``) and its
+values, read like TOML values (``1.5``, ``true``, ``"text"`` or a bare word, ``[800.0, 400.0]``;
+commas inside brackets do not split); the variants are the cartesian product of the lists, the first
+``--set`` varying slowest. Every variant is checked before any runs.
+
+The variants run on this machine's cores (``--workers N``, default all; 1 runs them in this process) or,
+with ``--scheduler ADDRESS``, as tasks on a running Dask cluster (``pip install posturob-mj[sweep]``).
+Results go to ``results/<scenario name>_sweep/`` (or ``--out DIR``): ``sweep.csv`` and ``sweep.json``,
+one row per variant, and with ``--save-trajectories`` each variant's result folder in ``variants/``
+(:mod:`posturob_mj.experiments.sweep`). An existing sweep is kept unless ``--force``. The summary table is printed
+at the end; a progress bar (tqdm, on stderr) counts the variants when stderr is a terminal.
+
+Exit codes: 0 done; 1 done, but some variant's simulation diverged (its row says when); 2 bad input
+(a malformed ``--set``, a key or value the file does not take, an existing sweep, Dask missing or its
+scheduler unreachable), nothing run and nothing written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from posturob_mj.experiments import sweep as sweeps
+from posturob_mj.experiments.scenario import Scenario, resolve
+
+NAME = "sweep"
+HELP = "run a grid of variants of an experiment file on all cores (or a Dask cluster) and tabulate them"
+
+
+def _positive(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return n
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "file",
+        metavar="FILE",
+        help="scenario file, or the name of a shipped scenario (see `posturob-mj list`)",
+    )
+    parser.add_argument(
+        "--set",
+        dest="sets",
+        metavar="KEY=V1,V2,...",
+        action="append",
+        required=True,
+        help="a dotted key of the file and its values (TOML values, comma-separated); "
+        "repeat for more keys: the grid is their cartesian product",
+    )
+    parser.add_argument(
+        "--out",
+        metavar="DIR",
+        type=Path,
+        default=None,
+        help="output folder (default: results/<scenario name>_sweep/)",
+    )
+    parser.add_argument("--force", action="store_true", help="replace an existing sweep")
+    parser.add_argument(
+        "--workers",
+        metavar="N",
+        type=_positive,
+        default=None,
+        help="processes on this machine (default: one per core; 1: in this process)",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        default=None,
+        help="run on the Dask cluster of this scheduler (tcp://host:8786) instead",
+    )
+    parser.add_argument(
+        "--save-trajectories",
+        action="store_true",
+        help="also write each variant's result folder (trajectory.npz, ...) to variants/",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    scenario = Scenario.from_toml(resolve(args.file))
+    sweep = sweeps.Sweep(scenario, sweeps.Grid.from_sets(args.sets))
+    if args.workers is not None and args.scheduler is not None:
+        raise ValueError("--workers: the cluster's workers run a --scheduler sweep; give one of the two")
+    out_dir = args.out if args.out is not None else Path("results") / f"{scenario.name}_sweep"
+    sweeps.check_target(out_dir, force=args.force)
+
+    from tqdm import tqdm
+
+    bar = tqdm(
+        total=len(sweep),
+        desc=f"{scenario.name} sweep",
+        unit="run",
+        file=sys.stderr,
+        disable=not sys.stderr.isatty(),
+        leave=False,
+    )
+
+    def progress(done: int, total: int) -> None:
+        bar.update(done - bar.n)
+
+    try:
+        with sweeps.staging(out_dir, enabled=args.save_trajectories) as stage:
+            result = sweeps.run(
+                sweep, workers=args.workers, scheduler=args.scheduler, save_to=stage, progress=progress
+            )
+            written = sweeps.write(result, out_dir, force=args.force, variants=stage)
+    finally:
+        bar.close()
+    print(result.table())
+    where = (
+        f"on {args.scheduler}"
+        if args.scheduler
+        else "in this process"
+        if result.workers == 1
+        else f"on {result.workers} processes"
+    )
+    failed = result.diverged
+    print(
+        f"{scenario.name}: {len(sweep)} variants {where} in {result.wall_time_s:.1f} s"
+        + (f"; {len(failed)} diverged" if failed else "")
+    )
+    print(f"wrote {out_dir}/ ({', '.join(p.name + ('/' if p.is_dir() else '') for p in written)})")
+    return 1 if failed else 0

@@ -1,1 +1,0 @@
-"""Subcommands of ``posturob-mj``: one module each (``NAME``, ``HELP``, ``add_arguments``, ``run``)."""

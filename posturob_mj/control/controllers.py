@@ -1,0 +1,766 @@
+r"""Controllers: what turns the robot's measurements into the ankle and hip torques.
+
+Every controller runs as a sampled (digital) controller at the engine's time step ``dt``, like the lab's
+1 kHz real-time loop: at step ``k`` it sees the 10 outputs of the previous sample (a one-sample transport
+delay), further delayed by ``sensory_delay_s``, and the torque it returns is applied, held over the step
+(zero-order hold), after ``motor_delay_s``. A controller may also have a passive part
+(:meth:`Controller.passive_torques`: the intrinsic stiffness and damping of muscles and tendons), which
+sees the newest sample and bypasses both delays. Both engines implement exactly these semantics
+(:class:`SampledLoop`), so a run of the analytic model and a run of MuJoCo with the same controller are
+comparable sample by sample.
+
+A controller whose law depends only on the state and has no delays may also say so
+(``continuous = True``) and provide :meth:`Controller.continuous_torques`; the engines then evaluate it at
+every integrator stage, as MuJoCo evaluates its own actuator gains (this is how a joint PD runs inside
+MuJoCo, without calling Python every step).
+
+The controllers
+---------------
+* :class:`ZeroTorque` -- no torque (a passive double pendulum).
+* :class:`JointPD` -- joint PD with model-based gravity compensation (a robot's controller: it reads the
+  platform's encoder); :meth:`JointPD.delayed` is the same with the human-like delays and intrinsic
+  damping below, and gains that are stable with them.
+* :class:`IndependentChannel` -- body-in-space feedback after Peterka's independent-channel model: the
+  ankle and hip act on the body's sway and the torso's orientation in space, estimated from a weighted
+  mix of proprioception (joint angles) and a vestibular estimate (gyro and accelerometer through a
+  complementary filter), through a PD(+I) "neural controller", a lumped delay and an internal model of
+  gravity; it never reads the platform's encoder.
+
+Each exposes its linearization about the upright posture as a :class:`LinearForm` (:meth:`linear_form`),
+which :mod:`posturob_mj.control.stability` turns into closed-loop poles and stability margins.
+
+Delays
+------
+Human sensorimotor loops have 100-180 ms of lumped delay (Peterka 2002 fits ~150-180 ms). The defaults
+split 150 ms into a sensory part (afferent conduction and central processing,
+:data:`HUMAN_SENSORY_DELAY_S` = 100 ms) and a motor part (efferent conduction and electromechanical
+delay, :data:`HUMAN_MOTOR_DELAY_S` = 50 ms). For a linear controller only the sum matters; for the
+stateful :class:`IndependentChannel` too (its filter is linear and commutes with a delay). The sampled
+loop adds one sample of transport delay and half a sample of zero-order hold to both.
+
+With 150 ms of delay a purely delayed law cannot hold the torso, a fast inverted pendulum on the hip
+(see :class:`JointPD`); the human-like controllers therefore also have undelayed intrinsic joint
+damping and stiffness (:data:`INTRINSIC_DAMPING`, :data:`INTRINSIC_STIFFNESS`), as the posture models of
+Peterka's and Mergner's groups have passive muscle-tendon stiffness and viscosity, and as PostuRob's
+pneumatic muscles have physically.
+
+Sign conventions are those of :mod:`posturob_mj.physics.analytic`.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+import math
+
+import numpy as np
+
+from posturob_mj.physics import analytic
+from posturob_mj.physics.linear import freeze_arrays
+from posturob_mj.physics.parameters import Parameters
+
+__all__ = [
+    "Controller",
+    "ZeroTorque",
+    "JointPD",
+    "IndependentChannel",
+    "SampledLoop",
+    "LinearForm",
+    "HUMAN_SENSORY_DELAY_S",
+    "HUMAN_MOTOR_DELAY_S",
+    "INTRINSIC_STIFFNESS",
+    "INTRINSIC_DAMPING",
+]
+
+#: Default sensory delay of the human-like controllers [s].
+HUMAN_SENSORY_DELAY_S = 0.100
+#: Default motor delay of the human-like controllers [s].
+HUMAN_MOTOR_DELAY_S = 0.050
+#: Default intrinsic (undelayed) joint stiffness of the human-like controllers, ankle and hip [N m/rad]:
+#: 10 % of the gravity stiffness of the body above each joint (608 and 118 N m/rad, default parameters).
+INTRINSIC_STIFFNESS = (60.0, 12.0)
+#: Default intrinsic (undelayed) joint damping, ankle and hip [N m s/rad]: 13 % and 17 % of those
+#: stiffnesses times 1 s. Without it the searches found no stable diagonal gains with 150 ms of delay;
+#: with it the default delay margins are 73 and 126 ms (tests/test_stability.py).
+INTRINSIC_DAMPING = (80.0, 20.0)
+
+_N_OUT = len(analytic.OUTPUT_NAMES)
+_Y = {name: i for i, name in enumerate(analytic.OUTPUT_NAMES)}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class LinearForm:
+    r"""A controller linearized about the upright posture: an LTI system from ``y`` to ``[Tl, Tt]``.
+
+    .. math::
+
+        \dot\xi(t) = A\,\xi(t) + B\,\tilde y(t - \tau_s), \qquad
+        T(t) = C\,\xi(t - \tau_m) + D\,\tilde y(t - \tau_s - \tau_m) + D_p\,\tilde y(t)
+
+    in deviations :math:`\tilde y` from the upright operating point
+    (:func:`posturob_mj.physics.linear.upright_equilibrium`), whose holding torque the controller is assumed to
+    supply. ``nc`` may be 0 (a static law). :math:`D_p` is the passive path of
+    :meth:`Controller.passive_torques`, which bypasses the delays (zero for most controllers). In
+    transfer-function form, :math:`T = (K(s)\,e^{-s(\tau_s + \tau_m)} + D_p)\,\tilde y`, with
+    :math:`K(s) = C(sI - A)^{-1}B + D`.
+
+    Parameters
+    ----------
+    A : ndarray, shape (nc, nc)
+    B : ndarray, shape (nc, 10)
+    C : ndarray, shape (2, nc)
+    D : ndarray, shape (2, 10)
+        Columns in the order of :data:`posturob_mj.physics.analytic.OUTPUT_NAMES`; units N m per output unit.
+    sensory_delay_s, motor_delay_s : float
+        The controller's own delays [s] (without the sampled loop's one-sample transport delay).
+    D_passive : ndarray, shape (2, 10), optional
+        The undelayed path :math:`D_p`; zeros if omitted.
+
+    Notes
+    -----
+    The sampled controllers of this module integrate their states by forward Euler at the sample
+    rate, :math:`\xi_{k+1} = \xi_k + \Delta t\,(A\xi_k + B\tilde y_k)`, :math:`T_k = C\xi_k + D\tilde y_k`;
+    :func:`posturob_mj.control.stability.sampled_closed_loop_poles` uses exactly this.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    sensory_delay_s: float = 0.0
+    motor_delay_s: float = 0.0
+    D_passive: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.D_passive is None:
+            object.__setattr__(self, "D_passive", np.zeros((2, _N_OUT)))
+        nc = np.shape(self.A)[0] if np.ndim(self.A) == 2 else -1
+        shapes = {"A": (nc, nc), "B": (nc, _N_OUT), "C": (2, nc), "D": (2, _N_OUT), "D_passive": (2, _N_OUT)}
+        freeze_arrays(self, shapes)
+        for name in ("sensory_delay_s", "motor_delay_s"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"{name}: expected >= 0 s, got {v!r}")
+            object.__setattr__(self, name, float(v))
+
+    @property
+    def n_states(self) -> int:
+        """Number of controller states ``nc``."""
+        return self.A.shape[0]
+
+    @property
+    def delay_s(self) -> float:
+        """The controller's lumped delay, sensory plus motor [s]."""
+        return self.sensory_delay_s + self.motor_delay_s
+
+    @property
+    def has_passive(self) -> bool:
+        """True if the undelayed path :attr:`D_passive` is not zero."""
+        return bool(np.any(self.D_passive != 0.0))
+
+    def transfer(self, s) -> np.ndarray:
+        """Transfer matrix :math:`K(s) = C (sI - A)^{-1} B + D` (delays and passive path excluded),
+        shape (..., 2, 10)."""
+        s = np.asarray(s, dtype=complex)
+        K = np.broadcast_to(self.D.astype(complex), s.shape + (2, _N_OUT)).copy()
+        if self.n_states:
+            eye = np.eye(self.n_states)
+            X = np.linalg.solve(
+                s[..., None, None] * eye - self.A, np.broadcast_to(self.B, s.shape + self.B.shape)
+            )
+            K += self.C @ X
+        return K
+
+
+class Controller(abc.ABC):
+    """Base class. Subclasses implement :meth:`torques`; delays are attributes in seconds."""
+
+    sensory_delay_s: float = 0.0
+    motor_delay_s: float = 0.0
+    #: True if :meth:`continuous_torques` is the whole law (no delays, state feedback only).
+    continuous: bool = False
+
+    def reset(self, params: Parameters, dt: float) -> None:
+        """Called once before a run with the robot's parameters and the step [s]."""
+        self.params = params
+        self.dt = dt
+
+    @abc.abstractmethod
+    def torques(self, t: float, y: np.ndarray, theta1: float) -> np.ndarray:
+        """Torques ``[Tl, Tt]`` [N m] from the (delayed) 10-output vector ``y`` and platform tilt.
+
+        Parameters
+        ----------
+        t : float
+            Time of the sample [s].
+        y : ndarray, shape (10,)
+            ``[theta2, theta3, theta2_dot, theta3_dot, omega, ax, ay, Fs, Ff, Fb]``.
+        theta1 : float
+            The platform's tilt from its own encoder [rad], delayed like ``y``.
+        """
+
+    def continuous_torques(self, x, theta1):
+        """Torques from the state and the platform tilt, for ``continuous`` laws.
+
+        ``x`` is an array of shape (..., 4), or a tuple of four floats (the simulator's scalar path,
+        which expects a tuple of two floats back).
+        """
+        raise TypeError(f"{type(self).__name__} has no continuous form")
+
+    def passive_torques(self, t: float, y: np.ndarray) -> np.ndarray | None:
+        """Torques ``[Tl, Tt]`` [N m] that bypass the controller's delays, or ``None`` (the default).
+
+        A controller may model the intrinsic (passive) stiffness and damping of muscles and tendons
+        here: :class:`SampledLoop` evaluates it on the newest sample (one-sample transport delay only)
+        and adds it to the delayed command. ``y`` as in :meth:`torques`. A controller that returns
+        ``None`` for the pre-run outputs has no passive part in that run.
+        """
+        return None
+
+    def linear_form(self, params: Parameters) -> LinearForm:
+        """The law linearized about the upright posture (see :class:`LinearForm`)."""
+        raise TypeError(f"{type(self).__name__} has no linear form")
+
+    def delay_samples(self, dt: float) -> tuple[int, int]:
+        """The sensory and motor delays as whole numbers of samples of ``dt``."""
+        return _samples(self.sensory_delay_s, dt, "sensory_delay_s"), _samples(
+            self.motor_delay_s, dt, "motor_delay_s"
+        )
+
+
+def _samples(delay_s: float, dt: float, name: str) -> int:
+    n = round(delay_s / dt)
+    if abs(n * dt - delay_s) > 1e-9 * max(1.0, delay_s):
+        raise ValueError(f"{name}: expected a multiple of the time step {dt} s, got {delay_s}")
+    return n
+
+
+def _check_pair(obj, name: str, *, nonnegative: bool = False) -> None:
+    raw = getattr(obj, name)
+    try:
+        value = tuple(float(v) for v in raw)
+    except TypeError:
+        value = ()
+    if len(value) != 2 or not all(math.isfinite(v) for v in value) or (nonnegative and min(value) < 0.0):
+        what = "two finite numbers >= 0" if nonnegative else "two finite numbers"
+        raise ValueError(f"{name}: expected {what} (ankle, hip), got {raw!r}")
+    setattr(obj, name, value)
+
+
+def _check_delays(obj) -> None:
+    for name in ("sensory_delay_s", "motor_delay_s"):
+        v = getattr(obj, name)
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
+            raise ValueError(f"{name}: expected >= 0 s, got {v!r}")
+
+
+def _gravity_stiffness(params: Parameters) -> tuple[float, float]:
+    r"""``(K_alpha, K_beta)`` [N m/rad]: to first order about upright the ankle's gravity torque is
+    :math:`-(K_\alpha\alpha + K_\beta\beta)`, the hip's :math:`-K_\beta\beta` (``K = -dG/d(alpha, beta)``)."""
+    c = analytic.coefficients(params)
+    return c.g2 * math.cos(c.phi2) + c.g2L, c.g3 * math.cos(c.phi3)
+
+
+class ZeroTorque(Controller):
+    """No torque at all: the robot is a passive double pendulum on the platform."""
+
+    continuous = True
+
+    def torques(self, t, y, theta1):
+        return np.zeros(2)
+
+    def continuous_torques(self, x, theta1):
+        if isinstance(x, tuple):
+            return (0.0, 0.0)
+        x = np.asarray(x, dtype=float)
+        return np.zeros(x.shape[:-1] + (2,))
+
+    def linear_form(self, params: Parameters) -> LinearForm:
+        return LinearForm(np.zeros((0, 0)), np.zeros((0, _N_OUT)), np.zeros((2, 0)), np.zeros((2, _N_OUT)))
+
+
+@dataclasses.dataclass
+class JointPD(Controller):
+    r"""Joint PD with gravity compensation, optionally delayed, with an optional undelayed passive part.
+
+    .. math::
+
+        T(t) = \Big[-K_p (q - q_{ref}) - K_d \dot q + \gamma\, G(q, \theta_1)\Big]_{t - \tau_s - \tau_m}
+               - K_{pas}\, q(t) - B_{pas}\, \dot q(t)
+
+    where :math:`G` are the gravity terms of :func:`posturob_mj.physics.analytic.gravity_terms` (so that with
+    :math:`\gamma = 1` gravity is cancelled exactly in the current posture), :math:`\gamma` is the
+    fraction of gravity compensated, and the passive part (:meth:`passive_torques`, zero by default) is
+    the joints' intrinsic stiffness and damping, which acts without the delays. The compensation needs
+    the platform tilt: this is a robot's controller, which reads the platform's encoder (a human has no
+    such sensor).
+
+    Parameters
+    ----------
+    kp : (float, float)
+        Ankle and hip stiffness [N m/rad].
+    kd : (float, float)
+        Ankle and hip damping [N m s/rad].
+    gravity_compensation : float
+        Fraction :math:`\gamma` of gravity compensated, 0 to 1.
+    q_ref : (float, float)
+        Reference joint angles [rad].
+    sensory_delay_s, motor_delay_s : float
+        Delays [s], whole multiples of the engine's step.
+    passive_stiffness, passive_damping : (float, float)
+        :math:`K_{pas}` [N m/rad] and :math:`B_{pas}` [N m s/rad] of the ankle and the hip, >= 0.
+
+    Notes
+    -----
+    Without delays the default gains give, about upright, closed-loop modes of 0.50 Hz (damping ratio
+    0.38), 1.1 Hz and 7.9 Hz (both overdamped): any positive gains are stable then, since gravity is
+    cancelled. Run as a sampled controller (1.5 ms of loop delay) it tolerates 24 ms more delay
+    (``tests/test_stability.py``). The peak torques of the experiments stay near the physical ones
+    (analytic model): 59 N m at the ankle for a 100 N push, 89 N m for a 4 deg raised-cosine tilt
+    (holding torque 16 N m). The body follows the platform (the law holds the joint angles), so on a
+    tilt the centre of pressure moves with it: with a contact foot the heel unloads at a 2 deg sine of
+    0.5 Hz, near the lightly damped 0.5 Hz mode, and at 4 deg tilts (MuJoCo, contact mode: contact
+    flags drop, the foot pitches < 0.03 deg). Softer, better damped gains,
+    ``kp=(200, 100), kd=(200, 30)`` (0.29 Hz, damping ratio 0.74), keep both sole sensors loaded by
+    >= 64 N in every experiment (analytic model).
+
+    With a delay the compensation is delayed too, so the instantaneous gravity torque
+    :math:`-G(q(t))` meets a delayed :math:`\gamma G(q(t - \tau))`: to first order the loop is a
+    delayed PD of stiffness :math:`K_p + \gamma K_g` on an inverted pendulum of stiffness :math:`K_g`
+    (``K_g = -dG/dq``). The hip carries the torso, an inverted pendulum of its own with a small
+    effective inertia; a purely delayed joint PD cannot stabilize it for long delays: a search over
+    ``kp, kd, gravity_compensation`` finds no stable gains beyond ~0.125 s of lumped delay, and even at
+    50 ms the best tolerate only 29 ms more. Undelayed intrinsic damping removes that limit:
+    :meth:`delayed` gives the human-like configuration. It (73 ms of delay margin) follows the
+    platform and overshoots: with a contact foot (MuJoCo) it stands through sines to 2 deg, the 2 deg
+    PRTS, 10 cm translations and 100 N pushes, but its heel lifts on the 8 deg PRTS and it falls on
+    4 deg raised-cosine tilts; :class:`IndependentChannel` stands through all of them.
+    """
+
+    kp: tuple[float, float] = (800.0, 400.0)
+    kd: tuple[float, float] = (200.0, 60.0)
+    gravity_compensation: float = 1.0
+    q_ref: tuple[float, float] = (0.0, 0.0)
+    sensory_delay_s: float = 0.0
+    motor_delay_s: float = 0.0
+    passive_stiffness: tuple[float, float] = (0.0, 0.0)
+    passive_damping: tuple[float, float] = (0.0, 0.0)
+
+    #: Gains of :meth:`delayed` (margins in tests/test_stability.py).
+    DELAYED_KP = (40.0, 90.0)
+    DELAYED_KD = (150.0, 7.0)
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "kd", "q_ref"):
+            _check_pair(self, name)
+        for name in ("passive_stiffness", "passive_damping"):
+            _check_pair(self, name, nonnegative=True)
+        if not 0.0 <= self.gravity_compensation <= 1.0:
+            raise ValueError(f"gravity_compensation: expected 0 to 1, got {self.gravity_compensation!r}")
+        _check_delays(self)
+
+    @classmethod
+    def delayed(cls, **kwargs) -> JointPD:
+        """The joint PD with human-like delays (:data:`HUMAN_SENSORY_DELAY_S`, :data:`HUMAN_MOTOR_DELAY_S`),
+        intrinsic stiffness and damping (:data:`INTRINSIC_STIFFNESS`, :data:`INTRINSIC_DAMPING`) and gains
+        stable with them (:attr:`DELAYED_KP`, :attr:`DELAYED_KD`); any field may be overridden by
+        keyword."""
+        defaults = dict(
+            kp=cls.DELAYED_KP,
+            kd=cls.DELAYED_KD,
+            sensory_delay_s=HUMAN_SENSORY_DELAY_S,
+            motor_delay_s=HUMAN_MOTOR_DELAY_S,
+            passive_stiffness=INTRINSIC_STIFFNESS,
+            passive_damping=INTRINSIC_DAMPING,
+        )
+        return cls(**{**defaults, **kwargs})
+
+    @property
+    def continuous(self) -> bool:  # type: ignore[override]
+        """No delays and no passive part: the whole law is :meth:`continuous_torques`."""
+        return (
+            self.sensory_delay_s == 0.0
+            and self.motor_delay_s == 0.0
+            and not any(self.passive_stiffness)
+            and not any(self.passive_damping)
+        )
+
+    def _law(self, th2, th3, th2d, th3d, theta1, sin):
+        c = analytic.coefficients(self.params)
+        g1, g2 = analytic.gravity_entries(c, theta1 + th2, theta1 + th2 + th3, sin)
+        gc = self.gravity_compensation
+        return (
+            -self.kp[0] * (th2 - self.q_ref[0]) - self.kd[0] * th2d + gc * g1,
+            -self.kp[1] * (th3 - self.q_ref[1]) - self.kd[1] * th3d + gc * g2,
+        )
+
+    def torques(self, t, y, theta1):
+        return np.array(
+            self._law(float(y[0]), float(y[1]), float(y[2]), float(y[3]), float(theta1), math.sin)
+        )
+
+    def passive_torques(self, t, y):
+        """The intrinsic stiffness and damping, ``-K_pas q - B_pas q_dot`` (about ``q = 0``); ``None``
+        if both are zero."""
+        if not (any(self.passive_stiffness) or any(self.passive_damping)):
+            return None
+        return _passive(self.passive_stiffness, self.passive_damping, y)
+
+    def continuous_torques(self, x, theta1):
+        if isinstance(x, tuple):  # the simulator's scalar fast path
+            return self._law(x[0], x[1], x[2], x[3], theta1, math.sin)
+        x = np.asarray(x, dtype=float)
+        tl, tt = self._law(x[..., 0], x[..., 1], x[..., 2], x[..., 3], np.asarray(theta1), np.sin)
+        return np.stack(np.broadcast_arrays(tl, tt), -1)
+
+    def linear_form(self, params: Parameters) -> LinearForm:
+        r"""Static: :math:`T = -(K_p + \gamma K_g)\,q - K_d\,\dot q` delayed, plus the passive part (the
+        tilt's term, an input, dropped)."""
+        ka, kb = _gravity_stiffness(params)
+        Kg = np.array([[ka + kb, kb], [kb, kb]])  # -dG/dq, q = (theta2, theta3)
+        D = np.zeros((2, _N_OUT))
+        D[:, 0:2] = -(np.diag(self.kp) + self.gravity_compensation * Kg)
+        D[:, 2:4] = -np.diag(self.kd)
+        return LinearForm(
+            np.zeros((0, 0)),
+            np.zeros((0, _N_OUT)),
+            np.zeros((2, 0)),
+            D,
+            self.sensory_delay_s,
+            self.motor_delay_s,
+            _passive_matrix(self.passive_stiffness, self.passive_damping),
+        )
+
+
+def _passive(stiffness, damping, y) -> np.ndarray:
+    """``-K q - B q_dot`` for ``q = y[0:2]``, ``q_dot = y[2:4]``."""
+    return np.array(
+        [
+            -stiffness[0] * float(y[0]) - damping[0] * float(y[2]),
+            -stiffness[1] * float(y[1]) - damping[1] * float(y[3]),
+        ]
+    )
+
+
+def _passive_matrix(stiffness, damping) -> np.ndarray:
+    """The passive law as a (2, 10) matrix on ``y``."""
+    Dp = np.zeros((2, _N_OUT))
+    Dp[0, _Y["theta2"]], Dp[1, _Y["theta3"]] = -stiffness[0], -stiffness[1]
+    Dp[0, _Y["theta2_dot"]], Dp[1, _Y["theta3_dot"]] = -damping[0], -damping[1]
+    return Dp
+
+
+@dataclasses.dataclass
+class IndependentChannel(Controller):
+    r"""Body-in-space feedback after Peterka's independent-channel model (2002), for two segments.
+
+    The controller estimates the orientation in space of the leg, :math:`\alpha = \theta_1 + \theta_2`,
+    and of the torso, :math:`\beta = \alpha + \theta_3`, from two channels, and never reads the
+    platform's encoder (the ``theta1`` argument of :meth:`torques` is ignored, as a human has no such
+    sensor):
+
+    * proprioceptive (body relative to the foot; it takes the support surface for level):
+      :math:`\alpha_p = \theta_2`, :math:`\beta_p = \theta_2 + \theta_3`;
+    * vestibular: the torso's orientation from the imu, a complementary filter that integrates the gyro
+      and pulls towards the accelerometer's tilt with time constant :math:`T_c`,
+
+      .. math::
+
+          \dot\beta_v = \omega + \frac{\operatorname{atan2}(-a_x, a_y) - \beta_v}{T_c},
+          \qquad \alpha_v = \beta_v - \theta_3
+
+      (standing still, :math:`a_x = -g\sin\beta`, :math:`a_y = g\cos\beta`: the module docstring of
+      :mod:`posturob_mj.physics.analytic`); the leg's orientation is carried down through the hip angle.
+
+    The sensory weights mix them, :math:`\hat\alpha = W_p\alpha_p + W_v\alpha_v` and likewise
+    :math:`\hat\beta`, their rates from :math:`\dot\theta_2, \dot\theta_3, \omega` with the same weights
+    (:math:`W_p + W_v = 1`). The controlled variables are the body's sway
+    :math:`\hat s = a\hat\alpha + b\hat\beta`, the gravity-weighted mean of the two segments' angles
+    (:math:`a, b \propto K_\alpha, K_\beta`, their gravity stiffnesses at the ankle, :math:`a + b = 1`;
+    to first order the angle of the centre of mass of leg and torso seen from the ankle), and the
+    torso's orientation :math:`\hat\beta`. With :math:`e = [\hat s, \hat\beta]`, the neural controller is a
+    PD(+I) on them, and gravity is handled by an internal model:
+
+    .. math::
+
+        \begin{bmatrix} T_l \\ T_t \end{bmatrix} =
+            -K_P\,e - K_D\,\dot e - K_I\!\int\! e\,dt + \gamma\,G(\alpha_v, \beta_v)
+
+    with the whole law delayed by ``sensory_delay_s + motor_delay_s``, plus the undelayed intrinsic
+    (passive) stiffness and damping of the joints, :math:`-K_{pas}\,q - B_{pas}\,\dot q`,
+    ``q = (theta2, theta3)`` (:meth:`passive_torques`: the muscles' and tendons' own visco-elasticity,
+    which acts without a neural delay, as in the models of Peterka's and Mergner's groups).
+
+    Gravity is handled as in Mergner's DEC concept: the gravity torque :math:`G`
+    (:func:`posturob_mj.physics.analytic.gravity_terms`) is evaluated at the *vestibular* estimate of the
+    segments in space, so that it is right on a tilted platform too, and the PD only has to hold the
+    sensory-weighted sway at zero. On a platform tilted by :math:`\theta_1` the proprioceptive channel
+    reads :math:`\alpha - \theta_1`, so without intrinsic stiffness the steady state is
+    :math:`\alpha = \beta = W_p\theta_1`: the body leans by the proprioceptive weight times the tilt, as
+    Peterka's subjects do. The intrinsic stiffness, which holds the joint angles, pulls the lean
+    towards the tilt (closed form in ``tests/test_controllers.py``; with the defaults the leg leans by
+    0.67 and the torso by 0.56 of the tilt).
+
+    Parameters
+    ----------
+    w_vest : float
+        Vestibular weight :math:`W_v`, 0 to 1; the proprioceptive weight is ``1 - w_vest``
+        (:attr:`w_prop`).
+    kp, kd, ki : 2x2 nested tuples of float
+        :math:`K_P` [N m/rad], :math:`K_D` [N m s/rad], :math:`K_I` [N m/(rad s)]: rows ankle, hip;
+        columns :math:`\hat s`, :math:`\hat\beta`. A pair ``(ankle, hip)`` means the diagonal (ankle on
+        the sway, hip on the torso).
+    gravity_compensation : float
+        Fraction :math:`\gamma` of the modelled gravity torque, 0 to 1.
+    passive_stiffness, passive_damping : (float, float)
+        :math:`K_{pas}` [N m/rad] and :math:`B_{pas}` [N m s/rad] of the ankle and the hip, >= 0.
+    filter_tc_s : float
+        Time constant :math:`T_c` of the complementary filter [s], > 0.
+    sensory_delay_s, motor_delay_s : float
+        Delays [s], whole multiples of the engine's step.
+
+    Notes
+    -----
+    The defaults (margins in ``tests/test_stability.py``: 126 ms of delay margin) are a diagonal PD,
+    ankle on the sway and hip on the torso, with 1.21 ``m g h`` of delayed ankle stiffness (gravity
+    model plus ``kp``; ``m g h`` = 608 N m/rad) as in Peterka's fits, and the undelayed intrinsic
+    damping: without it a search finds no stable diagonal gains with 150 ms of delay, and full gain
+    matrices reach only ~10-20 ms of delay margin. Cross gains help: a retuned set in which the hip
+    also damps the body's sway rate (``kd[1][0]`` = 71 N m s/rad, the "hip strategy") reaches 157 ms.
+
+    State: the filter's :math:`\beta_v` and the integrals of :math:`e`, reset by :meth:`reset`. At the
+    first call of a run :math:`\beta_v` starts at the accelerometer's tilt (a robot standing still before
+    the run: :class:`SampledLoop` sees to it that the pre-run accelerometer reads so). The states are
+    integrated by forward Euler over the time between calls, as :class:`LinearForm` says.
+    """
+
+    w_vest: float = 0.5
+    kp: tuple = (130.0, 25.0)
+    kd: tuple = (360.0, 23.0)
+    ki: tuple = ((0.0, 0.0), (0.0, 0.0))
+    gravity_compensation: float = 1.0
+    passive_stiffness: tuple[float, float] = INTRINSIC_STIFFNESS
+    passive_damping: tuple[float, float] = INTRINSIC_DAMPING
+    filter_tc_s: float = 2.0
+    sensory_delay_s: float = HUMAN_SENSORY_DELAY_S
+    motor_delay_s: float = HUMAN_MOTOR_DELAY_S
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.w_vest, (int, float)) and 0.0 <= self.w_vest <= 1.0):
+            raise ValueError(f"w_vest: expected a weight from 0 to 1, got {self.w_vest!r}")
+        for name in ("kp", "kd", "ki"):
+            setattr(self, name, _gain_matrix(name, getattr(self, name)))
+        for name in ("passive_stiffness", "passive_damping"):
+            _check_pair(self, name, nonnegative=True)
+        if not 0.0 <= self.gravity_compensation <= 1.0:
+            raise ValueError(f"gravity_compensation: expected 0 to 1, got {self.gravity_compensation!r}")
+        if not (
+            isinstance(self.filter_tc_s, (int, float))
+            and math.isfinite(self.filter_tc_s)
+            and self.filter_tc_s > 0.0
+        ):
+            raise ValueError(f"filter_tc_s: expected > 0 s, got {self.filter_tc_s!r}")
+        _check_delays(self)
+        self._state = None
+
+    @property
+    def w_prop(self) -> float:
+        """Proprioceptive weight :math:`W_p = 1 - W_v`."""
+        return 1.0 - self.w_vest
+
+    @staticmethod
+    def sway_weights(params: Parameters) -> tuple[float, float]:
+        """``(a, b)``: the weights of the leg's and the torso's angle in the body's sway, a + b = 1."""
+        ka, kb = _gravity_stiffness(params)
+        return ka / (ka + kb), kb / (ka + kb)
+
+    def reset(self, params: Parameters, dt: float) -> None:
+        super().reset(params, dt)
+        self._coef = analytic.coefficients(params)
+        self._ab = self.sway_weights(params)
+        self._state = None  # (t_last, beta_v, integrals of e, inputs of the last call)
+
+    def _errors(self, y, beta_v):
+        """``e = [s, beta]``, ``e_dot`` (sensory-weighted) and ``(alpha_v, beta_v)`` from ``y[:5]``."""
+        th2, th3, th2d, th3d, om = y[0], y[1], y[2], y[3], y[4]
+        wv, wp = self.w_vest, 1.0 - self.w_vest
+        alpha_v = beta_v - th3
+        alpha = wp * th2 + wv * alpha_v
+        beta = wp * (th2 + th3) + wv * beta_v
+        alpha_d = wp * th2d + wv * (om - th3d)
+        beta_d = wp * (th2d + th3d) + wv * om
+        a, b = self._ab
+        return (a * alpha + b * beta, beta), (a * alpha_d + b * beta_d, beta_d), alpha_v
+
+    def torques(self, t, y, theta1):
+        y = [float(v) for v in y[:7]]
+        if self._state is None:
+            self._state = (float(t), math.atan2(-y[5], y[6]), (0.0, 0.0), y)
+        t_last, beta_v, z, y_last = self._state
+        h = float(t) - t_last
+        if h > 0.0:  # forward Euler with the inputs of the previous call
+            e_prev, _, _ = self._errors(y_last, beta_v)
+            tilt = math.atan2(-y_last[5], y_last[6])
+            beta_v = beta_v + h * (y_last[4] + (tilt - beta_v) / self.filter_tc_s)
+            z = (z[0] + h * e_prev[0], z[1] + h * e_prev[1])
+        self._state = (float(t), beta_v, z, y)
+        e, ed, alpha_v = self._errors(y, beta_v)
+        g1, g2 = analytic.gravity_entries(self._coef, alpha_v, beta_v, math.sin)
+        gc = self.gravity_compensation
+        P, D, I = self.kp, self.kd, self.ki
+        return np.array(
+            [
+                -(
+                    P[0][0] * e[0]
+                    + P[0][1] * e[1]
+                    + D[0][0] * ed[0]
+                    + D[0][1] * ed[1]
+                    + I[0][0] * z[0]
+                    + I[0][1] * z[1]
+                )
+                + gc * g1,
+                -(
+                    P[1][0] * e[0]
+                    + P[1][1] * e[1]
+                    + D[1][0] * ed[0]
+                    + D[1][1] * ed[1]
+                    + I[1][0] * z[0]
+                    + I[1][1] * z[1]
+                )
+                + gc * g2,
+            ]
+        )
+
+    def passive_torques(self, t, y):
+        """The intrinsic stiffness and damping, ``-K_pas q - B_pas q_dot`` (no neural delay); ``None``
+        if both are zero."""
+        if not (any(self.passive_stiffness) or any(self.passive_damping)):
+            return None
+        return _passive(self.passive_stiffness, self.passive_damping, y)
+
+    def linear_form(self, params: Parameters) -> LinearForm:
+        """States ``[beta_v]`` plus the integral of each error that ``ki`` uses."""
+        ka, kb = _gravity_stiffness(params)
+        a, b = self.sway_weights(params)
+        wv, wp = self.w_vest, 1.0 - self.w_vest
+        ki = np.array(self.ki)
+        integrals = [j for j in range(2) if np.any(ki[:, j] != 0.0)]
+        nc = 1 + len(integrals)
+        # Every signal is a pair of rows (on the controller states, on y).
+        zero = (np.zeros(nc), np.zeros(_N_OUT))
+
+        def y_(name):
+            v = np.zeros(_N_OUT)
+            v[_Y[name]] = 1.0
+            return np.zeros(nc), v
+
+        def mix(*terms):
+            return (sum((w * t[0] for t, w in terms), zero[0]), sum((w * t[1] for t, w in terms), zero[1]))
+
+        beta_v = (np.eye(nc)[0], np.zeros(_N_OUT))
+        alpha_v = mix((beta_v, 1.0), (y_("theta3"), -1.0))
+        alpha = mix((y_("theta2"), wp), (alpha_v, wv))
+        beta = mix((y_("theta2"), wp), (y_("theta3"), wp), (beta_v, wv))
+        alpha_d = mix((y_("theta2_dot"), wp), (y_("omega"), wv), (y_("theta3_dot"), -wv))
+        beta_d = mix((y_("theta2_dot"), wp), (y_("theta3_dot"), wp), (y_("omega"), wv))
+        e = (mix((alpha, a), (beta, b)), beta)
+        ed = (mix((alpha_d, a), (beta_d, b)), beta_d)
+        zs = {j: (np.eye(nc)[1 + i], np.zeros(_N_OUT)) for i, j in enumerate(integrals)}
+        # Linearized gravity model: G1 = -(ka alpha_v + kb beta_v), G2 = -kb beta_v (+ the holding
+        # torque, which is the operating point's); atan2(-ax, ay) = -ax / g at (0, g).
+        gc = self.gravity_compensation
+        grav = (mix((alpha_v, -gc * ka), (beta_v, -gc * kb)), mix((beta_v, -gc * kb)))
+        rows = []
+        for i in range(2):
+            terms = [(grav[i], 1.0)]
+            terms += [(e[j], -self.kp[i][j]) for j in range(2)]
+            terms += [(ed[j], -self.kd[i][j]) for j in range(2)]
+            terms += [(zs[j], -self.ki[i][j]) for j in integrals]
+            rows.append(mix(*terms))
+        A, B = np.zeros((nc, nc)), np.zeros((nc, _N_OUT))
+        tilt = mix((y_("ax"), -1.0 / params.g))
+        A[0], B[0] = mix(
+            (y_("omega"), 1.0), (tilt, 1.0 / self.filter_tc_s), (beta_v, -1.0 / self.filter_tc_s)
+        )
+        for j in integrals:
+            A[1 + integrals.index(j)], B[1 + integrals.index(j)] = e[j]
+        Dp = _passive_matrix(self.passive_stiffness, self.passive_damping)
+        return LinearForm(
+            A,
+            B,
+            np.stack([rows[0][0], rows[1][0]]),
+            np.stack([rows[0][1], rows[1][1]]),
+            self.sensory_delay_s,
+            self.motor_delay_s,
+            Dp,
+        )
+
+
+def _gain_matrix(name: str, value) -> tuple[tuple[float, float], tuple[float, float]]:
+    """A 2x2 gain as nested tuples; a pair ``(ankle, hip)`` is the diagonal."""
+    try:
+        a = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        a = np.zeros(0)
+    if a.shape == (2,):
+        a = np.diag(a)
+    if a.shape != (2, 2) or not np.all(np.isfinite(a)):
+        raise ValueError(
+            f"{name}: expected a pair (ankle, hip) or a 2x2 matrix (rows ankle, hip; columns "
+            f"sway, torso) of finite numbers, got {value!r}"
+        )
+    return tuple(tuple(float(v) for v in row) for row in a)
+
+
+class SampledLoop:
+    r"""The timing of a sampled controller, shared by both engines.
+
+    At step ``k`` the controller sees the outputs recorded at sample ``k - 1 - n_sensory`` (before the
+    run: ``y_init``) and returns a command; the torque applied over step ``k`` is the command of step
+    ``k - n_motor`` (before the first command is due: the first command, so that a run does not start
+    with a torque step). A controller with a passive path (:meth:`Controller.passive_torques`) adds to
+    it that path's torque from sample ``k - 1``, undelayed otherwise.
+
+    Parameters
+    ----------
+    controller : Controller
+    n_steps : int
+        Number of samples in the run.
+    y_init : ndarray, shape (10,)
+        The outputs before the run (angles, rates, gyro of the initial state).
+    theta1_init : float
+        The platform tilt before the run [rad].
+
+    Notes
+    -----
+    Before the run the robot is taken to be held in its initial state: the engines compute ``y_init``
+    with the torques that hold that posture against gravity, so a robot starting at rest reads a still
+    imu, :math:`(a_x, a_y) = (-g\sin\beta, g\cos\beta)`, and its standing weight on the soles.
+    """
+
+    def __init__(self, controller: Controller, n_steps: int, dt: float, y_init, theta1_init: float):
+        self.controller = controller
+        self.n_sensory, self.n_motor = controller.delay_samples(dt)
+        self.dt = dt
+        self.y = np.empty((n_steps, 10))
+        self.theta1 = np.empty(n_steps)
+        self.commands = np.empty((n_steps, 2))
+        self.y_init = np.array(y_init, dtype=float)
+        self.theta1_init = float(theta1_init)
+        self.first = np.asarray(controller.torques(0.0, self.y_init, self.theta1_init), dtype=float)
+        self.passive = controller.passive_torques(0.0, self.y_init) is not None
+
+    def torque(self, k: int) -> np.ndarray:
+        """The torque ``[Tl, Tt]`` to apply over step ``k`` (call once per step, in order)."""
+        j = k - 1 - self.n_sensory
+        y, th1 = (self.y[j], self.theta1[j]) if j >= 0 else (self.y_init, self.theta1_init)
+        self.commands[k] = self.controller.torques(k * self.dt, y, th1)
+        tau = self.commands[k - self.n_motor] if k >= self.n_motor else self.first
+        if self.passive:
+            tau = tau + self.controller.passive_torques(k * self.dt, self.y[k - 1] if k else self.y_init)
+        return tau
+
+    def observe(self, k: int, y, theta1: float) -> None:
+        """Record the outputs of sample ``k`` (after its torque was chosen)."""
+        self.y[k] = y
+        self.theta1[k] = theta1

@@ -1,0 +1,1 @@
+"""Experiment files: their schema, running them, event detection, result folders and sweeps."""

@@ -1,0 +1,318 @@
+"""The files of a run: trajectory, COMTEST input and summary, written all at once or not at all.
+
+An output folder (``results/<scenario name>/`` by default) holds:
+
+=========================  ===========================================================================
+file                       content
+=========================  ===========================================================================
+trajectory.npz             the record (:meth:`Trajectory.save_npz`: every signal named ``group/column``,
+                           units and metadata in ``header.json``), every ``outputs.decimation``-th sample
+trajectory_analytic.npz    engine ``both``: the analytic model's record
+com.csv                    COMTEST's input (:func:`comtest_csv`): ``time,COM_x`` at 100 Hz, ``COM_x`` the
+                           centre-of-mass sway angle [deg]; ``time,input,COM_x`` with an input column
+replay.rrd                 with ``--rrd``: the rerun recording (:mod:`posturob_mj.replay.recording`)
+summary.json               :func:`summary`: sway, centre of pressure, events, platform tracking,
+                           cross-check, wall time; ``files`` lists the folder's result files, itself
+                           included
+=========================  ===========================================================================
+
+Writing is all or nothing: the files are written into a hidden staging folder next to the output
+folder, which is then renamed into place (or, with ``force`` over an existing result, its files moved in
+one by one with ``summary.json`` last, after the old ``summary.json`` and any stale result file were
+removed). A folder with a ``summary.json`` is therefore complete. An existing result is never replaced
+without ``force``; :func:`check_target` says so before a run starts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from posturob_mj import __version__
+from posturob_mj.experiments.events import MAX_EVENTS_PER_KIND
+from posturob_mj.experiments.scenario import RunResult
+from posturob_mj.simulation.trajectory import EVENT_KINDS, SIGNALS, Trajectory, atomic_write
+
+__all__ = ["RESULT_FILES", "COMTEST_RATE_HZ", "comtest_csv", "summary", "check_target", "write"]
+
+#: Every file a result folder may hold (what ``force`` replaces, and what counts as an existing result).
+RESULT_FILES = ("trajectory.npz", "trajectory_analytic.npz", "com.csv", "replay.rrd", "summary.json")
+#: COMTEST reads every file as 100 Hz samples.
+COMTEST_RATE_HZ = 100.0
+
+
+# ---- COMTEST's input -------------------------------------------------------------------------------
+def comtest_csv(traj: Trajectory, *, start_s: float = 0.0, input: str = "none") -> str:
+    """COMTEST's input file: ``time,COM_x`` (or ``time,input,COM_x``), one row per 10 ms.
+
+    COMTEST treats every file as 100 Hz samples whatever its time column says, so the record is
+    sampled every ``0.01 / dt`` samples from ``start_s``. ``time`` is the simulation time [s], ``COM_x``
+    the centre-of-mass sway angle from the ankle, forward positive [deg] (``Trajectory.com_angle``),
+    ``input`` the realized platform tilt [deg] or translation [m].
+
+    Parameters
+    ----------
+    traj : Trajectory
+    start_s : float
+        Simulation time of the first row [s] (COMTEST's PRTS analysis expects the stimulus to start
+        1.97 s after it).
+    input : {"none", "tilt", "translation"}
+    """
+    dt = traj.dt
+    step = round(1.0 / (COMTEST_RATE_HZ * dt))
+    if step < 1 or abs(step * dt * COMTEST_RATE_HZ - 1.0) > 1e-6:
+        raise ValueError(f"com.csv: COMTEST's 100 Hz needs a sample interval dividing 0.01 s, got {dt:g} s")
+    first = round(start_s / dt)
+    idx = np.arange(first, len(traj), step)
+    t = np.asarray(traj.time)[idx]
+    com = np.degrees(traj.com_angle[idx])
+    if input == "none":
+        rows = [f"{ti:.10g},{c!r}" for ti, c in zip(t.tolist(), com.tolist())]
+        header = "time,COM_x"
+    else:
+        u = np.asarray(traj.platform)[idx, 3 if input == "tilt" else 0]
+        u = np.degrees(u) if input == "tilt" else u
+        rows = [f"{ti:.10g},{ui!r},{c!r}" for ti, ui, c in zip(t.tolist(), u.tolist(), com.tolist())]
+        header = "time,input,COM_x"
+    return "\n".join([header, *rows]) + "\n"
+
+
+# ---- summary ---------------------------------------------------------------------------------------
+def _num(x: float) -> float | None:
+    """A JSON number, or null for NaN."""
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _sway(x: np.ndarray) -> dict[str, float | None]:
+    d = np.degrees(np.asarray(x, dtype=float))
+    return {
+        "rms_deg": _num(np.sqrt(np.mean((d - d.mean()) ** 2))),
+        "mean_deg": _num(d.mean()),
+        "peak_abs_deg": _num(np.max(np.abs(d))),
+    }
+
+
+def _record_summary(traj: Trajectory) -> dict[str, Any]:
+    """The figures of one record (see :func:`summary`)."""
+    p = traj.params
+    cop = np.asarray(traj.cop, dtype=float)
+    known = cop[np.isfinite(cop)]
+    cop_d = {"forward_m": None, "backward_m": None, "toe_margin_m": None, "heel_margin_m": None}
+    if known.size:
+        fwd, back = float(known.max()), float(known.min())
+        cop_d = {
+            "forward_m": fwd,
+            "backward_m": back,
+            "toe_margin_m": p.Df - fwd,
+            "heel_margin_m": back + p.Db,
+        }
+    err = np.asarray(traj.platform) - np.asarray(traj.platform_command)
+    tracking = {
+        "x_max_m": _num(np.max(np.abs(err[:, 0]))),
+        "x_rms_m": _num(np.sqrt(np.mean(err[:, 0] ** 2))),
+        "theta1_max_deg": _num(np.degrees(np.max(np.abs(err[:, 3])))),
+        "theta1_rms_deg": _num(np.degrees(np.sqrt(np.mean(err[:, 3] ** 2)))),
+    }
+    flags = {}
+    for kind in EVENT_KINDS:
+        times = [e.time for e in traj.events if e.kind == kind]
+        flags[kind] = {"occurred": bool(times), "first_s": times[0] if times else None, "count": len(times)}
+    return {
+        "engine": traj.meta.get("engine"),
+        "foot": traj.meta.get("foot_mode"),
+        "simulated_s": float(traj.time[-1] - traj.time[0]),
+        "samples": len(traj),
+        "stopped_on_fall": bool(traj.meta.get("stopped_on_fall", False)),
+        "diverged_at_s": traj.meta.get("diverged_at_s"),
+        "sway": {
+            "com_angle": _sway(traj.com_angle),
+            "leg_in_space": _sway(traj.leg_in_space),
+            "trunk_in_space": _sway(traj.trunk_in_space),
+        },
+        "cop": cop_d,
+        "platform_tracking_error": tracking,
+        "events": flags,
+        "event_list": [dataclasses.asdict(e) for e in traj.events[: 10 * MAX_EVENTS_PER_KIND]],
+    }
+
+
+def summary(result: RunResult, files: list[str] | tuple[str, ...] = ()) -> dict[str, Any]:
+    """The run's ``summary.json``.
+
+    * ``sway``: RMS about the mean, mean and peak of the centre-of-mass angle (ankle to centre of
+      mass, from the vertical), the leg in space (theta1 + theta2) and the trunk in space
+      (theta1 + theta2 + theta3) [deg];
+    * ``cop``: the centre of pressure's peak forward and backward excursion from the ankle [m] and its
+      closest approach to the toe (``Df``) and heel (``-Db``) edges (negative: beyond the edge);
+    * ``events``: per kind (lift-off, slip, fall, ...) whether and when it first happened;
+    * ``platform_tracking_error``: realized minus commanded platform motion, max and RMS;
+    * ``crosscheck`` (engine ``both``): analytic minus MuJoCo, max, RMS and RMS relative to MuJoCo's
+      RMS per output (:func:`posturob_mj.simulation.crosscheck.compare`);
+    * ``wall_time_s`` and ``real_time_factor`` (simulated over wall time; > 1 is faster than real time).
+
+    MuJoCo's record is the main one for engine ``both``; ``analytic`` holds the analytic model's figures.
+    """
+    s = result.scenario
+    out: dict[str, Any] = {
+        "scenario": s.name,
+        "description": s.description,
+        "source": s.source,
+        "posturob_mj_version": __version__,
+        "engine": s.engine,
+        "duration_s": s.duration_s,
+        "dt_s": s.dt_s,
+        **_record_summary(result.trajectory),
+    }
+    out["engine"] = s.engine
+    if result.analytic is not None:
+        out["analytic"] = _record_summary(result.analytic)
+    if result.crosscheck is not None:
+        n = min(len(result.trajectory), len(result.analytic))
+        out["crosscheck"] = {
+            "reference": "mujoco",
+            "compared": "analytic",
+            "n_samples": n,
+            "outputs": {
+                name: {"max": _num(e.max_abs), "rms": _num(e.rms), "rms_rel": _num(e.rms_rel), "unit": e.unit}
+                for name, e in result.crosscheck.items()
+            },
+        }
+    out["wall_time_s"] = result.wall_time_s
+    out["real_time_factor"] = _num(result.real_time_factor)
+    out["files"] = list(files)
+    out["scenario_data"] = _plain(s.data)
+    return out
+
+
+def _plain(d: Any) -> Any:
+    if isinstance(d, dict) or hasattr(d, "items"):
+        return {k: _plain(v) for k, v in d.items()}
+    if isinstance(d, (list, tuple)):
+        return [_plain(v) for v in d]
+    if isinstance(d, float) and not math.isfinite(d):
+        return None
+    if isinstance(d, (str, int, float, bool)) or d is None:
+        return d
+    return str(d)
+
+
+# ---- writing -----------------------------------------------------------------------------------------
+def check_target(
+    out_dir: str | os.PathLike, *, force: bool = False, files=RESULT_FILES, what: str = "a result"
+) -> Path:
+    """Raise ``FileExistsError`` if ``out_dir`` already holds ``files`` of ``what`` (and ``force`` is off).
+
+    Raises ``NotADirectoryError`` if it is a file. Call it before a run, so that a run whose result
+    could not be written is not started.
+    """
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise NotADirectoryError(f"{out_dir}: exists and is not a folder")
+    if not force and out_dir.is_dir():
+        old = [f for f in files if (out_dir / f).exists()]
+        if old:
+            raise FileExistsError(
+                f"{out_dir}: holds {what} already ({', '.join(old)}); use --force to replace it"
+            )
+    return out_dir
+
+
+def _decimated(traj: Trajectory, k: int) -> Trajectory:
+    if k == 1:
+        return traj
+    cut = {g: np.asarray(getattr(traj, g))[::k] for g in SIGNALS}
+    return dataclasses.replace(
+        traj, **cut, meta={**traj.meta, "dt": traj.dt * k, "decimation": k, "simulation_dt": traj.dt}
+    )
+
+
+def write(
+    result: RunResult,
+    out_dir: str | os.PathLike,
+    *,
+    force: bool = False,
+    record: Callable[[list[Trajectory], Path], Any] | None = None,
+) -> list[Path]:
+    """Write the result files of ``result`` into ``out_dir``, all or nothing.
+
+    Parameters
+    ----------
+    result : RunResult
+    out_dir : path-like
+        The output folder (created with its parents).
+    force : bool
+        Replace an existing result's files.
+    record : callable, optional
+        ``record(trajectories, path)`` writes the rerun recording ``replay.rrd`` (e.g.
+        :func:`posturob_mj.replay.recording.record`).
+
+    Returns
+    -------
+    list of Path
+        The files written, ``summary.json`` last.
+    """
+    out_dir = check_target(out_dir, force=force)
+    spec = result.scenario.outputs
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.", suffix=".tmp"))
+    try:
+        names: list[str] = []
+        if spec.trajectory:
+            _decimated(result.trajectory, spec.decimation).save_npz(stage / "trajectory.npz")
+            names.append("trajectory.npz")
+            if result.analytic is not None:
+                _decimated(result.analytic, spec.decimation).save_npz(stage / "trajectory_analytic.npz")
+                names.append("trajectory_analytic.npz")
+        if spec.com_csv:
+            text = comtest_csv(result.trajectory, start_s=spec.comtest_start_s, input=spec.comtest_input)
+            atomic_write(stage / "com.csv", lambda fh: fh.write(text))
+            names.append("com.csv")
+        if record is not None:
+            record(list(result.trajectories), stage / "replay.rrd")
+            names.append("replay.rrd")
+        names.append("summary.json")
+        text = json.dumps(summary(result, names), indent=2, allow_nan=False) + "\n"
+        atomic_write(stage / "summary.json", lambda fh: fh.write(text))
+        _permissions(stage, names)
+        _publish(stage, out_dir, names, force)
+    finally:
+        if stage.exists():
+            shutil.rmtree(stage, ignore_errors=True)
+    return [out_dir / n for n in names]
+
+
+def _permissions(stage: Path, names: list[str]) -> None:
+    """Give the staged folder and files the modes the user's umask asks for (temporary files are
+    created private, 0700 / 0600)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(stage, 0o777 & ~mask)
+    for n in names:
+        os.chmod(stage / n, 0o666 & ~mask)
+
+
+def _publish(stage: Path, out_dir: Path, names: list[str], force: bool) -> None:
+    """Move the staged files into ``out_dir``: one rename if it is new, else file by file."""
+    try:
+        os.rename(stage, out_dir)  # atomic; fails if out_dir exists (even empty, on some OSes)
+        return
+    except OSError:
+        if not out_dir.is_dir():
+            raise
+    check_target(out_dir, force=force)  # someone may have written a result meanwhile
+    (out_dir / "summary.json").unlink(missing_ok=True)
+    for old in RESULT_FILES:
+        if old not in names:
+            (out_dir / old).unlink(missing_ok=True)
+    for n in names:  # summary.json is last: its presence means complete
+        os.replace(stage / n, out_dir / n)

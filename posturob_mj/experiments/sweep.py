@@ -1,0 +1,778 @@
+"""Parameter sweeps: one experiment file, a grid of variants, run on every core or on a Dask cluster.
+
+A sweep takes a scenario (:class:`~posturob_mj.experiments.scenario.Scenario`) and a :class:`Grid`: for each of some
+dotted key paths of the experiment file (``controller.kp``, ``stimulus.tilt.amplitude_deg``) a list of
+values; the variants are the cartesian product, the first key varying slowest. Each variant is
+``scenario.with_overrides({key: value, ...})`` and runs exactly as ``posturob-mj run`` would run a file
+holding those values: the same construction, the same engine call, so a variant's trajectory is
+bit-identical to the plain run's, wherever it runs.
+
+Flow: :func:`parse_set` reads the command line's ``KEY=V1,V2,...``; :class:`Sweep` checks every variant
+before anything runs (:meth:`Sweep.validate`); :func:`run` runs them
+
+* in this process (``workers=1``),
+* on this machine's cores: a :class:`concurrent.futures.ProcessPoolExecutor` started with the
+  ``forkserver`` (or ``spawn``) context, never ``fork`` (MuJoCo and threads do not survive a fork), or
+* on a Dask cluster (``scheduler="tcp://host:8786"``): a :class:`distributed.Client` connected to that
+  scheduler, one task per variant. Dask is optional: it is imported only then.
+
+and returns a :class:`SweepResult`, one :class:`VariantResult` per variant with the figures of
+:data:`COLUMNS` (read from the variant's :func:`posturob_mj.experiments.results.summary`). :func:`write` puts
+
+======================  ==============================================================================
+file                    content
+======================  ==============================================================================
+sweep.csv               one row per variant: ``variant``, the set keys, ``status`` and :data:`COLUMNS`
+sweep.json              the same rows (``set`` holding the values), the columns' units and descriptions,
+                        the grid, the base scenario's data, how and where it ran; written last
+variants/NNNN/          with ``save_to`` (``--save-trajectories``): each variant's result folder as
+                        ``posturob-mj run`` writes it (:func:`posturob_mj.experiments.results.write`)
+======================  ==============================================================================
+
+into the output folder. Files are written atomically and ``sweep.json`` last, so a folder with a
+``sweep.json`` holds a complete sweep; an existing sweep is replaced only with ``force`` (and then its
+``variants/`` folder too), which :func:`check_target` checks before the sweep starts. Variant folders are
+written by the workers into a hidden staging folder beside the output folder, which becomes
+``variants/`` when the sweep is done: on a Dask cluster, that path must be visible to every worker (a
+shared file system).
+
+A variant whose simulation diverges does not stop the sweep: its row says ``diverged`` and when. Any
+other error in a variant stops the sweep, and nothing is written.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import multiprocessing
+import os
+import re
+import shutil
+import tempfile
+import time
+import tomllib
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+from posturob_mj import __version__
+from posturob_mj.experiments import results
+from posturob_mj.experiments.scenario import Scenario
+from posturob_mj.simulation.trajectory import DivergenceError, atomic_write
+
+__all__ = [
+    "Column",
+    "COLUMNS",
+    "SWEEP_FILES",
+    "MAX_VARIANTS",
+    "Grid",
+    "Sweep",
+    "VariantResult",
+    "SweepResult",
+    "parse_set",
+    "parse_values",
+    "format_value",
+    "default_workers",
+    "run",
+    "check_target",
+    "staging",
+    "write",
+]
+
+#: The files and the folder a sweep writes into its output folder (``sweep.json`` last).
+SWEEP_FILES = ("variants", "sweep.csv", "sweep.json")
+#: A grid larger than this is refused (a typo in a value list should not queue a billion runs).
+MAX_VARIANTS = 1_000_000
+#: Sub-folder of the per-variant results.
+VARIANTS_DIR = "variants"
+
+_KEY = re.compile(r"[A-Za-z0-9_-]+(\.[A-Za-z0-9_-]+)*")
+_BARE = re.compile(r"[A-Za-z_][A-Za-z0-9_.+-]*")
+
+
+# ---- the figures of one variant ---------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class Column:
+    """One figure of a variant's row: its name (unit in the name), unit, meaning, where in the summary."""
+
+    name: str
+    unit: str
+    description: str
+    path: tuple[str, ...]
+
+    def read(self, summary: Mapping[str, Any]) -> Any:
+        """The figure from a :func:`posturob_mj.experiments.results.summary` dict."""
+        node: Any = summary
+        for part in self.path:
+            node = node[part]
+        return node
+
+
+#: The figures of a row, in order; each is read from the variant's ``summary.json`` (same numbers).
+COLUMNS: tuple[Column, ...] = (
+    Column("simulated_s", "s", "simulated time of the record (shorter after a fall)", ("simulated_s",)),
+    Column(
+        "sway_rms_deg",
+        "deg",
+        "RMS about the mean of the centre-of-mass sway angle (ankle to centre of mass, from the vertical)",
+        ("sway", "com_angle", "rms_deg"),
+    ),
+    Column(
+        "sway_peak_deg",
+        "deg",
+        "peak absolute centre-of-mass sway angle",
+        ("sway", "com_angle", "peak_abs_deg"),
+    ),
+    Column(
+        "trunk_rms_deg",
+        "deg",
+        "RMS about the mean of the trunk-in-space angle",
+        ("sway", "trunk_in_space", "rms_deg"),
+    ),
+    Column(
+        "cop_forward_m",
+        "m",
+        "peak forward excursion of the centre of pressure from the ankle",
+        ("cop", "forward_m"),
+    ),
+    Column(
+        "cop_backward_m",
+        "m",
+        "peak backward excursion of the centre of pressure (negative: behind the ankle)",
+        ("cop", "backward_m"),
+    ),
+    Column("fall", "bool", "a fall was detected", ("events", "fall", "occurred")),
+    Column("fall_s", "s", "time of the fall", ("events", "fall", "first_s")),
+    Column("wall_time_s", "s", "wall time of the run", ("wall_time_s",)),
+)
+
+
+# ---- reading KEY=V1,V2,... ---------------------------------------------------------------------------
+def _split_top(text: str) -> list[str]:
+    """Split at the commas outside brackets, braces and quoted strings."""
+    items, buf, depth, quote, i = [], [], 0, None, 0
+    while i < len(text):
+        c = text[i]
+        buf.append(c)
+        if quote is not None:
+            if c == "\\" and quote == '"' and i + 1 < len(text):
+                buf.append(text[i + 1])
+                i += 1
+            elif c == quote:
+                quote = None
+        elif c in "\"'":
+            quote = c
+        elif c in "[{":
+            depth += 1
+        elif c in "]}":
+            depth -= 1
+        elif c == "," and depth == 0:
+            buf.pop()
+            items.append("".join(buf))
+            buf = []
+        i += 1
+    items.append("".join(buf))
+    return items
+
+
+def parse_values(text: str, *, key: str = "value") -> tuple[Any, ...]:
+    """The values of ``V1,V2,...``, each read as a TOML value (``1``, ``2.5``, ``true``, ``"a b"``,
+    ``[800.0, 400.0]``); a bare word (``RK4``) is a string.
+
+    Commas inside brackets or quotes do not split: ``[800,400],[900,450]`` is two values.
+    Raises ``ValueError`` naming ``key`` for an empty, unreadable or repeated value.
+    """
+    values: list[Any] = []
+    for item in _split_top(text):
+        item = item.strip()
+        if not item:
+            raise ValueError(f"--set {key}: empty value in {text!r}; expected KEY=V1,V2,...")
+        if "\n" in item or "\r" in item:
+            raise ValueError(f"--set {key}: a value cannot hold a line break, got {item!r}")
+        try:
+            v = tomllib.loads(f"v = {item}")["v"]
+        except tomllib.TOMLDecodeError:
+            if not _BARE.fullmatch(item):
+                raise ValueError(
+                    f"--set {key}: cannot read {item!r} as a TOML value (a number, true, "
+                    f'false, a "string" or an [array])'
+                ) from None
+            v = item
+        if any(_same(v, w) for w in values):
+            raise ValueError(f"--set {key}: value {format_value(v)} given twice")
+        values.append(v)
+    return tuple(values)
+
+
+def _same(a: Any, b: Any) -> bool:
+    return (
+        type(a) is type(b)
+        and a == b
+        or (
+            isinstance(a, (int, float))
+            and isinstance(b, (int, float))
+            and not isinstance(a, bool)
+            and not isinstance(b, bool)
+            and a == b
+        )
+    )
+
+
+def parse_set(text: str) -> tuple[str, tuple[Any, ...]]:
+    """``"KEY=V1,V2,..."`` -> ``(KEY, (V1, V2, ...))``; ``KEY`` a dotted key path of the file."""
+    key, eq, rhs = text.partition("=")
+    key = key.strip()
+    if not eq:
+        raise ValueError(f"--set {text}: expected KEY=V1,V2,... (no '=')")
+    if not _KEY.fullmatch(key):
+        raise ValueError(
+            f"--set {text}: expected a dotted key path before '=' (like "
+            f"stimulus.tilt.amplitude_deg), got {key!r}"
+        )
+    return key, parse_values(rhs, key=key)
+
+
+def format_value(v: Any) -> str:
+    """A value as TOML writes it (``true``, ``2.5``, ``"abc"``, ``[800.0, 400.0]``)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else ("nan" if v != v else ("inf" if v > 0 else "-inf"))
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(format_value(x) for x in v) + "]"
+    if isinstance(v, Mapping):
+        return "{" + ", ".join(f"{k} = {format_value(x)}" for k, x in v.items()) + "}"
+    return str(v)
+
+
+def _cell(v: Any) -> str:
+    """A set value in a table or CSV cell: strings bare, the rest as TOML."""
+    return v if isinstance(v, str) else format_value(v)
+
+
+# ---- the grid ----------------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class Grid:
+    """Dotted keys and their values; the variants are the cartesian product, first key slowest.
+
+    Parameters
+    ----------
+    keys : tuple of str
+        Dotted key paths of the experiment file, each once.
+    values : tuple of tuple
+        ``values[j]``: the values of ``keys[j]``, at least one.
+    """
+
+    keys: tuple[str, ...]
+    values: tuple[tuple[Any, ...], ...]
+
+    def __post_init__(self) -> None:
+        if len(self.keys) != len(self.values):
+            raise ValueError(f"values: expected one list per key ({len(self.keys)}), got {len(self.values)}")
+        seen = set()
+        for key, vals in zip(self.keys, self.values):
+            if key in seen:
+                raise ValueError(f"--set {key}: key given twice; give its values in one --set")
+            seen.add(key)
+            if not vals:
+                raise ValueError(f"--set {key}: expected at least one value")
+        if len(self) > MAX_VARIANTS:
+            raise ValueError(
+                f"--set: {' x '.join(str(len(v)) for v in self.values)} = {len(self)} "
+                f"variants; at most {MAX_VARIANTS}"
+            )
+
+    @classmethod
+    def from_sets(cls, sets: Sequence[str]) -> Grid:
+        """From the command line's ``KEY=V1,V2,...`` strings."""
+        if not sets:
+            raise ValueError("--set: expected at least one KEY=V1,V2,...")
+        pairs = [parse_set(s) for s in sets]
+        return cls(tuple(k for k, _ in pairs), tuple(v for _, v in pairs))
+
+    def __len__(self) -> int:
+        return math.prod(len(v) for v in self.values)
+
+    def overrides(self, index: int) -> dict[str, Any]:
+        """The ``{key: value}`` of variant ``index`` (0 <= index < len(grid))."""
+        if not 0 <= index < len(self):
+            raise IndexError(f"index: expected 0 to {len(self) - 1}, got {index}")
+        out = {}
+        for key, vals in zip(reversed(self.keys), reversed(self.values)):
+            index, j = divmod(index, len(vals))
+            out[key] = vals[j]
+        return {k: out[k] for k in self.keys}
+
+    def __iter__(self) -> Iterator[dict[str, Any]]:
+        for combo in itertools.product(*self.values):
+            yield dict(zip(self.keys, combo))
+
+
+def _settings(overrides: Mapping[str, Any]) -> str:
+    return ", ".join(f"{k}={format_value(v)}" for k, v in overrides.items())
+
+
+# ---- what a worker needs -----------------------------------------------------------------------------
+def _plain(d: Any) -> Any:
+    """Read-only scenario data (mapping proxies, tuples) as plain, picklable dicts and lists."""
+    if isinstance(d, Mapping):
+        return {k: _plain(v) for k, v in d.items()}
+    if isinstance(d, (list, tuple)):
+        return [_plain(v) for v in d]
+    return d
+
+
+@dataclasses.dataclass(frozen=True)
+class _Base:
+    """The base scenario as a worker rebuilds it (a Scenario itself does not pickle)."""
+
+    data: dict
+    where: str
+    name: str
+    base_dir: str
+    token: str
+
+    @classmethod
+    def of(cls, s: Scenario) -> _Base:
+        data = _plain(s.data)
+        token = hashlib.sha256(
+            json.dumps([data, s.source, s.name, str(s.base_dir)], sort_keys=True, default=str).encode()
+        ).hexdigest()
+        return cls(data, s.source, s.name, str(s.base_dir), token)
+
+    def scenario(self) -> Scenario:
+        return Scenario.from_dict(self.data, where=self.where, name=self.name, base_dir=self.base_dir)
+
+
+_BASES: dict[str, Scenario] = {}
+
+
+def _base_scenario(base: _Base) -> Scenario:
+    """The base scenario, built once per process."""
+    s = _BASES.get(base.token)
+    if s is None:
+        _BASES.clear()
+        s = _BASES[base.token] = base.scenario()
+    return s
+
+
+# ---- one variant -------------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class VariantResult:
+    """What one variant produced.
+
+    Attributes
+    ----------
+    index : int
+        Position in the grid.
+    overrides : dict
+        The set values, key -> value.
+    figures : dict
+        :data:`COLUMNS` name -> value (JSON types; ``None`` where a figure does not exist, all ``None``
+        but ``wall_time_s`` for a run that diverged).
+    diverged_at_s : float or None
+        Simulation time of the divergence [s], or ``None``.
+    error : str
+        The divergence's message ("" if none).
+    folder : str or None
+        The variant's result folder, relative to the sweep's output folder, if saved.
+    cpu_time_s : float
+        CPU time of the process that ran it, over the run [s] (below the wall time when the machine is
+        shared).
+    """
+
+    index: int
+    overrides: dict
+    figures: dict
+    diverged_at_s: float | None = None
+    error: str = ""
+    folder: str | None = None
+    cpu_time_s: float = 0.0
+
+    @property
+    def status(self) -> str:
+        """``"ok"`` or ``"diverged"``."""
+        return "ok" if self.diverged_at_s is None else "diverged"
+
+
+def _folder_name(index: int, n: int) -> str:
+    return f"{index:0{max(4, len(str(n - 1)))}d}"
+
+
+def _run_variant(base: _Base, index: int, n: int, overrides: dict, save_to: str | None) -> VariantResult:
+    """Build and run one variant (in whatever process), summarize it, write its folder if asked."""
+    scenario = _base_scenario(base).with_overrides(overrides)
+    start, cpu = time.perf_counter(), time.process_time()
+    try:
+        result = scenario.run()
+    except DivergenceError as err:
+        figures = {c.name: None for c in COLUMNS}
+        figures["wall_time_s"] = time.perf_counter() - start
+        return VariantResult(
+            index,
+            overrides,
+            figures,
+            err.time,
+            str(err).splitlines()[0],
+            cpu_time_s=time.process_time() - cpu,
+        )
+    cpu = time.process_time() - cpu
+    summary = results.summary(result)
+    folder = None
+    if save_to is not None:
+        folder = _folder_name(index, n)
+        results.write(result, Path(save_to) / folder)
+        folder = f"{VARIANTS_DIR}/{folder}"
+    return VariantResult(
+        index, overrides, {c.name: c.read(summary) for c in COLUMNS}, folder=folder, cpu_time_s=cpu
+    )
+
+
+_POOL_BASE: _Base | None = None
+
+
+def _pool_init(base: _Base) -> None:
+    global _POOL_BASE
+    _POOL_BASE = base
+
+
+def _pool_task(index: int, n: int, overrides: dict, save_to: str | None) -> VariantResult:
+    return _run_variant(_POOL_BASE, index, n, overrides, save_to)
+
+
+# ---- the sweep ---------------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class Sweep:
+    """A base scenario and the grid of its variants."""
+
+    scenario: Scenario
+    grid: Grid
+
+    def __len__(self) -> int:
+        return len(self.grid)
+
+    def variant(self, index: int) -> Scenario:
+        """Variant ``index``'s scenario (``ValueError`` naming the key and the variant if it is bad)."""
+        ov = self.grid.overrides(index)
+        try:
+            return self.scenario.with_overrides(ov)
+        except ValueError as err:
+            msg = str(err).splitlines()[0] if str(err) else type(err).__name__
+            raise ValueError(f"{msg} (variant {_folder_name(index, len(self))}: {_settings(ov)})") from None
+
+    def validate(self) -> None:
+        """Build every variant, so that a bad key or value stops the sweep before anything runs."""
+        for i in range(len(self)):
+            self.variant(i)
+
+
+def default_workers() -> int:
+    """The cores this process may use."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _context():
+    """``forkserver`` where there is one (Linux, macOS), else ``spawn``: never ``fork``."""
+    methods = multiprocessing.get_all_start_methods()
+    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+
+
+def _local(base: _Base, tasks: list[tuple], workers: int) -> Iterator[VariantResult]:
+    if workers == 1:
+        for t in tasks:
+            yield _run_variant(base, *t)
+        return
+    pool = ProcessPoolExecutor(workers, mp_context=_context(), initializer=_pool_init, initargs=(base,))
+    try:
+        futures = [pool.submit(_pool_task, *t) for t in tasks]
+        for f in as_completed(futures):
+            yield f.result()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _dask(base: _Base, tasks: list[tuple], address: str) -> Iterator[VariantResult]:
+    try:
+        import distributed
+    except ImportError:
+        raise ValueError(
+            "--scheduler: Dask distributed is not installed; install posturob-mj[sweep]"
+        ) from None
+    try:
+        client = distributed.Client(address, timeout=10, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as err:
+        detail = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise ValueError(f"--scheduler {address}: cannot connect ({detail})") from None
+    futures, left = [], 0
+    try:
+        [shared] = client.scatter([base], broadcast=True, hash=False)
+        futures = client.map(_run_variant, [shared] * len(tasks), *zip(*tasks), pure=False)
+        left = len(futures)
+        for f in distributed.as_completed(futures, loop=client.loop):
+            yield f.result()
+            left -= 1
+    finally:
+        if left:  # an error or an interrupt: drop the queued variants
+            client.cancel(futures)
+        client.close()
+
+
+def run(
+    sweep: Sweep,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    save_to: str | os.PathLike | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> SweepResult:
+    """Run every variant of ``sweep``.
+
+    Parameters
+    ----------
+    sweep : Sweep
+        Validated or not: every variant is built (and checked) before the first runs.
+    workers : int, optional
+        Processes on this machine [default: :func:`default_workers`, at most one per variant];
+        1 runs in this process. Not with ``scheduler``.
+    scheduler : str, optional
+        Address of a Dask scheduler (``tcp://host:8786``): run the variants as tasks on its cluster,
+        whose workers need ``posturob-mj`` installed (and ``save_to`` on a shared file system).
+    save_to : path-like, optional
+        Write each variant's result folder into ``save_to/NNNN/`` (see :func:`staging`).
+    progress : callable, optional
+        ``progress(done, total)`` after each variant.
+
+    Returns
+    -------
+    SweepResult
+        The variants in grid order.
+    """
+    if workers is not None and scheduler is not None:
+        raise ValueError("--workers: the cluster's workers run a --scheduler sweep; give one of the two")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ValueError(f"--workers: expected a positive integer, got {workers!r}")
+    sweep.validate()
+    n = len(sweep)
+    base = _Base.of(sweep.scenario)
+    save = None if save_to is None else str(Path(save_to).resolve())
+    tasks = [(i, n, sweep.grid.overrides(i), save) for i in range(n)]
+    if scheduler is not None:
+        runner, how, used = _dask(base, tasks, scheduler), "dask", None
+    else:
+        used = min(workers or default_workers(), n)
+        runner, how = _local(base, tasks, used), ("this process" if used == 1 else "processes")
+    start = time.perf_counter()
+    done: list[VariantResult] = []
+    with contextlib.closing(runner):  # shut the pool or the client down, whatever happens
+        for r in runner:
+            done.append(r)
+            if progress is not None:
+                progress(len(done), n)
+    done.sort(key=lambda r: r.index)
+    return SweepResult(
+        sweep, tuple(done), time.perf_counter() - start, how, used, scheduler, save_to is not None
+    )
+
+
+# ---- the result --------------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class SweepResult:
+    """What a sweep produced: one :class:`VariantResult` per variant, in grid order.
+
+    Attributes
+    ----------
+    sweep : Sweep
+    variants : tuple of VariantResult
+    wall_time_s : float
+        Wall time of the whole sweep [s].
+    runner : {"this process", "processes", "dask"}
+    workers : int or None
+        Local processes (``None`` on a Dask cluster).
+    scheduler : str or None
+        The Dask scheduler's address.
+    saved : bool
+        The variants' result folders were written.
+    """
+
+    sweep: Sweep
+    variants: tuple[VariantResult, ...]
+    wall_time_s: float
+    runner: str
+    workers: int | None
+    scheduler: str | None
+    saved: bool = False
+
+    @property
+    def diverged(self) -> tuple[VariantResult, ...]:
+        """The variants whose simulation diverged."""
+        return tuple(v for v in self.variants if v.diverged_at_s is not None)
+
+    def header(self) -> list[str]:
+        """The CSV's (and the table's) column names."""
+        return ["variant", *self.sweep.grid.keys, "status", *(c.name for c in COLUMNS)]
+
+    def rows(self) -> list[list[Any]]:
+        """One row per variant, the values in :meth:`header`'s order (set values as given)."""
+        n = len(self.sweep)
+        return [
+            [
+                _folder_name(v.index, n),
+                *(v.overrides[k] for k in self.sweep.grid.keys),
+                v.status,
+                *(v.figures[c.name] for c in COLUMNS),
+            ]
+            for v in self.variants
+        ]
+
+    def csv(self) -> str:
+        """``sweep.csv``: the header then one row per variant; numbers at full precision (``repr``),
+        empty cells where a figure does not exist."""
+        import csv
+        import io
+
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(self.header())
+        k = len(self.sweep.grid.keys)
+        for row in self.rows():
+            w.writerow(
+                [
+                    row[0],
+                    *(_cell(x) for x in row[1 : 1 + k]),
+                    row[1 + k],
+                    *("" if x is None else format_value(x) for x in row[2 + k :]),
+                ]
+            )
+        return buf.getvalue()
+
+    def to_json(self) -> dict[str, Any]:
+        """``sweep.json``'s content."""
+        s = self.sweep.scenario
+        n = len(self.sweep)
+        variants = []
+        for v in self.variants:
+            variants.append(
+                {
+                    "variant": _folder_name(v.index, n),
+                    "index": v.index,
+                    "set": v.overrides,
+                    "status": v.status,
+                    "diverged_at_s": v.diverged_at_s,
+                    "error": v.error or None,
+                    **v.figures,
+                    "folder": v.folder,
+                }
+            )
+        return {
+            "sweep": {
+                "scenario": s.name,
+                "source": s.source,
+                "posturob_mj_version": __version__,
+                "keys": list(self.sweep.grid.keys),
+                "values": {k: list(vals) for k, vals in zip(self.sweep.grid.keys, self.sweep.grid.values)},
+                "n_variants": n,
+                "n_diverged": len(self.diverged),
+                "runner": self.runner,
+                "workers": self.workers,
+                "scheduler": self.scheduler,
+                "wall_time_s": self.wall_time_s,
+                "trajectories_saved": self.saved,
+            },
+            "columns": [{"name": c.name, "unit": c.unit, "description": c.description} for c in COLUMNS],
+            "variants": variants,
+            "scenario_data": _plain(s.data),
+        }
+
+    def table(self) -> str:
+        """The summary table: one line per variant, numbers to 4 significant digits."""
+        header = self.header()
+        k = len(self.sweep.grid.keys)
+        lines = [[str(h) for h in header]]
+        for row in self.rows():
+            cells = [row[0], *(_cell(x) for x in row[1 : 1 + k]), row[1 + k]]
+            for x in row[2 + k :]:
+                cells.append(
+                    "-" if x is None else ("yes" if x is True else "no" if x is False else f"{x:.4g}")
+                )
+            lines.append(cells)
+        width = [max(len(line[j]) for line in lines) for j in range(len(header))]
+        text = []
+        for line in lines:
+            left = [c.ljust(w) for c, w in zip(line[: 2 + k], width)]
+            right = [c.rjust(w) for c, w in zip(line[2 + k :], width[2 + k :])]
+            text.append("  ".join(left + right).rstrip())
+        return "\n".join(text)
+
+
+# ---- files -------------------------------------------------------------------------------------------
+def check_target(out_dir: str | os.PathLike, *, force: bool = False) -> Path:
+    """Raise ``FileExistsError`` if ``out_dir`` already holds a sweep (and ``force`` is off).
+
+    Raises ``NotADirectoryError`` if it is a file. Call it before the sweep starts.
+    """
+    return results.check_target(out_dir, force=force, files=SWEEP_FILES, what="a sweep")
+
+
+@contextlib.contextmanager
+def staging(out_dir: str | os.PathLike, enabled: bool = True) -> Iterator[Path | None]:
+    """A hidden folder beside ``out_dir`` for the variants' result folders (``None`` if not
+    ``enabled``); removed on exit unless :func:`write` has moved it into place."""
+    if not enabled:
+        yield None
+        return
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.variants.", suffix=".tmp"))
+    try:
+        yield stage
+    finally:
+        if stage.exists():
+            shutil.rmtree(stage, ignore_errors=True)
+
+
+def write(
+    result: SweepResult,
+    out_dir: str | os.PathLike,
+    *,
+    force: bool = False,
+    variants: str | os.PathLike | None = None,
+) -> list[Path]:
+    """Write ``sweep.csv`` and ``sweep.json`` (last) into ``out_dir``, and move the staged variant
+    folders ``variants`` (see :func:`staging`) to ``out_dir/variants``.
+
+    With ``force``, an existing sweep's files are replaced and its ``variants/`` folder removed.
+    Returns the paths written, ``sweep.json`` last.
+    """
+    out_dir = check_target(out_dir, force=force)
+    text_json = json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n"
+    text_csv = result.csv()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    check_target(out_dir, force=force)  # someone may have written a sweep meanwhile
+    (out_dir / "sweep.json").unlink(missing_ok=True)  # its absence marks the folder incomplete
+    old = out_dir / VARIANTS_DIR
+    if old.is_dir() and not old.is_symlink():
+        shutil.rmtree(old)
+    else:
+        old.unlink(missing_ok=True)
+    written = []
+    mask = os.umask(0)
+    os.umask(mask)
+    if variants is not None:
+        os.chmod(variants, 0o777 & ~mask)  # mkdtemp made it private
+        os.rename(variants, old)
+        written.append(old)
+    for name, text in (("sweep.csv", text_csv), ("sweep.json", text_json)):
+        path = atomic_write(out_dir / name, lambda fh: fh.write(text), overwrite=True)
+        os.chmod(path, 0o666 & ~mask)  # mkstemp made it private
+        written.append(path)
+    return written

@@ -1,0 +1,1 @@
+"""Rerun recordings of runs, written headlessly to ``.rrd`` files."""

@@ -1,0 +1,1 @@
+"""The two engines (analytic RK4 and MuJoCo), the trajectory record they return, and their cross-check."""

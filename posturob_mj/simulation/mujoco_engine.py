@@ -1,0 +1,551 @@
+"""Simulation in MuJoCo, and the map from MuJoCo's sensors to the document's 10 outputs.
+
+The model comes from :mod:`posturob_mj.physics.mjcf` (``models/posturob2.xml`` with every number written from
+a :class:`~posturob_mj.physics.parameters.Parameters`). This module adds what a run needs:
+
+* the platform follows the commanded motion through its drive (``platform_x_drive``,
+  ``platform_tilt_drive``: feedforward plus a PD servo evaluated inside MuJoCo, the control precomputed for
+  the whole run); the realized motion is recorded and the tracking error reported;
+* the push Fe acts horizontally at the ``push`` site, as a Cartesian force on the torso
+  (``xfrc_applied``: the force at the torso's centre of mass plus the moment of its arm from there to the
+  site, the arm taken at the start of each step and held over it). Being an external force, it is seen
+  by MuJoCo's force sensors and carried through the foot's contacts. (A site actuator would follow the
+  arm exactly within a step, but its force is joint-space: the force sensors would miss it.)
+* torques come from open-loop signals, from a Python controller called every step
+  (:class:`~posturob_mj.control.controllers.SampledLoop`), or, for a joint PD without delays, from the actuators'
+  own gains and MuJoCo's gravity compensation, with no Python in the loop (``inside=True``).
+
+The sensor map (one place; ``SENSOR_MAP`` is what tests, docs and the replay read):
+
+=============  ==========================================  ======================================
+output         MuJoCo source                               note
+=============  ==========================================  ======================================
+theta2         ``ankle_pos``                               jointpos [rad]
+theta3         ``hip_pos``                                 jointpos [rad]
+theta2_dot     ``ankle_vel``                               jointvel [rad/s]
+theta3_dot     ``hip_vel``                                 jointvel [rad/s]
+omega          ``gyro[1]``                                 imu frame y = hinge axis [rad/s]
+ax             ``accelerometer[0]``                        imu frame x, perpendicular, forward
+ay             ``accelerometer[2]``                        imu frame z, along the torso, up
+Fs             rigid: ``-foot_force[0]``; contact:         shear of the foot on the platform,
+               ``-(foot_contact force) . t_platform``      along the platform, forward [N]
+Ff, Fb         rigid: ``foot_force[2]``, ``foot_torque[1]``  normal forces at Df / Db [N]
+               split at Df, Db; contact: ``toe_touch``,
+               ``heel_touch``
+=============  ==========================================  ======================================
+
+In rigid mode ``foot_force`` and ``foot_torque`` (at the ``sole`` site, foot frame) are the force and
+torque that the platform exerts on the foot; with ``N = foot_force[2]`` and ``tau = foot_torque[1]``
+(about the sole point), :math:`F_b D_b - F_f D_f = \\tau` and :math:`F_f + F_b = N`. The signs are
+checked on the real model by ``tests/test_mujoco_sim.py``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from posturob_mj.control.controllers import Controller, JointPD, SampledLoop, ZeroTorque
+from posturob_mj.physics import analytic
+from posturob_mj.physics.mjcf import ModelIndex, build_spec, platform_ctrl
+from posturob_mj.physics.parameters import Parameters
+from posturob_mj.simulation.trajectory import DIVERGED_RAD, DivergenceError, Trajectory
+from posturob_mj.stimuli.disturbance import Disturbance
+
+__all__ = ["FOOT_MODES", "SENSOR_MAP", "Engine", "simulate", "build"]
+
+FOOT_MODES = ("rigid", "contact")
+
+SENSOR_MAP = {
+    "theta2": "ankle_pos",
+    "theta3": "hip_pos",
+    "theta2_dot": "ankle_vel",
+    "theta3_dot": "hip_vel",
+    "omega": "gyro[1]",
+    "ax": "accelerometer[0]",
+    "ay": "accelerometer[2]",
+    "Fs": "rigid: -foot_force[0]; contact: -(foot_contact force . platform x)",
+    "Ff": "rigid: split of foot_force[2], foot_torque[1]; contact: toe_touch",
+    "Fb": "rigid: split of foot_force[2], foot_torque[1]; contact: heel_touch",
+}
+
+
+def build(
+    params: Parameters,
+    *,
+    foot: str = "contact",
+    inside: JointPD | None = None,
+    integrator: str = "RK4",
+    dt: float | None = None,
+) -> tuple[mujoco.MjModel, ModelIndex]:
+    """Compile the run's model: ``posturob2.xml`` with ``params``, the integrator, and optionally
+    the joint PD ``inside`` realized by the actuators' gains and MuJoCo's gravity compensation.
+
+    Returns
+    -------
+    (MjModel, ModelIndex)
+    """
+    if foot not in FOOT_MODES:
+        raise ValueError(f"foot: expected one of {FOOT_MODES}, got {foot!r}")
+    spec = build_spec(params, foot=foot)
+    # What the record needs beyond the model's own sensors: the whole body's centre of mass (the foot's
+    # subtree) and the torque each actuated joint receives (the actuator's force plus, when the joint PD
+    # runs inside MuJoCo, its gravity compensation).
+    spec.add_sensor(
+        name="com", type=mujoco.mjtSensor.mjSENS_SUBTREECOM, objtype=mujoco.mjtObj.mjOBJ_BODY, objname="foot"
+    )
+    for joint in ("ankle", "hip"):
+        spec.add_sensor(
+            name=f"{joint}_torque_applied",
+            type=mujoco.mjtSensor.mjSENS_JOINTACTFRC,
+            objtype=mujoco.mjtObj.mjOBJ_JOINT,
+            objname=joint,
+        )
+    if inside is not None:
+        for name, joint, kp, kd in (
+            ("ankle_torque", "ankle", inside.kp[0], inside.kd[0]),
+            ("hip_torque", "hip", inside.kp[1], inside.kd[1]),
+        ):
+            act = spec.actuator(name)
+            act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+            act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+            act.gainprm[0] = kp
+            act.biasprm[:3] = [0.0, -kp, -kd]
+            spec.joint(joint).actgravcomp = True
+        for body in ("leg", "torso"):
+            spec.body(body).gravcomp = inside.gravity_compensation
+        # Gravity compensation is the joint actuators' doing: it must not lift the foot off the
+        # platform. On the foot's joints (contact mode) it is routed to actuator forces and clamped to
+        # +-1 nN (MuJoCo requires lo < hi), i.e. removed.
+        for joint in ("foot_x", "foot_z", "foot_pitch"):
+            if foot == "contact":
+                j = spec.joint(joint)
+                j.actgravcomp = True
+                j.actfrclimited = True
+                j.actfrcrange = [-1e-9, 1e-9]
+    if integrator not in ("RK4", "implicitfast", "Euler", "implicit"):
+        raise ValueError(f"integrator: expected RK4, implicitfast, Euler or implicit, got {integrator!r}")
+    spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
+    if dt is not None:
+        spec.option.timestep = dt
+    model = spec.compile()
+    return model, ModelIndex.from_model(model)
+
+
+class Engine:
+    """A compiled model with its data and the sensor map; ``run`` returns a trajectory record."""
+
+    def __init__(
+        self,
+        params: Parameters = Parameters(),
+        *,
+        foot: str = "contact",
+        inside: JointPD | None = None,
+        integrator: str = "RK4",
+        dt: float | None = None,
+    ):
+        self.params = params
+        self.foot = foot
+        self.inside = inside
+        self.model, self.ix = build(params, foot=foot, inside=inside, integrator=integrator, dt=dt)
+        self.data = mujoco.MjData(self.model)
+        self.dt = float(self.model.opt.timestep)
+        ix, m = self.ix, self.model
+        self._adr = {n: ix.sensor_slice(n).start for n in ix.sensor}
+        self._push_site = ix.site["push"]
+        self._torso = ix.body["torso"]
+        self._act = (
+            ix.actuator["ankle_torque"],
+            ix.actuator["hip_torque"],
+            ix.actuator["platform_x_drive"],
+            ix.actuator["platform_tilt_drive"],
+        )
+        self._dof = (ix.qvel["ankle"], ix.qvel["hip"])
+        self._pq = (ix.qpos["platform_x"], ix.qpos["platform_tilt"])
+        self._pv = (ix.qvel["platform_x"], ix.qvel["platform_tilt"])
+        self._sensor = {n: m.sensor(n).adr[0] for n in ("com", "ankle_torque_applied", "hip_torque_applied")}
+
+    # ---- the sensor map --------------------------------------------------------------------------
+    def outputs_from_sensordata(self, sd: np.ndarray, theta1) -> np.ndarray:
+        """The 10 outputs from rows of ``sensordata`` (shape (n, nsensordata)) and the tilt (n,)."""
+        a, p = self._adr, self.params
+        y = np.empty((sd.shape[0], 10))
+        y[:, 0] = sd[:, a["ankle_pos"]]
+        y[:, 1] = sd[:, a["hip_pos"]]
+        y[:, 2] = sd[:, a["ankle_vel"]]
+        y[:, 3] = sd[:, a["hip_vel"]]
+        y[:, 4] = sd[:, a["gyro"] + 1]
+        y[:, 5] = sd[:, a["accelerometer"]]
+        y[:, 6] = sd[:, a["accelerometer"] + 2]
+        if self.foot == "rigid":
+            f = sd[:, a["foot_force"] : a["foot_force"] + 3]
+            tau = sd[:, a["foot_torque"] + 1]
+            N = f[:, 2]
+            y[:, 7] = -f[:, 0]
+            y[:, 9] = (tau + p.Df * N) / (p.Df + p.Db)
+            y[:, 8] = N - y[:, 9]
+        else:
+            # foot_contact: [found, force(3), torque(3), pos(3)], the force on the foot, world frame.
+            c = a["foot_contact"]
+            F = sd[:, c + 1 : c + 4]
+            y[:, 7] = -(F[:, 0] * np.cos(theta1) - F[:, 2] * np.sin(theta1))
+            y[:, 8] = sd[:, a["toe_touch"]]
+            y[:, 9] = sd[:, a["heel_touch"]]
+        return y
+
+    # ---- a run -----------------------------------------------------------------------------------
+    def run(
+        self,
+        disturbance: Disturbance = Disturbance(),
+        controller: Controller | None = None,
+        *,
+        duration_s: float,
+        x0=(0.0, 0.0, 0.0, 0.0),
+        torques: Callable | None = None,
+        meta: dict | None = None,
+        progress: Callable[[float], None] | None = None,
+    ) -> Trajectory:
+        """Run from ``x0`` and return the trajectory record (see :func:`simulate`).
+
+        MuJoCo's warnings (it resets a NaN or huge state and carries on) are collected instead of
+        printed, and any warning fails the run: :class:`DivergenceError` at the warning's time.
+        """
+        messages: list[str] = []
+        previous = mujoco.get_mju_user_warning()
+        mujoco.set_mju_user_warning(messages.append)
+        try:
+            traj = self._run(
+                disturbance,
+                controller,
+                duration_s=duration_s,
+                x0=x0,
+                torques=torques,
+                meta=meta,
+                progress=progress,
+            )
+        except DivergenceError:
+            if not messages:
+                raise
+            traj = None
+        finally:
+            mujoco.set_mju_user_warning(previous)
+        if messages:
+            found = re.search(r"Time = (\d+(?:\.\d+)?)", messages[0])
+            at = float(found.group(1)) if found else duration_s
+            raise DivergenceError(at, f"MuJoCo: {messages[0].split(' Time =')[0].strip()}")
+        return traj
+
+    def _run(self, disturbance, controller, *, duration_s, x0, torques, meta, progress) -> Trajectory:
+        m, d, dt, ix = self.model, self.data, self.dt, self.ix
+        n = round(duration_s / dt)
+        if not (math.isfinite(duration_s) and n >= 1):
+            raise ValueError(
+                f"duration_s: expected a positive duration of at least one step, got {duration_s!r}"
+            )
+        if self.inside is not None and controller is not None:
+            raise ValueError("controller: this engine runs its joint PD inside MuJoCo; pass no other")
+        x0 = np.asarray(x0, dtype=float)
+        if x0.shape != (4,) or not np.all(np.isfinite(x0)):
+            raise ValueError(f"x0: expected 4 finite numbers, got {x0.tolist()}")
+
+        t = np.arange(n + 1) * dt
+        t_mid = t + 0.5 * dt
+        command = disturbance.platform(t)
+        cmd_mid = disturbance.platform(t_mid)
+        drive = np.stack(
+            [
+                platform_ctrl(cmd_mid[:, 0], cmd_mid[:, 1], cmd_mid[:, 2]),
+                platform_ctrl(cmd_mid[:, 3], cmd_mid[:, 4], cmd_mid[:, 5]),
+            ],
+            1,
+        )
+        Fe = disturbance.force(t_mid)
+        ff = (
+            np.zeros((n + 1, 2))
+            if torques is None
+            else np.asarray(torques(t_mid), dtype=float).reshape(n + 1, 2)
+        )
+
+        mujoco.mj_resetData(m, d)
+        d.qpos[self._pq[0]], d.qpos[self._pq[1]] = command[0, 0], command[0, 3]
+        d.qvel[self._pv[0]], d.qvel[self._pv[1]] = command[0, 1], command[0, 4]
+        d.qpos[ix.qpos["ankle"]], d.qpos[ix.qpos["hip"]] = x0[0], x0[1]
+        d.qvel[ix.qvel["ankle"]], d.qvel[ix.qvel["hip"]] = x0[2], x0[3]
+        if self.inside is not None:
+            d.ctrl[self._act[0]], d.ctrl[self._act[1]] = self.inside.q_ref
+        if self.foot == "contact":
+            self.settle()
+
+        loop = None
+        if controller is not None:
+            controller.reset(self.params, dt)
+            if not isinstance(controller, ZeroTorque):
+                # held still before the run: the holding torques, G(q, theta1)
+                th1 = command[0, 3]
+                d.ctrl[self._act[0]], d.ctrl[self._act[1]] = analytic.gravity_terms(
+                    self.params, th1 + x0[0], th1 + x0[0] + x0[1]
+                )
+                d.ctrl[self._act[2]], d.ctrl[self._act[3]] = drive[0]
+                mujoco.mj_forward(m, d)
+                y_init = self.outputs_from_sensordata(np.array(d.sensordata)[None], th1)[0]
+                loop = SampledLoop(controller, n + 1, dt, y_init, command[0, 3])
+
+        a0, a1, ax_, at_ = self._act
+        ctrl = np.zeros((n + 1, m.nu))
+        ctrl[:, [ax_, at_]] = drive
+        if self.inside is not None:
+            ctrl[:, [a0, a1]] = self.inside.q_ref
+        elif loop is None:
+            ctrl[:, [a0, a1]] = ff
+        if loop is None and not np.any(Fe):
+            QPOS, QVEL, SD = self._rollout(ctrl, ff if self.inside is not None else None, progress)
+        else:
+            QPOS, QVEL, SD = self._loop(ctrl, ff, Fe, loop, progress)
+        bad = ~np.isfinite(QPOS).all(1) | (np.abs(QPOS[:, ix.qpos["ankle"]]) > DIVERGED_RAD)
+        if bad.any():
+            raise DivergenceError(np.argmax(bad) * dt, "MuJoCo state not finite or out of range")
+        # MuJoCo resets a NaN or huge state to the model's reference and carries on, with a warning:
+        # never a silent restart in the record.
+        for w in (
+            mujoco.mjtWarning.mjWARN_BADQACC,
+            mujoco.mjtWarning.mjWARN_BADQVEL,
+            mujoco.mjtWarning.mjWARN_BADQPOS,
+        ):
+            if d.warning[w].number > 0:
+                jump = np.abs(np.diff(QPOS[:, ix.qpos["ankle"]])) > 0.5
+                when = (np.argmax(jump) + 1) * dt if jump.any() else n * dt
+                raise DivergenceError(
+                    when, f"MuJoCo reset a bad state ({w.name[7:]}, DOF {d.warning[w].lastinfo})"
+                )
+        TAU = SD[:, [self._sensor["ankle_torque_applied"], self._sensor["hip_torque_applied"]]]
+        if self.inside is not None:
+            TAU = TAU + ff  # the open-loop pattern went in as applied joint forces
+        COM = SD[:, self._sensor["com"] : self._sensor["com"] + 3]
+        return self._record(t, QPOS, QVEL, SD, TAU, COM, command, Fe, dt, meta)
+
+    #: Steps per call of MuJoCo's rollout: the progress callback is told between calls.
+    ROLLOUT_CHUNK = 5000
+
+    def _rollout(self, ctrl, qfrc, progress=None):
+        """Open-loop run in MuJoCo's C rollout (no Python per step): controls and applied joint forces
+        precomputed. Returns qpos (n+1, nq), qvel (n+1, nv), sensordata (n+1, nsensordata).
+
+        The run goes in chunks of ``ROLLOUT_CHUNK`` steps, each starting from the state and solver
+        warmstart the last one ended with, so chunking changes no bit of the result."""
+        m, d = self.model, self.data
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        x = np.empty(mujoco.mj_stateSize(m, spec))
+        mujoco.mj_getState(m, d, x, spec)
+        q0, v0 = d.qpos.copy(), d.qvel.copy()  # rollout uses ``d`` as its scratch data
+        n = len(ctrl) - 1
+        cspec = mujoco.mjtState.mjSTATE_CTRL
+        control = ctrl[:n]
+        if qfrc is not None:
+            cspec |= mujoco.mjtState.mjSTATE_QFRC_APPLIED
+            q = np.zeros((n, m.nv))
+            q[:, list(self._dof)] = qfrc[:n]
+            control = np.concatenate([control, q], 1)
+        states, sensors = [], []
+        for start in range(0, n, self.ROLLOUT_CHUNK):
+            stop = min(n, start + self.ROLLOUT_CHUNK)
+            state, sensordata = rollout.rollout(
+                m,
+                d,
+                x[None],
+                control[None, start:stop],
+                control_spec=cspec,
+                initial_warmstart=d.qacc_warmstart[None].copy(),
+            )
+            states.append(state[0])
+            sensors.append(sensordata[0])
+            x = state[0, -1]
+            if progress is not None:
+                progress(stop / n)
+        state = np.concatenate(states)
+        # FULLPHYSICS state: [time, qpos, qvel, ...]; row k is the state after step k, and
+        # sensordata row k was computed at the start of step k.
+        QPOS = np.concatenate([q0[None], state[:, 1 : 1 + m.nq]])
+        QVEL = np.concatenate([v0[None], state[:, 1 + m.nq : 1 + m.nq + m.nv]])
+        mujoco.mj_setState(m, d, x, spec)
+        d.ctrl[:] = ctrl[n]
+        if qfrc is not None:
+            d.qfrc_applied[list(self._dof)] = qfrc[n]
+        mujoco.mj_forward(m, d)
+        SD = np.concatenate(sensors + [d.sensordata[None]])
+        return QPOS, QVEL, SD
+
+    def _loop(self, ctrl, ff, Fe, loop, progress):
+        """Step by step from Python: a sampled controller, or a push (whose arm follows the torso)."""
+        m, d, ix = self.model, self.data, self.ix
+        n = len(ctrl) - 1
+        QPOS = np.empty((n + 1, m.nq))
+        QVEL = np.empty((n + 1, m.nv))
+        SD = np.empty((n + 1, m.nsensordata))
+        a0, a1 = self._act[:2]
+        dof = list(self._dof)
+        tilt = self._pq[1]
+        report = max(1, (n + 1) // 100)
+        for k in range(n + 1):
+            QPOS[k] = d.qpos
+            QVEL[k] = d.qvel
+            d.ctrl[:] = ctrl[k]
+            if self.inside is not None:
+                d.qfrc_applied[dof] = ff[k]
+            elif loop is not None:
+                tau = loop.torque(k)
+                d.ctrl[a0], d.ctrl[a1] = tau[0] + ff[k, 0], tau[1] + ff[k, 1]
+            if Fe[k] != 0.0 or (k and Fe[k - 1] != 0.0):
+                self._apply_push(Fe[k])
+            if k < n:
+                mujoco.mj_step(m, d)
+            else:
+                mujoco.mj_forward(m, d)
+            SD[k] = d.sensordata
+            if loop is not None:
+                loop.observe(k, self.outputs_from_sensordata(SD[k : k + 1], QPOS[k, tilt])[0], QPOS[k, tilt])
+            if not math.isfinite(d.qpos[ix.qpos["ankle"]]) or abs(d.qpos[ix.qpos["ankle"]]) > DIVERGED_RAD:
+                raise DivergenceError((k + 1) * self.dt, "MuJoCo state not finite or out of range")
+            if progress is not None and k % report == 0:
+                progress(k / n)
+        return QPOS, QVEL, SD
+
+    def _apply_push(self, Fe: float) -> None:
+        """Fe [N] along world x at the push site, as a force and moment at the torso's centre of mass."""
+        m, d = self.model, self.data
+        mujoco.mj_kinematics(m, d)
+        arm = d.site_xpos[self._push_site] - d.xipos[self._torso]
+        d.xfrc_applied[self._torso, :3] = (Fe, 0.0, 0.0)
+        d.xfrc_applied[self._torso, 3:] = np.cross(arm, (Fe, 0.0, 0.0))
+
+    def settle(self, settle_s: float = 1.0) -> None:
+        """Let the foot sink into its soft contacts before a run, so that the run starts without a drop.
+
+        From the state in ``data``, the platform and the robot's joints are held (positions restored,
+        velocities zeroed every step) while the foot's three joints move freely for ``settle_s``; the
+        foot's pose found is kept and its velocity zeroed. Contact mode only.
+        """
+        m, d, ix = self.model, self.data, self.ix
+        held = [ix.qpos[n] for n in ("platform_x", "platform_tilt", "ankle", "hip")]
+        held_v = [ix.qvel[n] for n in ("platform_x", "platform_tilt", "ankle", "hip")]
+        foot_v = [ix.qvel[n] for n in ("foot_x", "foot_z", "foot_pitch")]
+        q_held = d.qpos[held].copy()
+        v_saved = d.qvel[held_v].copy()
+        ctrl = d.ctrl.copy()
+        d.ctrl[:] = 0.0
+        d.qvel[:] = 0.0
+        for _ in range(round(settle_s / self.dt)):
+            mujoco.mj_step(m, d)
+            d.qpos[held] = q_held
+            d.qvel[held_v] = 0.0
+        d.qvel[foot_v] = 0.0
+        d.qvel[held_v] = v_saved
+        d.ctrl[:] = ctrl
+        d.time = 0.0
+        mujoco.mj_forward(m, d)
+
+    def _record(self, t, QPOS, QVEL, SD, TAU, COM, command, Fe, dt, meta) -> Trajectory:
+        ix, p = self.ix, self.params
+        plat = np.empty((len(t), 6))
+        for j, (q, v) in enumerate(zip(self._pq, self._pv)):
+            plat[:, 3 * j] = QPOS[:, q]
+            plat[:, 3 * j + 1] = QVEL[:, v]
+            acc = np.empty(len(t))
+            acc[:-1] = np.diff(QVEL[:, v]) / dt
+            acc[-1] = acc[-2] if len(t) > 1 else 0.0
+            plat[:, 3 * j + 2] = acc
+        Y = self.outputs_from_sensordata(SD, plat[:, 3])
+        X = Y[:, :4].copy()
+        U = np.concatenate([TAU, plat[:, 2:6], Fe[:, None]], 1)
+        if self.foot == "contact":
+            foot = np.stack([QPOS[:, ix.qpos[n]] for n in ("foot_x", "foot_z", "foot_pitch")], 1)
+            contact = np.stack([SD[:, self._adr["toe_touch"]] > 0, SD[:, self._adr["heel_touch"]] > 0], 1)
+        else:
+            foot = np.zeros((len(t), 3))
+            contact = np.ones((len(t), 2), dtype=bool)
+        cop = analytic.centre_of_pressure(p, Y[:, 8], Y[:, 9])
+        cop = np.where(contact.any(1), cop, np.nan)
+        tracking = np.abs(plat[:, [0, 3]] - command[:, [0, 3]]).max(0)
+        return Trajectory(
+            time=t,
+            state=X,
+            inputs=U,
+            outputs=Y,
+            platform=plat,
+            platform_command=command,
+            com=COM[:, [0, 2]],
+            cop=cop,
+            contact=contact,
+            foot=foot,
+            params=p,
+            meta={
+                "engine": "mujoco",
+                "foot_mode": self.foot,
+                "dt": dt,
+                "integrator": mujoco.mjtIntegrator(self.model.opt.integrator).name[6:],
+                "controller_inside_mujoco": self.inside is not None,
+                "platform_tracking_error_max": {"x_m": float(tracking[0]), "theta1_rad": float(tracking[1])},
+                **(meta or {}),
+            },
+        )
+
+
+def simulate(
+    params: Parameters = Parameters(),
+    disturbance: Disturbance = Disturbance(),
+    controller: Controller | None = None,
+    *,
+    duration_s: float,
+    foot: str = "contact",
+    dt: float | None = None,
+    x0=(0.0, 0.0, 0.0, 0.0),
+    torques: Callable | None = None,
+    integrator: str = "RK4",
+    inside: bool | None = None,
+    meta: dict | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> Trajectory:
+    """Run MuJoCo and return the trajectory record.
+
+    Parameters
+    ----------
+    params : Parameters
+    disturbance : Disturbance
+    controller : Controller, optional
+        Called every step (a Python controller), unless ``inside`` is true.
+    duration_s : float
+        Length of the run [s].
+    foot : {"rigid", "contact"}
+        Foot welded to the platform (the analytic model's assumption) or standing on it.
+    dt : float, optional
+        Step [s]; default the model's (1 ms).
+    x0 : array_like, shape (4,)
+        Initial ``[theta2, theta3, theta2_dot, theta3_dot]``.
+    torques : callable, optional
+        Open-loop torques ``t -> [Tl, Tt]`` [N m], sampled at mid-step and held; with a controller,
+        added to its torques.
+    integrator : str
+        MuJoCo integrator (``RK4`` by default: the cross-check needs fourth order).
+    inside : bool, optional
+        Run ``controller`` (a :class:`JointPD` without delays) inside MuJoCo: the actuators' gains and
+        MuJoCo's gravity compensation, evaluated at every integrator stage with no Python call per step.
+        Default: whenever the controller can, so that a continuous controller means the same in both
+        engines (the analytic engine evaluates it at every stage too).
+    """
+    if inside is None:
+        inside = isinstance(controller, JointPD) and controller.continuous
+    if inside:
+        if not isinstance(controller, JointPD) or not controller.continuous:
+            raise ValueError("inside: only a JointPD without delays can run inside MuJoCo")
+        engine = Engine(params, foot=foot, inside=controller, integrator=integrator, dt=dt)
+        return engine.run(
+            disturbance, duration_s=duration_s, x0=x0, torques=torques, meta=meta, progress=progress
+        )
+    engine = Engine(params, foot=foot, integrator=integrator, dt=dt)
+    return engine.run(
+        disturbance, controller, duration_s=duration_s, x0=x0, torques=torques, meta=meta, progress=progress
+    )

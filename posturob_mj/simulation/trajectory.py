@@ -1,0 +1,276 @@
+"""The trajectory record: one run, from either engine, read by every later step.
+
+A run of the analytic model or of MuJoCo produces a :class:`Trajectory`; the cross-check, the analyses,
+the result files and the rerun replay all read it and nothing else. Signals are sampled at the same
+times; every column has a name and a unit, defined once here (``SIGNALS``).
+
+Frames, signs and units are those of :mod:`posturob_mj.physics.analytic` (its module docstring).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from posturob_mj.physics.analytic import INPUT_NAMES, OUTPUT_NAMES, OUTPUT_UNITS, STATE_NAMES
+from posturob_mj.physics.parameters import Parameters
+
+__all__ = [
+    "Trajectory",
+    "Event",
+    "DivergenceError",
+    "DIVERGED_RAD",
+    "SIGNALS",
+    "PLATFORM_NAMES",
+    "EVENT_KINDS",
+    "atomic_write",
+]
+
+PLATFORM_NAMES = ("x", "x_dot", "x_ddot", "theta1", "theta1_dot", "theta1_ddot")
+PLATFORM_UNITS = ("m", "m/s", "m/s^2", "rad", "rad/s", "rad/s^2")
+INPUT_UNITS = ("N m", "N m", "m/s^2", "rad", "rad/s", "rad/s^2", "N")
+STATE_UNITS = ("rad", "rad", "rad/s", "rad/s")
+FOOT_NAMES = ("foot_x", "foot_z", "foot_pitch")
+FOOT_UNITS = ("m", "m", "rad")
+
+#: Every array of a trajectory: name -> (column names, units, description).
+SIGNALS: dict[str, tuple[tuple[str, ...], tuple[str, ...], str]] = {
+    "time": (("t",), ("s",), "simulation time"),
+    "state": (STATE_NAMES, STATE_UNITS, "joint angles and rates"),
+    "inputs": (INPUT_NAMES, INPUT_UNITS, "the S-function's input vector u, realized"),
+    "outputs": (OUTPUT_NAMES, OUTPUT_UNITS, "the 10-output vector"),
+    "platform": (PLATFORM_NAMES, PLATFORM_UNITS, "realized platform motion"),
+    "platform_command": (PLATFORM_NAMES, PLATFORM_UNITS, "commanded platform motion"),
+    "com": (
+        ("com_X", "com_Z"),
+        ("m", "m"),
+        "whole-body centre of mass in the world, ankle axis at Z = 0 when the foot is down",
+    ),
+    "cop": (("cop",), ("m",), "centre of pressure along the sole, forward of the ankle"),
+    "contact": (("toe", "heel"), ("bool", "bool"), "toe and heel touching the platform"),
+    "foot": (FOOT_NAMES, FOOT_UNITS, "foot pose relative to the platform (zero in rigid mode)"),
+}
+
+#: A joint angle beyond this [rad] means the simulation has diverged (a fall is detected long before).
+DIVERGED_RAD = 100.0
+
+
+class DivergenceError(RuntimeError):
+    """The state became NaN, infinite or absurd at ``time`` [s]: an error, never a silent NaN."""
+
+    def __init__(self, time: float, detail: str = ""):
+        self.time = float(time)
+        self.detail = detail
+        super().__init__(f"simulation diverged at t = {self.time:.4f} s" + (f" ({detail})" if detail else ""))
+
+    def __reduce__(self):  # picklable across processes (sweeps)
+        return (type(self), (self.time, self.detail))
+
+
+EVENT_KINDS = ("toe_liftoff", "heel_liftoff", "slip", "cop_edge", "fall", "touchdown")
+
+
+@dataclasses.dataclass(frozen=True)
+class Event:
+    """Something that happened during a run, at ``time`` [s]; ``kind`` is one of ``EVENT_KINDS``."""
+
+    time: float
+    kind: str
+    detail: str = ""
+
+    def __post_init__(self) -> None:
+        if self.kind not in EVENT_KINDS:
+            raise ValueError(f"kind: expected one of {EVENT_KINDS}, got {self.kind!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Trajectory:
+    """One run of the robot, every signal sampled at ``time``.
+
+    Parameters
+    ----------
+    time : ndarray, shape (n,)
+        Simulation time [s].
+    state : ndarray, shape (n, 4)
+        ``[theta2, theta3, theta2_dot, theta3_dot]`` [rad, rad/s].
+    inputs : ndarray, shape (n, 7)
+        ``[Tl, Tt, x_ddot, theta1, theta1_dot, theta1_ddot, Fe]``: the torques applied and the
+        realized platform motion and push (the S-function's input order).
+    outputs : ndarray, shape (n, 10)
+        ``[theta2, theta3, theta2_dot, theta3_dot, omega, ax, ay, Fs, Ff, Fb]``.
+    platform, platform_command : ndarray, shape (n, 6)
+        Realized and commanded ``[x, x_dot, x_ddot, theta1, theta1_dot, theta1_ddot]``.
+    com : ndarray, shape (n, 2)
+        Whole-body centre of mass (X, Z) in the world [m].
+    cop : ndarray, shape (n,)
+        Centre of pressure along the sole, forward of the ankle [m] (NaN when the foot is off).
+    contact : ndarray of bool, shape (n, 2)
+        Toe and heel in contact with the platform.
+    foot : ndarray, shape (n, 3)
+        Foot pose relative to the platform ``[foot_x, foot_z, foot_pitch]`` [m, m, rad].
+    params : Parameters
+    events : tuple of Event
+    meta : dict
+        ``engine`` ("analytic" or "mujoco"), ``foot_mode``, ``dt``, ``variant``, scenario name, ...
+    """
+
+    time: np.ndarray
+    state: np.ndarray
+    inputs: np.ndarray
+    outputs: np.ndarray
+    platform: np.ndarray
+    platform_command: np.ndarray
+    com: np.ndarray
+    cop: np.ndarray
+    contact: np.ndarray
+    foot: np.ndarray
+    params: Parameters = dataclasses.field(default_factory=Parameters)
+    events: tuple[Event, ...] = ()
+    meta: dict = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = np.shape(self.time)[0]
+        for name, (cols, _, _) in SIGNALS.items():
+            arr = np.asarray(getattr(self, name))
+            expect = (n,) if len(cols) == 1 else (n, len(cols))
+            if arr.shape != expect:
+                raise ValueError(f"{name}: expected shape {expect}, got {arr.shape}")
+
+    # ---- access by name --------------------------------------------------------------------------
+    def __len__(self) -> int:
+        return int(np.shape(self.time)[0])
+
+    def signal(self, name: str) -> np.ndarray:
+        """One column by its name (``"theta2"``, ``"Fs"``, ``"theta1"``, ``"com_X"``, ...), shape (n,).
+
+        Output names come first; ``theta1`` and the other platform names are the realized motion.
+        """
+        for group in ("outputs", "inputs", "platform", "com", "contact", "foot", "state"):
+            cols = SIGNALS[group][0]
+            if name in cols:
+                return np.asarray(getattr(self, group))[:, cols.index(name)]
+        if name in ("cop", "time", "t"):
+            return np.asarray(self.cop if name == "cop" else self.time)
+        derived = {
+            "leg_in_space": self.leg_in_space,
+            "trunk_in_space": self.trunk_in_space,
+            "com_angle": self.com_angle,
+        }
+        if name in derived:
+            return derived[name]
+        raise KeyError(f"{name}: no such signal")
+
+    @property
+    def dt(self) -> float:
+        """Sampling interval [s]."""
+        if "dt" in self.meta:
+            return float(self.meta["dt"])
+        if len(self.time) < 2:
+            raise ValueError("dt: a one-sample record without meta['dt'] has no step")
+        return float(self.time[1] - self.time[0])
+
+    @property
+    def leg_in_space(self) -> np.ndarray:
+        """Leg angle from the vertical, theta1 + theta2 [rad], shape (n,)."""
+        return self.inputs[:, 3] + self.state[:, 0]
+
+    @property
+    def trunk_in_space(self) -> np.ndarray:
+        """Torso angle from the vertical, theta1 + theta2 + theta3 [rad], shape (n,)."""
+        return self.inputs[:, 3] + self.state[:, 0] + self.state[:, 1]
+
+    @property
+    def com_angle(self) -> np.ndarray:
+        """Angle of the ankle-to-centre-of-mass line from the vertical, forward positive [rad].
+
+        Measured from the ankle axis (the platform's tilt axis), as posture research measures body sway.
+        """
+        dx = self.com[:, 0] - self.platform[:, 0]
+        return np.arctan2(dx, self.com[:, 1])
+
+    # ---- files -----------------------------------------------------------------------------------
+    def to_npz_dict(self) -> dict[str, np.ndarray]:
+        """Every signal as a named column ``group/column`` plus a JSON header with units and metadata."""
+        out: dict[str, np.ndarray] = {}
+        units: dict[str, str] = {}
+        for group, (cols, unit, _) in SIGNALS.items():
+            arr = np.asarray(getattr(self, group))
+            if arr.ndim == 1:
+                arr = arr[:, None]
+            for i, (c, u) in enumerate(zip(cols, unit)):
+                key = f"{group}/{c}"
+                out[key] = arr[:, i]
+                units[key] = u
+        header = {
+            "units": units,
+            "params": self.params.to_dict(),
+            "meta": self.meta,
+            "events": [dataclasses.asdict(e) for e in self.events],
+        }
+        out["header.json"] = np.array(json.dumps(header, default=_json_default))
+        return out
+
+    def save_npz(self, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
+        """Write an ``.npz`` with every column named ``group/column`` and units in ``header.json``."""
+        data = self.to_npz_dict()
+        return atomic_write(
+            path, lambda fh: np.savez_compressed(fh, **data), overwrite=overwrite, binary=True
+        )
+
+    @classmethod
+    def load_npz(cls, path: str | os.PathLike) -> Trajectory:
+        """Read a file written by :meth:`save_npz`."""
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"{path}: no such trajectory file")
+        with np.load(path, allow_pickle=False) as z:
+            header = json.loads(str(z["header.json"]))
+            kw = {}
+            for group, (cols, _, _) in SIGNALS.items():
+                arrs = [z[f"{group}/{c}"] for c in cols]
+                kw[group] = arrs[0] if len(cols) == 1 else np.stack(arrs, -1)
+        return cls(
+            params=Parameters.from_dict(header["params"]),
+            events=tuple(Event(**e) for e in header["events"]),
+            meta=header["meta"],
+            **kw,
+        )
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def atomic_write(path: str | os.PathLike, write, *, overwrite: bool = False, binary: bool = False) -> Path:
+    """Write a file atomically: ``write(fh)`` fills a temporary file that then replaces ``path``.
+
+    An existing ``path`` is kept (``FileExistsError``) unless ``overwrite=True``.
+    """
+    path = Path(path)
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"{path}: exists; use --force (overwrite=True) to replace it")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb" if binary else "w") as fh:
+            write(fh)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes files private; results are ordinary files
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path

@@ -1,0 +1,228 @@
+"""Cross-validation of the analytic model against MuJoCo's physics: the scenarios, tolerances and report.
+
+Five scenarios, each 10 s with the joint PD holding the robot (a PD without delay runs inside MuJoCo and
+is evaluated at every integrator stage in both engines):
+
+* ``torque_pattern``: an open-loop torque pattern (sums of sines) added to the PD, still platform;
+* ``tilt_sine``: platform tilt, 1 deg at 0.2 Hz;
+* ``translation_raised_cosine``: the platform moves 5 cm forward and back, raised-cosine profiles of 1 s;
+* ``push_pulses``: four 50 N pushes of 0.2 s on the torso;
+* ``combined``: all of them at once.
+
+Each runs in both foot modes. In ``rigid`` mode the foot is welded to the platform, as the analytic model
+assumes, and every output must agree to integration accuracy (``RIGID_TOLERANCE``); in ``contact`` mode
+the foot stands on soft contacts, and angles must agree within 1e-3 rad and forces within 1 % RMS while
+the foot stays flat (``CONTACT_TOLERANCE``). The document's own S-function (``variant="seed"``) is run on
+the same inputs and compared with MuJoCo's rigid run, so the document's errors show up as numbers
+(no tolerance: it is expected to fail).
+
+Both engines integrate with RK4 at 1 ms: fourth order, so that the integration error over 10 s
+(about (lambda dt)^4 of the motion, lambda ~ 10 1/s: ~1e-8) stays well below the 1e-6 rad target, and the
+same step in both, so that inputs held over a step (torques, push) are held identically.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from posturob_mj.control.controllers import JointPD
+from posturob_mj.physics import analytic
+from posturob_mj.physics.parameters import Parameters
+from posturob_mj.simulation.crosscheck import ChannelError, analytic_run_of, compare
+from posturob_mj.simulation.mujoco_engine import simulate as mujoco_simulate
+from posturob_mj.stimuli.disturbance import Disturbance
+from posturob_mj.stimuli.waveforms import PulseTrain, RaisedCosine, Sine
+
+__all__ = [
+    "ValidationScenario",
+    "SCENARIOS",
+    "RIGID_TOLERANCE",
+    "CONTACT_TOLERANCE",
+    "Check",
+    "run_scenario",
+    "validate",
+    "format_table",
+]
+
+#: Rigid mode, largest absolute error per output. The states follow the issue (1e-6 rad); the others are
+#: what integration accuracy allows, with margin: rates and the gyro are the states' derivatives
+#: (x ~10 1/s); the accelerometer and the forces also see the platform's acceleration at the sample
+#: instant, which in MuJoCo carries the drive servo's ripple within a step (about kp * v * dt / 2 ~ 1e-4
+#: rad/s^2 at 1 Hz drive bandwidth), times lever arms of ~1 m and masses of ~70 kg: 1e-2 m/s^2, 0.1 N.
+RIGID_TOLERANCE: dict[str, tuple[str, float]] = {
+    "theta2": ("max", 1e-6),
+    "theta3": ("max", 1e-6),
+    "theta2_dot": ("max", 1e-5),
+    "theta3_dot": ("max", 1e-5),
+    "omega": ("max", 1e-5),
+    "ax": ("max", 1e-2),
+    "ay": ("max", 1e-2),
+    "Fs": ("max", 0.1),
+    "Ff": ("max", 0.1),
+    "Fb": ("max", 0.1),
+}
+
+#: Contact mode while the foot stays flat: angles (max) and forces (RMS relative) as the issue asks;
+#: rates and vestibular channels, which see the contacts' stiffness (a ~30 Hz mode of the foot on its
+#: soft contacts), within 10 % RMS (they are small signals: ~1e-2 rad/s).
+CONTACT_TOLERANCE: dict[str, tuple[str, float]] = {
+    "theta2": ("max", 1e-3),
+    "theta3": ("max", 1e-3),
+    "theta2_dot": ("rms_rel", 0.1),
+    "theta3_dot": ("rms_rel", 0.1),
+    "omega": ("rms_rel", 0.1),
+    "ax": ("rms_rel", 0.1),
+    "ay": ("rms_rel", 0.01),
+    "Fs": ("rms_rel", 0.01),
+    "Ff": ("rms_rel", 0.01),
+    "Fb": ("rms_rel", 0.01),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class ValidationScenario:
+    """One cross-check scenario: disturbance, optional open-loop torques ``t -> (n, 2)``, duration."""
+
+    name: str
+    description: str
+    disturbance: Disturbance
+    torques: Callable | None = None
+    duration_s: float = 10.0
+
+
+def _torque_pattern(t):
+    t = np.asarray(t, dtype=float)
+    tl = 20.0 * np.sin(2 * np.pi * 0.3 * t) + 10.0 * np.sin(2 * np.pi * 1.1 * t + 0.5)
+    tt = 10.0 * np.sin(2 * np.pi * 0.7 * t + 1.0)
+    return np.stack([tl, tt], -1)
+
+
+_TRANSLATION = RaisedCosine(amplitude=0.05, duration_s=1.0, t0=1.0) + RaisedCosine(
+    amplitude=-0.05, duration_s=1.0, t0=5.0
+)
+_TILT = Sine(amplitude=math.radians(1.0), freq_hz=0.2, fade_s=1.0)
+_PUSHES = PulseTrain(amplitude_N=50.0, t0=1.0, period_s=2.0, duration_s=0.2, count=4)
+
+SCENARIOS: tuple[ValidationScenario, ...] = (
+    ValidationScenario(
+        "torque_pattern",
+        "open-loop torque pattern on the PD, still platform",
+        Disturbance(),
+        torques=_torque_pattern,
+    ),
+    ValidationScenario("tilt_sine", "platform tilt sine, 1 deg 0.2 Hz", Disturbance(tilt=_TILT)),
+    ValidationScenario(
+        "translation_raised_cosine",
+        "platform 5 cm forward and back, raised cosines",
+        Disturbance(translation=_TRANSLATION),
+    ),
+    ValidationScenario("push_pulses", "four 50 N pushes of 0.2 s on the torso", Disturbance(push=_PUSHES)),
+    ValidationScenario(
+        "combined",
+        "all of the above at once",
+        Disturbance(tilt=_TILT, translation=_TRANSLATION, push=_PUSHES),
+        torques=_torque_pattern,
+    ),
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class Check:
+    """The result of one output channel of one scenario in one mode."""
+
+    scenario: str
+    mode: str  # "rigid", "contact", or "seed" (the document's S-function against MuJoCo rigid)
+    error: ChannelError
+    measure: str  # "max" or "rms_rel"
+    tolerance: float | None
+
+    @property
+    def value(self) -> float:
+        return self.error.max_abs if self.measure == "max" else self.error.rms_rel
+
+    @property
+    def passed(self) -> bool | None:
+        return None if self.tolerance is None else bool(self.value <= self.tolerance)
+
+
+def run_scenario(
+    sc: ValidationScenario,
+    params: Parameters = Parameters(),
+    *,
+    modes=("rigid", "contact"),
+    seed: bool = True,
+) -> list[Check]:
+    """Run one scenario in MuJoCo and the analytic model and compare them channel by channel."""
+    checks: list[Check] = []
+    ctrl = JointPD()
+    for mode in modes:
+        run = mujoco_simulate(
+            params, sc.disturbance, ctrl, duration_s=sc.duration_s, foot=mode, torques=sc.torques
+        )
+        ref = analytic_run_of(run, sc.disturbance, ctrl, torques=sc.torques)
+        mask = None
+        if mode == "contact":
+            mask = run.contact.all(1)
+        errs = compare(ref, run, mask=mask)
+        tol = RIGID_TOLERANCE if mode == "rigid" else CONTACT_TOLERANCE
+        for name in analytic.OUTPUT_NAMES:
+            measure, limit = tol[name]
+            checks.append(Check(sc.name, mode, errs[name], measure, limit))
+        if mode == "rigid" and seed:
+            doc = analytic_run_of(run, sc.disturbance, ctrl, torques=sc.torques, variant="seed")
+            for name, e in compare(run, doc).items():
+                checks.append(Check(sc.name, "seed", e, "max", None))
+    return checks
+
+
+def validate(
+    params: Parameters = Parameters(),
+    *,
+    scenarios=SCENARIOS,
+    modes=("rigid", "contact"),
+    seed: bool = True,
+    progress: Callable[[str], None] | None = None,
+) -> list[Check]:
+    """Run every scenario; returns all :class:`Check` rows."""
+    checks: list[Check] = []
+    for sc in scenarios:
+        if progress is not None:
+            progress(sc.name)
+        checks += run_scenario(sc, params, modes=modes, seed=seed)
+    return checks
+
+
+def format_table(checks: list[Check]) -> str:
+    """A plain-text table: one block per scenario and mode, one row per output."""
+    lines = []
+    key = None
+    for c in checks:
+        if (c.scenario, c.mode) != key:
+            key = (c.scenario, c.mode)
+            title = {
+                "rigid": "MuJoCo rigid foot vs analytic",
+                "contact": "MuJoCo contact foot vs analytic",
+                "seed": "document's S-function vs MuJoCo rigid (informational)",
+            }[c.mode]
+            lines += [
+                "",
+                f"{c.scenario}: {title}",
+                f"  {'output':<11}{'unit':<7}{'max err':>11}{'RMS err':>11}{'RMS rel':>10}"
+                f"{'tolerance':>16}  result",
+            ]
+        e = c.error
+        tol = "-" if c.tolerance is None else f"{c.measure} {c.tolerance:.0e}"
+        res = {None: "", True: "pass", False: "FAIL"}[c.passed]
+        lines.append(
+            f"  {e.name:<11}{e.unit:<7}{e.max_abs:>11.3e}{e.rms:>11.3e}{e.rms_rel:>10.2e}{tol:>16}  {res}"
+        )
+    failed = [c for c in checks if c.passed is False]
+    lines += [
+        "",
+        f"{sum(c.passed is True for c in checks)} checks within tolerance, {len(failed)} out of tolerance",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,68 @@
+"""The disturbances of an experiment: platform tilt, platform translation and the push on the torso.
+
+A :class:`Disturbance` bundles three stimuli (see :mod:`posturob_mj.stimuli.waveforms`): each is called with times
+``t`` [s] and returns an object with ``pos``, ``vel`` and ``acc``. Tilt is in rad (positive = toes down),
+translation in m (positive forward), the push in N (horizontal, positive forward; only ``pos`` is used).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Disturbance", "still"]
+
+
+class _Zero:
+    """A stimulus that is zero at all times."""
+
+    def __call__(self, t):
+        z = np.zeros(np.shape(t))
+        return _Motion(z, z, z)
+
+    def __repr__(self) -> str:
+        return "Zero()"
+
+
+@dataclasses.dataclass(frozen=True)
+class _Motion:
+    pos: Any
+    vel: Any
+    acc: Any
+
+
+@dataclasses.dataclass(frozen=True)
+class Disturbance:
+    """Platform tilt theta1(t) [rad], platform translation x(t) [m] and push Fe(t) [N]."""
+
+    tilt: Callable = dataclasses.field(default_factory=_Zero)
+    translation: Callable = dataclasses.field(default_factory=_Zero)
+    push: Callable = dataclasses.field(default_factory=_Zero)
+
+    def platform(self, t) -> np.ndarray:
+        """Commanded platform motion ``[x, x_dot, x_ddot, theta1, theta1_dot, theta1_ddot]``.
+
+        Parameters
+        ----------
+        t : float or ndarray, shape (n,)
+
+        Returns
+        -------
+        ndarray, shape (6,) or (n, 6)
+        """
+        tr = self.translation(t)
+        ti = self.tilt(t)
+        cols = [tr.pos, tr.vel, tr.acc, ti.pos, ti.vel, ti.acc]
+        return np.stack([np.broadcast_to(np.asarray(c, dtype=float), np.shape(t)) for c in cols], -1)
+
+    def force(self, t) -> np.ndarray:
+        """Push Fe [N], shape of ``t``."""
+        return np.broadcast_to(np.asarray(self.push(t).pos, dtype=float), np.shape(t))
+
+
+def still() -> Disturbance:
+    """A still, level platform and no push."""
+    return Disturbance()
