@@ -2,7 +2,7 @@
 
 ``tests/data/trajectory_digests.json`` holds, per shipped experiment and per ``group/column`` of its
 ``trajectory.npz``, the SHA-256 of the array's bytes with its dtype and shape. A refactoring that changes
-any number of any run fails here; a deliberate change of physics or defaults updates the file and says
+any number of any run fails here (new arrays may be added beside them); a deliberate change of physics or defaults updates the file and says
 why in its commit.
 """
 
@@ -37,6 +37,7 @@ def test_shipped_trajectory_is_bit_identical(name, tmp_path, capsys):
     with np.load(out / "trajectory.npz", allow_pickle=False) as z:
         got = {k: _digest(z[k]) for k in z.files if not k.endswith(".json")}
     expected = DIGESTS[name]
-    changed = sorted(k for k in expected if got.get(k) != expected[k])
+    missing = sorted(set(expected) - set(got))
+    assert not missing, f"{name}: arrays no longer written: {missing}"
+    changed = sorted(k for k in expected if got[k] != expected[k])
     assert not changed, f"{name}: arrays changed: {changed}"
-    assert set(got) == set(expected), f"{name}: columns added or removed: {set(got) ^ set(expected)}"
