@@ -7,7 +7,8 @@ The trial: 60 s closed loop (joint PD with gravity compensation), platform tilt 
   integrated by ``scipy.integrate.solve_ivp`` (RK45, ``max_step`` 1 ms), the controller inside the
   right-hand side;
 * ours, single: :func:`posturob_mj.simulation.analytic_engine.simulate` (fixed-step RK4 on Python floats);
-* ours, batch: :func:`posturob_mj.simulation.analytic_engine.rk4_batch` on 256 trials at once (amplitudes 0.5 to 2 deg,
+* ours, batch: :func:`posturob_mj.simulation.analytic_engine.rk4_batch` on 256 trials at once (amplitudes 0.5
+  to 2 deg,
   frequencies 0.1 to 0.5 Hz), vectorized over trials.
 
 Accuracy: each run's state against a tight reference (DOP853, rtol = atol = 1e-12); the target is

@@ -5,7 +5,8 @@ recording included.
 
 * bare: ``for k in range(n): mj_step(m, d)`` on the very model the engine compiled (joint PD inside MuJoCo),
   ctrl set once: the floor for this model and step;
-* engine, controller inside MuJoCo: :func:`posturob_mj.simulation.mujoco_engine.simulate` with a :class:`JointPD`
+* engine, controller inside MuJoCo: :func:`posturob_mj.simulation.mujoco_engine.simulate` with a
+  :class:`JointPD`
   (actuator gains and gravity compensation, platform drive precomputed, run by MuJoCo's C rollout) and the
   whole trajectory record built; target <= 1.5x the bare loop's wall time;
 * engine, Python controller: the same PD with a 1-sample sensory delay, which makes it a sampled Python

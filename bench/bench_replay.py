@@ -58,11 +58,13 @@ def main(argv: list[str] | None = None) -> int:
             dt, dc, tr = _timed(sim)
             t_sim.append(dt)
             c_sim.append(dc)
-            dt, dc, _ = _timed(lambda: record(tr, out, overwrite=True))
+            dt, dc, _ = _timed(lambda tr=tr: record(tr, out, overwrite=True))
             t_rec.append(dt)
             c_rec.append(dc)
             size = out.stat().st_size
-            t_stride.append(_timed(lambda: record(tr, out, overwrite=True, pose_stride=args.pose_stride))[0])
+            t_stride.append(
+                _timed(lambda tr=tr: record(tr, out, overwrite=True, pose_stride=args.pose_stride))[0]
+            )
             size_s = out.stat().st_size
 
     print(

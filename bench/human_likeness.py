@@ -4,7 +4,8 @@ Runs COMTEST's tilt test at its stimulus amplitudes (0.5, 1, 2, 4, 8 deg peak to
 80-state PRTS, 20 s cycles, 3 cycles, the first skipped by the analysis) and analyses each run through
 COMTEST's own path: the centre-of-mass sway written as COMTEST's input file (``com.csv``: the COM angle
 [deg] at 100 Hz, :func:`posturob_mj.experiments.results.comtest_csv`), read back and analysed by
-:func:`posturob_mj.analysis.comtest.prts_indicators` (COMTEST mode, which reproduces COMTEST's Octave code). For
+:func:`posturob_mj.analysis.comtest.prts_indicators` (COMTEST mode, which reproduces COMTEST's Octave code).
+For
 each run it prints the FRF gain and phase per COMTEST bin and the human-likeness score, and, from the
 trajectory itself, how far the simulated FRF is from the linearized closed loop's prediction
 (:mod:`posturob_mj.analysis.prediction`): where they part, the run left the linear range.

@@ -2,7 +2,8 @@
 
 ``tests/data/trajectory_digests.json`` holds, per shipped experiment and per ``group/column`` of its
 ``trajectory.npz``, the SHA-256 of the array's bytes with its dtype and shape. A refactoring that changes
-any number of any run fails here (new arrays may be added beside them); a deliberate change of physics or defaults updates the file and says
+any number of any run fails here (new arrays may be added beside them); a deliberate change of physics or
+defaults updates the file and says
 why in its commit.
 """
 

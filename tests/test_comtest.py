@@ -471,8 +471,13 @@ def test_raised_cosine_indicators_match_the_continuous_response(rc_case):
     """Both modes: sampled indicators vs the exact response's crossings, peak and trough."""
     system, record = rc_case
     t, y = record.time_s, record.com_x
-    y_of = lambda s: system.state(s)[0]
-    dy_of = lambda s: system.state(s)[1]
+
+    def y_of(s):
+        return system.state(s)[0]
+
+    def dy_of(s):
+        return system.state(s)[1]
+
     i_peak = int(np.argmax(y))
     t_peak = _root(dy_of, t, i_peak)
     i_trough = i_peak + int(np.argmin(y[i_peak:]))

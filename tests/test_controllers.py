@@ -1,4 +1,5 @@
-"""Tests of :mod:`posturob_mj.control.controllers`: the laws, their linear forms, the sampled loop's timing, and
+"""Tests of :mod:`posturob_mj.control.controllers`: the laws, their linear forms, the sampled loop's timing,
+and
 how MuJoCo's native actuator delay relates to it.
 
 The stability of the default controllers with their delays is in ``tests/test_stability.py``.

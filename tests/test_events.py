@@ -1,4 +1,5 @@
-"""Tests for :mod:`posturob_mj.experiments.events`: detection on hand-made records whose events are known to the
+"""Tests for :mod:`posturob_mj.experiments.events`: detection on hand-made records whose events are known to
+the
 sample, then on real MuJoCo runs (a push that lifts the heel, a passive robot that falls)."""
 
 from __future__ import annotations

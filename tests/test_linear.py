@@ -1,4 +1,5 @@
-"""Tests of :mod:`posturob_mj.physics.linear`: the document's m-file, its correction and numerical linearization.
+"""Tests of :mod:`posturob_mj.physics.linear`: the document's m-file, its correction and numerical
+linearization.
 
 Where the three agree and where they differ is asserted entry by entry, with the size of every
 difference given in closed form, so that this file documents the m-file's errors (``docs/ERRATA.md``).

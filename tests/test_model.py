@@ -1,7 +1,9 @@
 """Tests of ``models/posturob2.xml`` and :mod:`posturob_mj.physics.mjcf`.
 
-The MuJoCo model is checked against :class:`~posturob_mj.physics.parameters.Parameters` (every number written),
-against :mod:`posturob_mj.physics.analytic` (mass matrix, bias forces, platform coupling, accelerations, sensor
+The MuJoCo model is checked against :class:`~posturob_mj.physics.parameters.Parameters` (every number
+written),
+against :mod:`posturob_mj.physics.analytic` (mass matrix, bias forces, platform coupling, accelerations,
+sensor
 readings) and for its own health (compiles, runs under random control without MuJoCo warnings, every
 element named, deterministic). The sign of each sensor used by the 10 outputs is fixed here.
 """

@@ -1,4 +1,5 @@
-"""The linearized closed loop's FRF (posturob_mj.analysis.prediction) against simulated runs of the analytic model.
+"""The linearized closed loop's FRF (posturob_mj.analysis.prediction) against simulated runs of the analytic
+model.
 
 At a small stimulus (0.5 deg peak to peak) the simulated FRF and the prediction must agree: the robot
 is then linear to second order in the stimulus. The controllers cover the three ways a law is

@@ -1,5 +1,6 @@
 """Tests for ``posturob-mj run`` and ``posturob-mj list`` (:mod:`posturob_mj.cli.run`,
-:mod:`posturob_mj.experiments.results`), run in-process through :func:`posturob_mj.cli.main`: the files and their
+:mod:`posturob_mj.experiments.results`), run in-process through :func:`posturob_mj.cli.main`: the files and
+their
 formats, determinism, never overwriting, all-or-nothing output, and the exit codes."""
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""Tests for :mod:`posturob_mj.experiments.scenario`: the experiment-file schema (conversion to SI, strictness, one-line
+"""Tests for :mod:`posturob_mj.experiments.scenario`: the experiment-file schema (conversion to SI,
+strictness, one-line
 errors naming the key), overrides, the controller registry, the shipped files, and running (engine
 ``both``'s cross-check, a divergence after a fall)."""
 

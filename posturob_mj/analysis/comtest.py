@@ -1375,7 +1375,7 @@ def _g(value: float) -> str:
         return ".nan"
     if math.isinf(value):
         return ".inf" if value > 0 else "-.inf"
-    return "%g" % value
+    return f"{value:g}"
 
 
 def format_vector_yaml(labels: list[str], values: list[float]) -> str:

@@ -13,7 +13,8 @@ Pipeline, top to bottom:
 1. :func:`linearize_controller` -- the controller as an LTI map from the 10 outputs and the platform's
    tilt encoder to the torques, :class:`ControllerLinearization`: by central differences of
    :meth:`~posturob_mj.control.controllers.Controller.torques` for a memoryless controller, or from the
-   controller's own :meth:`~posturob_mj.control.controllers.Controller.linear_form` for one with internal state.
+   controller's own :meth:`~posturob_mj.control.controllers.Controller.linear_form` for one with internal
+   state.
 2. :func:`closed_loop` -- the plant :func:`posturob_mj.physics.linear.linearize` about
    :func:`~posturob_mj.physics.linear.upright_equilibrium` (holding torques) closed with it,
    :class:`ClosedLoop`.
@@ -45,7 +46,8 @@ push :math:`e = [0, 0, 0, 0, 1]`. The controller sees the outputs and the tilt e
 
 with :math:`K(\sigma) = C_K (\sigma I - A_K)^{-1} B_K + D_K`, where :math:`\sigma = s` for a continuous
 controller and :math:`\sigma = (e^{s\Delta t} - 1)/\Delta t` for a sampled one, whose states are
-integrated by forward Euler (:class:`~posturob_mj.control.controllers.LinearForm`), and :math:`D_p` the passive
+integrated by forward Euler (:class:`~posturob_mj.control.controllers.LinearForm`), and :math:`D_p` the
+passive
 path (:meth:`~posturob_mj.control.controllers.Controller.passive_torques`), which bypasses the controller's
 delays. The sampled loop of :class:`~posturob_mj.control.controllers.SampledLoop` adds one sample of transport
 delay and a zero-order hold over the step (:math:`E_p`). Solving, with :math:`P = C(sI-A)^{-1}B + D`,
@@ -56,7 +58,8 @@ delay and a zero-order hold over the step (:math:`E_p`). Solving, with :math:`P 
     (I - \mathcal K_y P)\,T = \mathcal K_y Q + \mathcal K_\theta\,\theta_1, \qquad
     X = (sI - A)^{-1}(B T + N e).
 
-Responses: the centre-of-mass angle (:attr:`posturob_mj.simulation.trajectory.Trajectory.com_angle`), linearized
+Responses: the centre-of-mass angle (:attr:`posturob_mj.simulation.trajectory.Trajectory.com_angle`),
+linearized
 by central differences of :func:`posturob_mj.physics.analytic.centre_of_mass`; ``leg_in_space`` =
 :math:`\theta_1 + \theta_2`; ``trunk_in_space`` = :math:`\theta_1 + \theta_2 + \theta_3`; the 10
 outputs :math:`Y`; the torques ``Tl``, ``Tt`` (deviations from the holding torque, as a record samples
@@ -396,7 +399,8 @@ class ClosedLoop:
     Attributes
     ----------
     plant : posturob_mj.physics.linear.LinearModel
-        :func:`~posturob_mj.physics.linear.linearize` about :func:`~posturob_mj.physics.linear.upright_equilibrium`.
+        :func:`~posturob_mj.physics.linear.linearize` about
+        :func:`~posturob_mj.physics.linear.upright_equilibrium`.
     controller : ControllerLinearization
     params : Parameters
     """
@@ -506,7 +510,8 @@ def predict_frf(
     stimulus_power : array_like, shape (nf,)
         Cycle-averaged stimulus power at each (any common scale).
     bins : tuple of tuple of int, optional
-        Indices into ``harmonics_hz`` per bin (as :func:`posturob_mj.analysis.frf.frf_from_spectra`); default one
+        Indices into ``harmonics_hz`` per bin (as :func:`posturob_mj.analysis.frf.frf_from_spectra`); default
+        one
         bin per harmonic.
     response, stimulus : str
         As :meth:`ClosedLoop.frequency_response`.
@@ -558,7 +563,8 @@ class Agreement:
 
 
 def compare(estimate, predicted) -> Agreement:
-    """:class:`Agreement` of an estimate (:class:`posturob_mj.analysis.frf.FRF`) with a predicted ``h`` (nbin,)."""
+    """:class:`Agreement` of an estimate (:class:`posturob_mj.analysis.frf.FRF`) with a predicted ``h``
+    (nbin,)."""
     h_pred = np.asarray(predicted, dtype=complex)
     if h_pred.shape != estimate.h.shape:
         raise ValueError(f"predicted: expected shape {estimate.h.shape}, got {h_pred.shape}")

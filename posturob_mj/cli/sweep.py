@@ -10,7 +10,8 @@ The variants run on this machine's cores (``--workers N``, default all; 1 runs t
 with ``--scheduler ADDRESS``, as tasks on a running Dask cluster (``pip install posturob-mj[sweep]``).
 Results go to ``results/<scenario name>_sweep/`` (or ``--out DIR``): ``sweep.csv`` and ``sweep.json``,
 one row per variant, and with ``--save-trajectories`` each variant's result folder in ``variants/``
-(:mod:`posturob_mj.experiments.sweep`). An existing sweep is kept unless ``--force``. The summary table is printed
+(:mod:`posturob_mj.experiments.sweep`). An existing sweep is kept unless ``--force``. The summary table is
+printed
 at the end; a progress bar (tqdm, on stderr) counts the variants when stderr is a terminal.
 
 Exit codes: 0 done; 1 done, but some variant's simulation diverged (its row says when); 2 bad input

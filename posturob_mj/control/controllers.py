@@ -98,7 +98,8 @@ class LinearForm:
         T(t) = C\,\xi(t - \tau_m) + D\,\tilde y(t - \tau_s - \tau_m) + D_p\,\tilde y(t)
 
     in deviations :math:`\tilde y` from the upright operating point
-    (:func:`posturob_mj.physics.linear.upright_equilibrium`), whose holding torque the controller is assumed to
+    (:func:`posturob_mj.physics.linear.upright_equilibrium`), whose holding torque the controller is assumed
+    to
     supply. ``nc`` may be 0 (a static law). :math:`D_p` is the passive path of
     :meth:`Controller.passive_torques`, which bypasses the delays (zero for most controllers). In
     transfer-function form, :math:`T = (K(s)\,e^{-s(\tau_s + \tau_m)} + D_p)\,\tilde y`, with

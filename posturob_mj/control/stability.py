@@ -11,7 +11,8 @@ part :math:`D_p`. Broken at the actuators, the loop's return ratio is
     L_n(s) = -K(s)\,P(s)\,e^{-s(\tau + \tau_0)}, \qquad L_p(s) = -D_p\,P(s)\,e^{-s\tau_0},
 
 with :math:`\tau = \tau_s + \tau_m` the controller's delay and :math:`\tau_0 = \tfrac32\Delta t` that of
-the sampled loop (:class:`~posturob_mj.control.controllers.SampledLoop` adds one sample of transport delay and a
+the sampled loop (:class:`~posturob_mj.control.controllers.SampledLoop` adds one sample of transport delay
+and a
 zero-order hold, which is half a sample of delay to first order; ``dt=0`` treats the controller as
 continuous). The closed loop's characteristic equation is :math:`\det(I + L(s)) = 0`;
 :func:`sampled_closed_loop_poles` is its exact discrete-time counterpart.
@@ -94,7 +95,8 @@ class Plant:
 
 
 def plant(params: Parameters = Parameters()) -> Plant:
-    """The upright linearization :func:`posturob_mj.physics.linear.corrected` of ``params`` as a :class:`Plant`."""
+    """The upright linearization :func:`posturob_mj.physics.linear.corrected` of ``params`` as a
+    :class:`Plant`."""
     ss = linear.corrected(params).state_space("T")
     return Plant(np.array(ss.A), np.array(ss.B), np.array(ss.C), np.array(ss.D))
 
@@ -271,7 +273,8 @@ def closed_loop_poles(form: LinearForm, plant_: Plant, **kwargs) -> np.ndarray:
 def sampled_closed_loop_poles(
     form: LinearForm, plant_: Plant, dt: float, *, extra_samples: int = 0, gain: float = 1.0
 ) -> np.ndarray:
-    r"""Eigenvalues of the exact sampled loop of :class:`~posturob_mj.control.controllers.SampledLoop` (z-plane).
+    r"""Eigenvalues of the exact sampled loop of :class:`~posturob_mj.control.controllers.SampledLoop`
+    (z-plane).
 
     Plant :math:`x_{k+1} = \Phi x_k + \Gamma T_k` (zero-order hold over the step), :math:`y_k = C x_k + D
     T_k`; the command computed at step ``k`` from :math:`y_{k-1-n_s}` is applied at step ``k + n_m``,

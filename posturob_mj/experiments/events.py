@@ -1,6 +1,7 @@
 """Falls, lift-off, slip and the centre of pressure at the foot's edge, found in a finished run.
 
-Detection reads only the trajectory record (:class:`~posturob_mj.simulation.trajectory.Trajectory`), after the run:
+Detection reads only the trajectory record (:class:`~posturob_mj.simulation.trajectory.Trajectory`), after
+the run:
 the engines stay free of experiment logic, and the same rules apply to either engine's record.
 
 =============  ============================================================================================

@@ -97,17 +97,21 @@ Running
 -------
 :meth:`Scenario.run` builds the disturbance, a fresh controller, and runs the engine(s):
 
-* ``mujoco``: :class:`posturob_mj.simulation.mujoco_engine.Engine` (a joint PD without delays runs inside MuJoCo).
+* ``mujoco``: :class:`posturob_mj.simulation.mujoco_engine.Engine` (a joint PD without delays runs inside
+  MuJoCo).
   Any MuJoCo warning fails the run as a divergence: MuJoCo resets a NaN or huge state and carries on
   (a silent restart), and warns of a near-singular inertia or a full contact buffer the same way.
   The warnings are collected, not printed, so the error stays one line.
 * ``analytic``: :func:`posturob_mj.simulation.analytic_engine.simulate` (rigid foot).
 * ``both``: MuJoCo, then the analytic model driven by the platform motion MuJoCo realized
-  (:func:`posturob_mj.simulation.analytic_engine.platform_from_samples`); :func:`posturob_mj.simulation.crosscheck.compare`
+  (:func:`posturob_mj.simulation.analytic_engine.platform_from_samples`);
+  :func:`posturob_mj.simulation.crosscheck.compare`
   gives the maximum and RMS difference of every output over the samples both records have.
 
-Events are detected after the run and the record truncated after a fall (:mod:`posturob_mj.experiments.events`).
-A state that diverges raises :class:`~posturob_mj.simulation.trajectory.DivergenceError` with its time, except when
+Events are detected after the run and the record truncated after a fall
+(:mod:`posturob_mj.experiments.events`).
+A state that diverges raises :class:`~posturob_mj.simulation.trajectory.DivergenceError` with its time,
+except when
 ``stop_on_fall`` is set and the run fell first: then the run is repeated up to the step before the
 divergence, and its record, truncated after the fall, is the result (``meta["diverged_at_s"]`` says so).
 """

@@ -1,6 +1,7 @@
 """Parameter sweeps: one experiment file, a grid of variants, run on every core or on a Dask cluster.
 
-A sweep takes a scenario (:class:`~posturob_mj.experiments.scenario.Scenario`) and a :class:`Grid`: for each of some
+A sweep takes a scenario (:class:`~posturob_mj.experiments.scenario.Scenario`) and a :class:`Grid`: for each
+of some
 dotted key paths of the experiment file (``controller.kp``, ``stimulus.tilt.amplitude_deg``) a list of
 values; the variants are the cartesian product, the first key varying slowest. Each variant is
 ``scenario.with_overrides({key: value, ...})`` and runs exactly as ``posturob-mj run`` would run a file
@@ -772,7 +773,7 @@ def write(
         os.rename(variants, old)
         written.append(old)
     for name, text in (("sweep.csv", text_csv), ("sweep.json", text_json)):
-        path = atomic_write(out_dir / name, lambda fh: fh.write(text), overwrite=True)
+        path = atomic_write(out_dir / name, lambda fh, text=text: fh.write(text), overwrite=True)
         os.chmod(path, 0o666 & ~mask)  # mkstemp made it private
         written.append(path)
     return written

@@ -238,7 +238,8 @@ def literal(params: Parameters) -> LinearModel:
     r"""The document's ``PostuRob_II_Linearized_State_Space_Model.m`` (Section 2.2.2), as written.
 
     Every line of the m-file is transcribed with its names, using the m-file's derived parameters
-    (:func:`posturob_mj.physics.seed.mfile_derived`, so ``l1 = sqrt(w1^2 + h1^2)``, errata E1). The mistakes are
+    (:func:`posturob_mj.physics.seed.mfile_derived`, so ``l1 = sqrt(w1^2 + h1^2)``, errata E1). The mistakes
+    are
     kept; :func:`corrected` is the right version.
 
     Parameters

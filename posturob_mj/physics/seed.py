@@ -1,7 +1,8 @@
 """The document's S-function (Section 2.3.2), evaluated literally, mistakes included.
 
 This is the ``variant="seed"`` of :func:`posturob_mj.physics.analytic.derivatives` and
-:func:`posturob_mj.physics.analytic.outputs`. It exists so that a user can see, in numbers, how far the document's
+:func:`posturob_mj.physics.analytic.outputs`. It exists so that a user can see, in numbers, how far the
+document's
 own model is from physics; nothing else in the package uses it. Each line below follows a line of
 ``mdlDerivatives`` / ``mdlOutputs``; the derived parameters are those of the m-file (Section 2.1.2),
 including its ``l1 = sqrt(w1^2 + h1^2)`` (see ``docs/ERRATA.md``, entry E1). The comments name the

@@ -1,6 +1,7 @@
 r"""Replay in the rerun viewer: a headless ``.rrd`` recording of a run, both engines side by side.
 
-:func:`record` writes one or more :class:`~posturob_mj.simulation.trajectory.Trajectory` records (typically the
+:func:`record` writes one or more :class:`~posturob_mj.simulation.trajectory.Trajectory` records (typically
+the
 MuJoCo and the analytic run of the same experiment) to a ``.rrd`` file that ``rerun run.rrd`` opens. It
 never opens a window, spawns a viewer or touches the network: a :class:`rerun.RecordingStream` streams to a
 temporary file next to the target, which then atomically replaces it. Every ``rr.`` call of the package
@@ -49,7 +50,8 @@ Notes
 -----
 Forces are drawn as the **platform's action on the foot**, so that the three arrows add up to the ground
 reaction on the robot: ``Ff`` and ``Fb`` along the platform normal (compression positive), and the
-friction ``-Fs`` along the platform surface (``Fs`` of :mod:`posturob_mj.physics.analytic` is the shear of the foot
+friction ``-Fs`` along the platform surface (``Fs`` of :mod:`posturob_mj.physics.analytic` is the shear of
+the foot
 on the platform). All 3D data is stored by rerun in float32; the time series in float64.
 
 Bulk data goes in as columns (``send_columns``), one chunk per entity. A signal exactly constant over the
@@ -98,7 +100,8 @@ TIMELINE = "sim_time"
 FORCE_SCALE_M_PER_N = 1e-3
 #: Distance along +X between the robots of successive runs [m] (the platform is 1 m long).
 ENGINE_SPACING_M = 1.5
-#: The output plots of the blueprint: group name -> outputs, from :data:`~posturob_mj.physics.analytic.OUTPUT_NAMES`.
+#: The output plots of the blueprint: group name -> outputs, from
+#: :data:`~posturob_mj.physics.analytic.OUTPUT_NAMES`.
 PLOT_GROUPS: dict[str, tuple[str, ...]] = {
     "angles": ("theta2", "theta3"),
     "rates": ("theta2_dot", "theta3_dot"),
@@ -183,7 +186,8 @@ class Poses:
     time : ndarray, shape (m,)
         Simulation time of those samples [s].
     pos, quat : dict[str, ndarray]
-        Per body of :data:`~posturob_mj.physics.mjcf.BODY_NAMES`: origin (m, 3) [m] and orientation as MuJoCo's
+        Per body of :data:`~posturob_mj.physics.mjcf.BODY_NAMES`: origin (m, 3) [m] and orientation as
+        MuJoCo's
         unit quaternion **w, x, y, z** (m, 4).
     model : mujoco.MjModel
         The compiled model the poses were computed with (the run's parameters and foot mode).
@@ -347,7 +351,8 @@ def forward_kinematics(model: mujoco.MjModel, qpos) -> tuple[np.ndarray, np.ndar
 def body_poses(trajectory: Trajectory, *, stride: int = 1) -> Poses:
     """World pose of every body at every ``stride``-th sample, by MuJoCo's forward kinematics.
 
-    The compiled model is :func:`posturob_mj.physics.mjcf.build_model` with the run's parameters and foot mode;
+    The compiled model is :func:`posturob_mj.physics.mjcf.build_model` with the run's parameters and foot
+    mode;
     its joint positions are the recorded ones: platform ``x`` and ``theta1`` (realized), the foot's pose
     on the platform (contact mode), ``theta2`` and ``theta3``. :func:`forward_kinematics` (MuJoCo's
     ``mj_kinematics``, vectorized over samples) then places the bodies as the simulation did.

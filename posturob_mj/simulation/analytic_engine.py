@@ -6,7 +6,8 @@ inputs with the same timing, so that the two engines can be compared sample by s
 * the platform motion is evaluated exactly at every Runge–Kutta stage (it is a known function of time);
 * open-loop torques and the push are sampled at the middle of each step and held over it (midpoint
   zero-order hold, second-order accurate), as the MuJoCo engine writes ``ctrl`` and ``xfrc_applied``;
-* a controller follows :mod:`posturob_mj.control.controllers`: sampled (one-sample transport delay plus its own
+* a controller follows :mod:`posturob_mj.control.controllers`: sampled (one-sample transport delay plus its
+  own
   sensory and motor delays), or evaluated at every stage if it is ``continuous``.
 
 Sample ``k`` of the record holds the state at ``t_k = k dt``, the inputs applied over ``[t_k, t_k+dt)``

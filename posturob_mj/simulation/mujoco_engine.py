@@ -12,7 +12,8 @@ a :class:`~posturob_mj.physics.parameters.Parameters`). This module adds what a 
   by MuJoCo's force sensors and carried through the foot's contacts. (A site actuator would follow the
   arm exactly within a step, but its force is joint-space: the force sensors would miss it.)
 * torques come from open-loop signals, from a Python controller called every step
-  (:class:`~posturob_mj.control.controllers.SampledLoop`), or, for a joint PD without delays, from the actuators'
+  (:class:`~posturob_mj.control.controllers.SampledLoop`), or, for a joint PD without delays, from the
+  actuators'
   own gains and MuJoCo's gravity compensation, with no Python in the loop (``inside=True``).
 
 The sensor map (one place; ``SENSOR_MAP`` is what tests, docs and the replay read):

@@ -174,7 +174,7 @@ def run_scenario(
             checks.append(Check(sc.name, mode, errs[name], measure, limit))
         if mode == "rigid" and seed:
             doc = analytic_run_of(run, sc.disturbance, ctrl, torques=sc.torques, variant="seed")
-            for name, e in compare(run, doc).items():
+            for e in compare(run, doc).values():
                 checks.append(Check(sc.name, "seed", e, "max", None))
     return checks
 

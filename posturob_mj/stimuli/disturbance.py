@@ -1,6 +1,7 @@
 """The disturbances of an experiment: platform tilt, platform translation and the push on the torso.
 
-A :class:`Disturbance` bundles three stimuli (see :mod:`posturob_mj.stimuli.waveforms`): each is called with times
+A :class:`Disturbance` bundles three stimuli (see :mod:`posturob_mj.stimuli.waveforms`): each is called with
+times
 ``t`` [s] and returns an object with ``pos``, ``vel`` and ``acc``. Tilt is in rad (positive = toes down),
 translation in m (positive forward), the push in N (horizontal, positive forward; only ``pos`` is used).
 """
