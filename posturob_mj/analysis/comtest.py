@@ -143,7 +143,6 @@ from __future__ import annotations
 import csv
 import math
 import os
-import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Literal
@@ -152,6 +151,7 @@ import numpy as np
 from scipy import optimize
 
 from posturob_mj.analysis.frf import COMTEST_PRTS_BINS, FRF, cycle_spectra, frf_from_spectra
+from posturob_mj.io.atomic import write_file
 
 __all__ = [
     "COMTEST_SAMPLE_RATE_HZ",
@@ -1399,21 +1399,6 @@ def format_prts_score_yaml(score: float) -> str:
     return f"type: 'scalar'\nlabel: [score]\nvalue: [{_g(score)}]\n"
 
 
-def _write_text_atomic(path: Path, text: str, *, overwrite: bool) -> Path:
-    """Write ``text`` via a temporary file in the same folder and os.replace."""
-    if path.exists() and not overwrite:
-        raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
-    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", newline="\n") as handle:
-            handle.write(text)
-        os.replace(tmp_name, path)
-    except BaseException:
-        Path(tmp_name).unlink(missing_ok=True)
-        raise
-    return path
-
-
 def write_prts_yaml(
     result: PrtsResult, out_dir: str | os.PathLike, *, overwrite: bool = False
 ) -> tuple[Path, Path]:
@@ -1425,10 +1410,8 @@ def write_prts_yaml(
         The FRF file and the score file.
     """
     out = Path(out_dir)
-    frf_path = _write_text_atomic(
-        out / "pi_prts_frf.yaml", format_prts_frf_yaml(result.h), overwrite=overwrite
-    )
-    score_path = _write_text_atomic(
+    frf_path = write_file(out / "pi_prts_frf.yaml", format_prts_frf_yaml(result.h), overwrite=overwrite)
+    score_path = write_file(
         out / "pi_prts_sway.yaml", format_prts_score_yaml(result.score), overwrite=overwrite
     )
     return frf_path, score_path
@@ -1439,7 +1422,7 @@ def write_sine_yaml(result: SineResult, out_dir: str | os.PathLike, *, overwrite
     text = format_vector_yaml(
         ["ppGain", "gain", "phase", "power"], [result.pp_gain, result.gain, result.phase_rad, result.power]
     )
-    return _write_text_atomic(Path(out_dir) / "pi_sinsway.yaml", text, overwrite=overwrite)
+    return write_file(Path(out_dir) / "pi_sinsway.yaml", text, overwrite=overwrite)
 
 
 def write_raised_cosine_yaml(
@@ -1458,4 +1441,4 @@ def write_raised_cosine_yaml(
             result.delay_time_s,
         ],
     )
-    return _write_text_atomic(Path(out_dir) / "pi_rcsway.yaml", text, overwrite=overwrite)
+    return write_file(Path(out_dir) / "pi_rcsway.yaml", text, overwrite=overwrite)

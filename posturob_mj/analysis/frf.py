@@ -72,13 +72,14 @@ from __future__ import annotations
 
 import io
 import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy import stats
+
+from posturob_mj.io.atomic import write_file
 
 __all__ = [
     "COMTEST_PRTS_BINS",
@@ -506,20 +507,6 @@ def periodic_frf(
     return frf_from_spectra(spectra["x"], spectra["y"], k / period_s, bins=bins, confidence=confidence)
 
 
-def _write_atomic(path: Path, data: bytes, *, overwrite: bool) -> None:
-    """Write ``data`` to ``path`` via a temporary file in the same folder and os.replace."""
-    if path.exists() and not overwrite:
-        raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
-    fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-        os.replace(tmp_name, path)
-    except BaseException:
-        Path(tmp_name).unlink(missing_ok=True)
-        raise
-
-
 def plot_bode(
     frf: FRF,
     path: str | os.PathLike,
@@ -595,5 +582,5 @@ def plot_bode(
 
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=100)
-    _write_atomic(out, buffer.getvalue(), overwrite=overwrite)
+    write_file(out, buffer.getvalue(), overwrite=overwrite)
     return out

@@ -56,7 +56,8 @@ import numpy as np
 
 from posturob_mj.analysis import comtest, frf
 from posturob_mj.analysis.frf import COMTEST_PRTS_BINS, FRF
-from posturob_mj.simulation.trajectory import Trajectory, atomic_write
+from posturob_mj.io.atomic import write_file
+from posturob_mj.simulation.trajectory import Trajectory
 from posturob_mj.stimuli import waveforms as stimuli
 
 __all__ = [
@@ -1102,7 +1103,7 @@ def write_analysis(analysis: Analysis, out_dir: str | os.PathLike, *, force: boo
             raise FileExistsError(f"{out}: {', '.join(existing)} exist(s); use --force to replace")
     out.mkdir(parents=True, exist_ok=True)
     text = json.dumps(analysis.as_dict(), indent=1, allow_nan=False) + "\n"
-    written = [atomic_write(out / "analysis.json", lambda fh: fh.write(text), overwrite=force)]
+    written = [write_file(out / "analysis.json", text, overwrite=force)]
     if analysis.prts is not None:
         written += list(comtest.write_prts_yaml(analysis.prts.result, out, overwrite=force))
         ref = reference_human_frf()
@@ -1149,8 +1150,4 @@ def write_analysis(analysis: Analysis, out_dir: str | os.PathLike, *, force: boo
                 overwrite=force,
             )
         )
-    mask = os.umask(0)  # the writers' temporary files are private (0600): give the user's modes
-    os.umask(mask)
-    for path in written:
-        os.chmod(path, 0o666 & ~mask)
     return written

@@ -30,7 +30,6 @@ import json
 import math
 import os
 import shutil
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -40,7 +39,8 @@ import numpy as np
 from posturob_mj import __version__
 from posturob_mj.experiments.events import MAX_EVENTS_PER_KIND
 from posturob_mj.experiments.scenario import RunResult
-from posturob_mj.simulation.trajectory import EVENT_KINDS, SIGNALS, Trajectory, atomic_write
+from posturob_mj.io.atomic import staging_folder, write_file
+from posturob_mj.simulation.trajectory import EVENT_KINDS, SIGNALS, Trajectory
 
 __all__ = ["RESULT_FILES", "COMTEST_RATE_HZ", "comtest_csv", "summary", "check_target", "write"]
 
@@ -263,8 +263,7 @@ def write(
     """
     out_dir = check_target(out_dir, force=force)
     spec = result.scenario.outputs
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.", suffix=".tmp"))
+    stage = staging_folder(out_dir.parent, out_dir.name)
     try:
         names: list[str] = []
         if spec.trajectory:
@@ -275,30 +274,19 @@ def write(
                 names.append("trajectory_analytic.npz")
         if spec.com_csv:
             text = comtest_csv(result.trajectory, start_s=spec.comtest_start_s, input=spec.comtest_input)
-            atomic_write(stage / "com.csv", lambda fh: fh.write(text))
+            write_file(stage / "com.csv", text)
             names.append("com.csv")
         if record is not None:
             record(list(result.trajectories), stage / "replay.rrd")
             names.append("replay.rrd")
         names.append("summary.json")
         text = json.dumps(summary(result, names), indent=2, allow_nan=False) + "\n"
-        atomic_write(stage / "summary.json", lambda fh: fh.write(text))
-        _permissions(stage, names)
+        write_file(stage / "summary.json", text)
         _publish(stage, out_dir, names, force)
     finally:
         if stage.exists():
             shutil.rmtree(stage, ignore_errors=True)
     return [out_dir / n for n in names]
-
-
-def _permissions(stage: Path, names: list[str]) -> None:
-    """Give the staged folder and files the modes the user's umask asks for (temporary files are
-    created private, 0700 / 0600)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(stage, 0o777 & ~mask)
-    for n in names:
-        os.chmod(stage / n, 0o666 & ~mask)
 
 
 def _publish(stage: Path, out_dir: Path, names: list[str], force: bool) -> None:

@@ -53,7 +53,6 @@ import multiprocessing
 import os
 import re
 import shutil
-import tempfile
 import time
 import tomllib
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -64,7 +63,8 @@ from typing import Any
 from posturob_mj import __version__
 from posturob_mj.experiments import results
 from posturob_mj.experiments.scenario import Scenario
-from posturob_mj.simulation.trajectory import DivergenceError, atomic_write
+from posturob_mj.io.atomic import staging_folder, write_file
+from posturob_mj.simulation.trajectory import DivergenceError
 
 __all__ = [
     "Column",
@@ -732,8 +732,7 @@ def staging(out_dir: str | os.PathLike, enabled: bool = True) -> Iterator[Path |
         yield None
         return
     out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.variants.", suffix=".tmp"))
+    stage = staging_folder(out_dir.parent, f"{out_dir.name}.variants")
     try:
         yield stage
     finally:
@@ -766,14 +765,9 @@ def write(
     else:
         old.unlink(missing_ok=True)
     written = []
-    mask = os.umask(0)
-    os.umask(mask)
     if variants is not None:
-        os.chmod(variants, 0o777 & ~mask)  # mkdtemp made it private
         os.rename(variants, old)
         written.append(old)
     for name, text in (("sweep.csv", text_csv), ("sweep.json", text_json)):
-        path = atomic_write(out_dir / name, lambda fh, text=text: fh.write(text), overwrite=True)
-        os.chmod(path, 0o666 & ~mask)  # mkstemp made it private
-        written.append(path)
+        written.append(write_file(out_dir / name, text, overwrite=True))
     return written

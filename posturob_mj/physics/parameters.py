@@ -29,9 +29,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import tempfile
 import tomllib
 from pathlib import Path
+
+from posturob_mj.io.atomic import write_file
 
 __all__ = ["Parameters", "FIELD_UNITS"]
 
@@ -252,15 +253,4 @@ class Parameters:
 
     def save_toml(self, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
         """Write to ``path`` atomically; an existing file is kept unless ``overwrite=True``."""
-        path = Path(path)
-        if path.exists() and not overwrite:
-            raise FileExistsError(f"{path}: exists; pass overwrite=True to replace it")
-        fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w") as fh:
-                fh.write(self.to_toml_string())
-            os.replace(tmp, path)
-        except BaseException:
-            os.unlink(tmp)
-            raise
-        return path
+        return write_file(path, self.to_toml_string(), overwrite=overwrite)

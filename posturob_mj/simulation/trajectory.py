@@ -12,11 +12,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from posturob_mj.io.atomic import write_file
 from posturob_mj.physics.analytic import INPUT_NAMES, OUTPUT_NAMES, OUTPUT_UNITS, STATE_NAMES
 from posturob_mj.physics.parameters import Parameters
 
@@ -28,7 +28,6 @@ __all__ = [
     "SIGNALS",
     "PLATFORM_NAMES",
     "EVENT_KINDS",
-    "atomic_write",
 ]
 
 PLATFORM_NAMES = ("x", "x_dot", "x_ddot", "theta1", "theta1_dot", "theta1_ddot")
@@ -218,9 +217,7 @@ class Trajectory:
     def save_npz(self, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
         """Write an ``.npz`` with every column named ``group/column`` and units in ``header.json``."""
         data = self.to_npz_dict()
-        return atomic_write(
-            path, lambda fh: np.savez_compressed(fh, **data), overwrite=overwrite, binary=True
-        )
+        return write_file(path, lambda fh: np.savez_compressed(fh, **data), overwrite=overwrite)
 
     @classmethod
     def load_npz(cls, path: str | os.PathLike) -> Trajectory:
@@ -250,27 +247,3 @@ def _json_default(o):
     if isinstance(o, Path):
         return str(o)
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-def atomic_write(path: str | os.PathLike, write, *, overwrite: bool = False, binary: bool = False) -> Path:
-    """Write a file atomically: ``write(fh)`` fills a temporary file that then replaces ``path``.
-
-    An existing ``path`` is kept (``FileExistsError``) unless ``overwrite=True``.
-    """
-    path = Path(path)
-    if path.exists() and not overwrite:
-        raise FileExistsError(f"{path}: exists; use --force (overwrite=True) to replace it")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb" if binary else "w") as fh:
-            write(fh)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes files private; results are ordinary files
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path

@@ -1,0 +1,1 @@
+"""Files: one atomic writer with one permission policy (:mod:`posturob_mj.io.atomic`)."""
