@@ -21,6 +21,7 @@ import pytest
 from posturob_mj import cli
 from posturob_mj.analysis import comtest
 from posturob_mj.analysis import report as analysis
+from posturob_mj.io import atomic
 from posturob_mj.simulation.trajectory import Trajectory
 from posturob_mj.stimuli import waveforms as stimuli
 
@@ -317,9 +318,7 @@ def test_cli_analyze_results_folder(prts_results, capsys):
     score = comtest.prts_indicators(rec).score
     assert data["comtest_prts"]["score"] == pytest.approx(score, rel=1e-12)
     assert (prts_results / "pi_prts_sway.yaml").read_text().startswith("type: 'scalar'")
-    mask = os.umask(0)
-    os.umask(mask)
-    assert (prts_results / "analysis.json").stat().st_mode & 0o777 == 0o666 & ~mask  # not private 0600
+    assert (prts_results / "analysis.json").stat().st_mode & 0o777 == atomic.file_mode()  # not 0600
     for name in (
         "bode_comtest.png",
         "bode_com_angle.png",

@@ -24,6 +24,7 @@ from rerun.chunk import RrdReader
 
 from posturob_mj import cli
 from posturob_mj.control.controllers import JointPD
+from posturob_mj.io import atomic
 from posturob_mj.physics import analytic
 from posturob_mj.physics.analytic import OUTPUT_NAMES
 from posturob_mj.physics.mjcf import BODY_NAMES, build_model
@@ -484,13 +485,7 @@ def test_refuses_to_overwrite_and_leaves_no_temporary(runs, tmp_path):
     assert path.read_bytes() == before
     replay.record(runs[1], path, overwrite=True)
     assert sorted(os.listdir(tmp_path)) == ["o.rrd"]
-    assert oct(path.stat().st_mode & 0o777) == oct(0o666 & ~_umask())
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+    assert oct(path.stat().st_mode & 0o777) == oct(atomic.file_mode())
 
 
 def test_failure_leaves_nothing_behind(runs, tmp_path):

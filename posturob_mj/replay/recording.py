@@ -65,7 +65,6 @@ import contextlib
 import dataclasses
 import json
 import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -74,6 +73,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from posturob_mj.io.atomic import replacing
 from posturob_mj.physics.analytic import OUTPUT_NAMES, OUTPUT_UNITS
 from posturob_mj.physics.mjcf import BODY_NAMES, FOOT_MODES, ModelIndex, build_model
 from posturob_mj.simulation.trajectory import Trajectory
@@ -879,12 +879,6 @@ def _write(rec, runs: list[Trajectory], labels: list[str], stride: int) -> None:
         _log_robot(rec, tr, lab, i, body_poses(tr, stride=stride))
 
 
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
 def record(
     trajectories,
     path: str | os.PathLike,
@@ -941,7 +935,7 @@ def record(
         _foot_mode(tr)
     labels = engine_labels(runs)
 
-    with _rrd_file(path, application_id, default_blueprint(labels)) as rec:
+    with _rrd_file(path, application_id, default_blueprint(labels), overwrite=overwrite) as rec:
         name = runs[0].meta.get("scenario") or runs[0].meta.get("name")
         rec.send_recording_name(str(name) if name else " + ".join(labels))
         _write(rec, runs, labels, stride)
@@ -949,30 +943,20 @@ def record(
 
 
 @contextlib.contextmanager
-def _rrd_file(path: Path, application_id: str, blueprint, recording_id: str | None = None):
-    """A recording stream to ``path``, written atomically: a temporary file in the same folder that
-    replaces ``path`` when the block ends, and is removed if it fails."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private (0600); a recording is not
-    rec = None
-    try:
+def _rrd_file(path: Path, application_id: str, blueprint, recording_id: str | None = None, overwrite=False):
+    """A recording stream to ``path``, written atomically (:func:`posturob_mj.io.atomic.replacing`): a
+    temporary file in the same folder that replaces ``path`` when the block ends, removed if it fails."""
+    with replacing(path, overwrite=overwrite) as tmp:
         # A stream of its own (never the global one), to a file only: no viewer, no network.
         rec = rr.RecordingStream(application_id, recording_id=recording_id)
-        rec.set_log_time_enabled(False)  # only the simulation time: the file replays the same
-        rec.set_log_tick_enabled(False)  # way whenever it was written
-        rec.save(tmp, default_blueprint=blueprint)
-        yield rec
-        rec.flush()
-        rec.disconnect()  # closes the file sink: the footer is written
-        rec = None
-        os.replace(tmp, path)
-    finally:
-        if rec is not None:
-            rec.disconnect()
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        try:
+            rec.set_log_time_enabled(False)  # only the simulation time: the file replays the same
+            rec.set_log_tick_enabled(False)  # way whenever it was written
+            rec.save(str(tmp), default_blueprint=blueprint)
+            yield rec
+            rec.flush()
+        finally:
+            rec.disconnect()  # closes the file sink: the footer is written
 
 
 #: Timeline of the frequency-response curves: the frequency in millihertz (rerun timelines are integers
@@ -1020,9 +1004,8 @@ def record_frfs(
         raise FileExistsError(f"{path}: exists; use --force (overwrite=True) to replace it")
     predicted = predicted or {}
     views = [rrb.TimeSeriesView(origin=f"frf/{name}", name=f"FRF {name}") for name in frfs]
-    with _rrd_file(
-        path, application_id, rrb.Blueprint(rrb.Vertical(*views)) if views else None, recording_id
-    ) as rec:
+    blueprint = rrb.Blueprint(rrb.Vertical(*views)) if views else None
+    with _rrd_file(path, application_id, blueprint, recording_id, overwrite=overwrite) as rec:
         for name, f in frfs.items():
             index = rr.TimeColumn(FREQUENCY_TIMELINE, sequence=np.round(np.asarray(f.freq_hz) * 1e3))
             curves = {

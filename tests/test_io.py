@@ -1,0 +1,115 @@
+"""The one atomic writer (posturob_mj.io.atomic): its permission policy, and every writer of the package
+using it."""
+
+from __future__ import annotations
+
+import os
+import stat
+
+import numpy as np
+import pytest
+
+from posturob_mj.analysis import comtest, frf
+from posturob_mj.io import atomic
+from posturob_mj.physics.parameters import Parameters
+from posturob_mj.simulation import analytic_engine
+
+
+@pytest.fixture(params=[0o022, 0o027, 0o002], ids=["umask022", "umask027", "umask002"])
+def mask(request):
+    """Run the test under a given umask, restored afterwards."""
+    old = os.umask(request.param)
+    yield request.param
+    os.umask(old)
+
+
+def _mode(path) -> int:
+    return stat.S_IMODE(os.stat(path).st_mode)
+
+
+def test_umask_is_read_without_changing_it(mask):
+    assert atomic.umask() == mask
+    assert os.umask(mask) == mask  # still the one set
+
+
+def test_files_and_folders_get_the_modes_of_ordinary_ones(mask, tmp_path):
+    path = atomic.write_file(tmp_path / "new" / "deeper" / "a.txt", "x\n")
+    assert path.read_text() == "x\n"
+    assert _mode(path) == 0o666 & ~mask
+    assert _mode(tmp_path / "new") == _mode(tmp_path / "new" / "deeper") == 0o777 & ~mask
+    assert _mode(atomic.staging_folder(tmp_path, "stage")) == 0o777 & ~mask
+    if mask == 0o022:
+        assert (_mode(path), _mode(tmp_path / "new")) == (0o644, 0o755)
+
+
+def test_text_bytes_and_callables(tmp_path):
+    atomic.write_file(tmp_path / "t", "a\nb\n")
+    atomic.write_file(tmp_path / "b", b"\x00\x01")
+    atomic.write_file(tmp_path / "c", lambda fh: fh.write(b"cb"))
+    assert (tmp_path / "t").read_bytes() == b"a\nb\n"  # no platform line-end translation
+    assert (tmp_path / "b").read_bytes() == b"\x00\x01"
+    assert (tmp_path / "c").read_bytes() == b"cb"
+
+
+def test_existing_file_kept_unless_overwrite(tmp_path):
+    path = atomic.write_file(tmp_path / "a", "old")
+    with pytest.raises(FileExistsError, match=r"a: exists; use --force"):
+        atomic.write_file(path, "new")
+    assert path.read_text() == "old"
+    atomic.write_file(path, "new", overwrite=True)
+    assert path.read_text() == "new"
+    with pytest.raises(IsADirectoryError, match="is a folder"):
+        atomic.write_file(tmp_path, "x", overwrite=True)
+
+
+def test_failure_keeps_the_old_file_and_leaves_no_temporary(tmp_path):
+    path = atomic.write_file(tmp_path / "a", "old")
+
+    def fail(fh):
+        fh.write(b"partial")
+        raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError, match="disk full"):
+        atomic.write_file(path, fail, overwrite=True)
+    assert path.read_text() == "old"
+    assert os.listdir(tmp_path) == ["a"]
+
+
+def test_replacing_gives_a_path_with_the_final_mode(mask, tmp_path):
+    with atomic.replacing(tmp_path / "r.bin") as tmp:
+        assert tmp.parent == tmp_path and tmp.name.startswith(".r.bin.")
+        assert _mode(tmp) == 0o666 & ~mask
+        tmp.write_bytes(b"1")
+    assert (tmp_path / "r.bin").read_bytes() == b"1"
+    assert os.listdir(tmp_path) == ["r.bin"]
+
+
+@pytest.fixture(scope="module")
+def tiny_frf() -> frf.FRF:
+    """An FRF of 4 cycles of noise through a one-sample delay (any FRF will do for its plot)."""
+    rng = np.random.default_rng(0)
+    x = np.tile(rng.standard_normal(100), 4)
+    return frf.periodic_frf(x, np.roll(x, 1), sample_rate_hz=100.0, period_s=1.0, harmonics=[1, 2, 3])
+
+
+def _sine() -> comtest.SineResult:
+    return comtest.SineResult("comtest", 1.0, 0.5, -0.1, 0.25, 0.2)
+
+
+WRITERS = {
+    "Parameters.save_toml": lambda p, _: Parameters().save_toml(p / "p.toml"),
+    "Trajectory.save_npz": lambda p, _: analytic_engine.simulate(duration_s=0.01).save_npz(p / "t.npz"),
+    "comtest.write_sine_yaml": lambda p, _: comtest.write_sine_yaml(_sine(), p),
+    "frf.plot_bode": lambda p, f: frf.plot_bode(f, p / "bode.png"),
+}
+
+
+@pytest.mark.parametrize("writer", WRITERS.values(), ids=WRITERS.keys())
+def test_every_writer_gives_ordinary_modes(writer, tmp_path, tiny_frf):
+    old = os.umask(0o022)
+    try:
+        path = writer(tmp_path, tiny_frf)
+    finally:
+        os.umask(old)
+    assert _mode(path) == 0o644
+    assert os.listdir(tmp_path) == [path.name]  # no temporary file left
