@@ -860,8 +860,11 @@ def read_comtest_csv(path: str | os.PathLike) -> ComtestRecord:
         increasing.
     """
     path = Path(path)
-    with path.open(newline="") as handle:
-        rows = list(csv.reader(handle))
+    try:
+        with path.open(newline="") as handle:
+            rows = list(csv.reader(handle))
+    except (UnicodeDecodeError, csv.Error) as err:
+        raise ValueError(f"{path}: not a text CSV file ({str(err).splitlines()[0]})") from None
     if not rows:
         raise ValueError(f"{path}: empty file, expected header 'time,COM_x'")
     header = [name.strip() for name in rows[0]]

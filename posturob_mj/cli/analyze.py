@@ -17,6 +17,8 @@ import argparse
 import json
 from pathlib import Path
 
+from posturob_mj.simulation.trajectory import Trajectory
+
 NAME = "analyze"
 HELP = (
     "frequency-response functions, COMTEST's indicators and human-likeness score of a results folder "
@@ -71,6 +73,10 @@ def run(args: argparse.Namespace) -> int:
     if not path.exists():
         raise ValueError(f"{path}: no such results folder or file")
     responses = tuple(args.response) if args.response else analysis.DEFAULT_RESPONSES
+    known = Trajectory.signal_names()
+    for name in responses:
+        if name not in known:
+            raise ValueError(f"--response: no signal {name!r}; expected one of {', '.join(known)}")
     result = analysis.analyze_path(
         path, mode=args.mode, kind=args.stimulus, responses=responses, predict=not args.no_prediction
     )

@@ -12,7 +12,6 @@ without ``--force``, an output name not ending in ``.rrd``, a bad ``--pose-strid
 from __future__ import annotations
 
 import argparse
-import zipfile
 from pathlib import Path
 
 from posturob_mj.simulation.trajectory import Trajectory
@@ -51,14 +50,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _load(path: Path) -> Trajectory:
-    """One trajectory file, any failure to read it as one ValueError naming the file."""
-    if not zipfile.is_zipfile(path):
-        raise ValueError(f"{path}: not a trajectory file written by posturob-mj (not an .npz archive)")
-    try:
-        return Trajectory.load_npz(path)
-    except (OSError, EOFError, KeyError, TypeError, zipfile.BadZipFile, ValueError) as err:
-        detail = str(err).splitlines()[0] if str(err) else type(err).__name__
-        raise ValueError(f"{path}: not a trajectory file written by posturob-mj ({detail})") from None
+    """One trajectory file; any failure to read it is one ValueError naming the file."""
+    return Trajectory.load_npz(path)
 
 
 def load_results(results: str | Path) -> list[Trajectory]:

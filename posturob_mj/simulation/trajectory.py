@@ -12,6 +12,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -144,6 +146,19 @@ class Trajectory:
     def __len__(self) -> int:
         return int(np.shape(self.time)[0])
 
+    #: Names that :meth:`signal` derives from the record's columns.
+    DERIVED_SIGNALS = ("leg_in_space", "trunk_in_space", "com_angle")
+
+    @classmethod
+    def signal_names(cls) -> tuple[str, ...]:
+        """Every name :meth:`signal` accepts."""
+        names = [
+            c
+            for g in ("outputs", "inputs", "platform", "com", "contact", "foot", "state")
+            for c in SIGNALS[g][0]
+        ]
+        return tuple(dict.fromkeys([*cls.DERIVED_SIGNALS, *names, "cop", "time", "t"]))
+
     def signal(self, name: str) -> np.ndarray:
         """One column by its name (``"theta2"``, ``"Fs"``, ``"theta1"``, ``"com_X"``, ...), shape (n,).
 
@@ -221,22 +236,45 @@ class Trajectory:
 
     @classmethod
     def load_npz(cls, path: str | os.PathLike) -> Trajectory:
-        """Read a file written by :meth:`save_npz`."""
+        """Read a file written by :meth:`save_npz`.
+
+        Raises
+        ------
+        ValueError
+            One line naming the file, whatever is wrong with it: missing, not an ``.npz`` archive,
+            truncated, foreign (arrays or ``header.json`` missing), pickled objects, or arrays whose
+            shapes or header do not make a record.
+        """
         path = Path(path)
         if not path.is_file():
             raise ValueError(f"{path}: no such trajectory file")
-        with np.load(path, allow_pickle=False) as z:
-            header = json.loads(str(z["header.json"]))
-            kw = {}
-            for group, (cols, _, _) in SIGNALS.items():
-                arrs = [z[f"{group}/{c}"] for c in cols]
-                kw[group] = arrs[0] if len(cols) == 1 else np.stack(arrs, -1)
-        return cls(
-            params=Parameters.from_dict(header["params"]),
-            events=tuple(Event(**e) for e in header["events"]),
-            meta=header["meta"],
-            **kw,
-        )
+        if not zipfile.is_zipfile(path):
+            raise ValueError(f"{path}: not a trajectory file written by posturob-mj (not an .npz archive)")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                header = json.loads(str(z["header.json"]))
+                kw = {}
+                for group, (cols, _, _) in SIGNALS.items():
+                    arrs = [z[f"{group}/{c}"] for c in cols]
+                    kw[group] = arrs[0] if len(cols) == 1 else np.stack(arrs, -1)
+            return cls(
+                params=Parameters.from_dict(header["params"]),
+                events=tuple(Event(**e) for e in header["events"]),
+                meta=dict(header["meta"]),
+                **kw,
+            )
+        except (
+            OSError,
+            EOFError,
+            KeyError,
+            TypeError,
+            AttributeError,
+            zipfile.BadZipFile,
+            zlib.error,
+            ValueError,
+        ) as err:
+            detail = str(err).splitlines()[0] if str(err) else type(err).__name__
+            raise ValueError(f"{path}: not a trajectory file written by posturob-mj ({detail})") from None
 
 
 def _json_default(o):

@@ -1140,8 +1140,11 @@ class Profile(Stimulus):
         p = Path(path)
         if not p.is_file():
             raise ValueError(f"{p}: no such CSV file")
-        with p.open(newline="") as fh:
-            rows = [(reader_line, [c.strip() for c in row]) for reader_line, row in _csv_rows(fh)]
+        try:
+            with p.open(newline="") as fh:
+                rows = [(reader_line, [c.strip() for c in row]) for reader_line, row in _csv_rows(fh)]
+        except (UnicodeDecodeError, csv.Error) as err:
+            raise ValueError(f"{p}: not a text CSV file ({str(err).splitlines()[0]})") from None
         if not rows:
             raise ValueError(f"{p}: no data rows")
         header = None
