@@ -123,3 +123,122 @@ def test_a_complete_results_folder_is_a_zip_of_npy_arrays(results_folder):
     """The format every reader relies on: a plain zip of ``.npy`` members, readable without us."""
     with zipfile.ZipFile(results_folder / "trajectory.npz") as z:
         assert all(n.endswith(".npy") for n in z.namelist())
+
+
+# ---- result folders: checked before the work, never replaced, only the new run's files -------------
+@pytest.fixture
+def short(tmp_path):
+    """A 0.2 s MuJoCo scenario file."""
+    path = tmp_path / "short.toml"
+    path.write_text(SHORT)
+    return path
+
+
+def _no_simulation(monkeypatch):
+    """Make any simulation fail loudly: the checks under test must come before it."""
+    from posturob_mj.experiments.scenario import Scenario
+
+    def refuse(self, progress=None):
+        raise AssertionError("the simulation ran before the output folder was checked")
+
+    monkeypatch.setattr(Scenario, "run", refuse)
+
+
+def test_run_refuses_an_out_under_a_file_before_simulating(short, tmp_path, capsys, monkeypatch):
+    _no_simulation(monkeypatch)
+    (tmp_path / "afile").write_text("x")
+    out = tmp_path / "afile" / "sub" / "out"
+    rc, _, err = run_cli(capsys, "run", short, "--out", out)
+    one_line_error(rc, err, out, "is a file")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "short.toml"]
+
+
+def test_run_refuses_an_out_under_a_read_only_parent_before_simulating(short, tmp_path, capsys, monkeypatch):
+    _no_simulation(monkeypatch)
+    parent = tmp_path / "locked"
+    parent.mkdir()
+    parent.chmod(0o555)
+    try:
+        out = parent / "out"
+        rc, _, err = run_cli(capsys, "run", short, "--out", out)
+        one_line_error(rc, err, out, "not writable")
+        assert list(parent.iterdir()) == []
+    finally:
+        parent.chmod(0o755)
+
+
+def test_run_refuses_a_read_only_out_folder_and_keeps_it(short, tmp_path, capsys, monkeypatch):
+    _no_simulation(monkeypatch)
+    out = tmp_path / "ro"
+    out.mkdir()
+    out.chmod(0o555)
+    inode = out.stat().st_ino
+    try:
+        rc, _, err = run_cli(capsys, "run", short, "--out", out, "--force")
+        one_line_error(rc, err, out, "read-only")
+        assert out.stat().st_ino == inode and (out.stat().st_mode & 0o777) == 0o555
+        assert list(out.iterdir()) == []
+    finally:
+        out.chmod(0o755)
+
+
+def test_run_into_an_existing_empty_folder_keeps_the_folder(short, tmp_path, capsys):
+    out = tmp_path / "empty"
+    out.mkdir()
+    out.chmod(0o750)
+    inode = out.stat().st_ino
+    rc, _, err = run_cli(capsys, "run", short, "--out", out)
+    assert rc == 0, err
+    assert out.stat().st_ino == inode and (out.stat().st_mode & 0o777) == 0o750
+    assert (out / "summary.json").is_file()
+    assert not [p for p in out.iterdir() if p.name.startswith(".")], "no staging folder left"
+
+
+def test_force_leaves_only_the_new_runs_files(short, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert run_cli(capsys, "run", short, "--out", out)[0] == 0
+    stale = ["analysis.json", "analysis.rrd", "bode_com_angle.png", "pi_sinsway.yaml", "replay.rrd"]
+    for name in stale:
+        (out / name).write_text("old")
+    (out / "notes.txt").write_text("the user's own file")
+    rc, _, err = run_cli(capsys, "run", short, "--out", out, "--force")
+    assert rc == 0, err
+    assert sorted(p.name for p in out.iterdir()) == ["com.csv", "notes.txt", "summary.json", "trajectory.npz"]
+
+
+def test_replay_to_a_folder_says_it_is_a_folder(results_folder, tmp_path, capsys):
+    rc, _, err = run_cli(capsys, "replay", results_folder, "-o", tmp_path, "--force")
+    one_line_error(rc, err, tmp_path, "is a folder")
+
+
+_SIGNAL_SCRIPT = textwrap.dedent("""\
+    import signal, sys, threading
+    from posturob_mj import cli
+    from posturob_mj.experiments import results
+    real = results.write
+
+    def write(*a, **k):  # the signal arrives while the files are being written
+        k["record"] = lambda trajectories, path: signal.raise_signal(signal.{sig})
+        return real(*a, **k)
+
+    results.write = write
+    sys.exit(cli.main(["run", sys.argv[1], "--out", sys.argv[2], "--force"]))
+    """)
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGHUP", "SIGINT"])
+def test_a_terminating_signal_mid_write_leaves_nothing(short, tmp_path, sig):
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "out"
+    script = tmp_path / "go.py"
+    script.write_text(_SIGNAL_SCRIPT.format(sig=sig))
+    proc = subprocess.run(
+        [sys.executable, str(script), str(short), str(out)], capture_output=True, text=True, timeout=120
+    )
+    expected = 130 if sig == "SIGINT" else 128 + getattr(signal, sig)
+    assert proc.returncode == expected, proc.stderr
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["go.py", "short.toml"], "no .tmp, no result"

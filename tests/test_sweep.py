@@ -302,7 +302,9 @@ def test_a_diverged_variant_is_a_row_and_exit_1(probe_file, tmp_path, capsys, mo
     out = tmp_path / "out"
     rc = main(["sweep", str(probe_file), "--set", "duration_s=0.1,0.05", "--workers", "1", "--out", str(out)])
     assert rc == 1
-    assert "1 diverged" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "1 diverged" in printed
+    assert "diverged at 0.0625 s" in printed, "the table's row says when"
     rows = json.loads((out / "sweep.json").read_text())["variants"]
     assert [r["status"] for r in rows] == ["diverged", "ok"]
     assert rows[0]["diverged_at_s"] == 0.0625 and rows[0]["sway_rms_deg"] is None

@@ -12,15 +12,35 @@ from __future__ import annotations
 import argparse
 import importlib
 import pkgutil
+import signal
 import sys
+import threading
 
 from posturob_mj import __version__
 
-__all__ = ["main", "UsageError"]
+__all__ = ["main", "UsageError", "Terminated", "TERMINATING_SIGNALS"]
 
 
 class UsageError(ValueError):
     """A user's mistake: reported as one line, exit code 2."""
+
+
+#: Signals that end a command the way Ctrl-C (SIGINT) does: the stack unwinds, so that every staging
+#: folder and temporary file is removed, and the exit code is 128 + the signal's number.
+TERMINATING_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
+class Terminated(KeyboardInterrupt):
+    """A terminating signal arrived (raised by its handler; a ``KeyboardInterrupt`` for every
+    ``except BaseException`` clean-up on the way)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _terminate(signum, frame):
+    raise Terminated(signum)
 
 
 def _parser() -> tuple[argparse.ArgumentParser, dict]:
@@ -49,8 +69,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     from posturob_mj.simulation.trajectory import DivergenceError
 
+    main_thread = threading.current_thread() is threading.main_thread()  # only it may set handlers
+    previous = {sig: signal.signal(sig, _terminate) for sig in TERMINATING_SIGNALS} if main_thread else {}
     try:
         return int(modules[args.command].run(args) or 0)
+    except Terminated as err:
+        print(f"posturob-mj {args.command}: stopped by {signal.Signals(err.signum).name}", file=sys.stderr)
+        return 128 + err.signum
     except DivergenceError as err:
         print(f"posturob-mj {args.command}: error: {err}", file=sys.stderr)
         return 1
@@ -72,6 +97,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"posturob-mj {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":

@@ -83,6 +83,8 @@ def run(args: argparse.Namespace) -> int:
     from posturob_mj.replay.recording import record  # rerun is imported only by this command
 
     out = Path(args.output)
+    if out.is_dir():
+        raise IsADirectoryError(f"{out}: is a folder; name the recording to write, e.g. {out / 'replay.rrd'}")
     if out.exists() and not args.force:  # before reading anything
         raise FileExistsError(f"{out}: exists; use --force to replace it")
     if args.pose_stride < 1:

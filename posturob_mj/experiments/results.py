@@ -16,11 +16,14 @@ summary.json               :func:`summary`: sway, centre of pressure, events, pl
                            included
 =========================  ===========================================================================
 
-Writing is all or nothing: the files are written into a hidden staging folder next to the output
-folder, which is then renamed into place (or, with ``force`` over an existing result, its files moved in
-one by one with ``summary.json`` last, after the old ``summary.json`` and any stale result file were
-removed). A folder with a ``summary.json`` is therefore complete. An existing result is never replaced
-without ``force``; :func:`check_target` says so before a run starts.
+Writing is all or nothing: the files are written into a hidden staging folder next to a new output
+folder, which is then renamed into place, or inside an existing one, whose files are then moved in one by
+one with ``summary.json`` last, after the old ``summary.json`` and every stale file (the old result's and
+the analyses made from it, :func:`stale_files`) were removed. A folder with a ``summary.json`` is
+therefore complete, and holds one run's files only. An existing result is never replaced without
+``force``, and an existing folder never replaced at all; :func:`check_target` says, before a run starts,
+whether the folder can be written (a read-only folder, or a parent that is a file or not writable, is
+refused).
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ import json
 import math
 import os
 import shutil
+import stat
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -42,10 +46,22 @@ from posturob_mj.experiments.scenario import RunResult
 from posturob_mj.io.atomic import staging_folder, write_file
 from posturob_mj.simulation.trajectory import EVENT_KINDS, SIGNALS, Trajectory
 
-__all__ = ["RESULT_FILES", "COMTEST_RATE_HZ", "comtest_csv", "summary", "check_target", "write"]
+__all__ = [
+    "RESULT_FILES",
+    "DERIVED_FILES",
+    "stale_files",
+    "COMTEST_RATE_HZ",
+    "comtest_csv",
+    "summary",
+    "check_target",
+    "write",
+]
 
 #: Every file a result folder may hold (what ``force`` replaces, and what counts as an existing result).
 RESULT_FILES = ("trajectory.npz", "trajectory_analytic.npz", "com.csv", "replay.rrd", "summary.json")
+#: What ``posturob-mj analyze`` writes into a results folder (glob patterns): removed with the result
+#: it was computed from when ``force`` replaces it.
+DERIVED_FILES = ("analysis.json", "analysis.rrd", "bode_*.png", "pi_*.yaml")
 #: COMTEST reads every file as 100 Hz samples.
 COMTEST_RATE_HZ = 100.0
 
@@ -207,23 +223,48 @@ def _plain(d: Any) -> Any:
 
 
 # ---- writing -----------------------------------------------------------------------------------------
+def _writable(folder: Path) -> bool:
+    """Whether files may be created in ``folder``: the system says so, and its owner has not made it
+    read-only (a mode without the owner's write bit is refused even where the system would allow it,
+    as it does for root)."""
+    return os.access(folder, os.W_OK | os.X_OK) and bool(folder.stat().st_mode & stat.S_IWUSR)
+
+
 def check_target(
     out_dir: str | os.PathLike, *, force: bool = False, files=RESULT_FILES, what: str = "a result"
 ) -> Path:
-    """Raise ``FileExistsError`` if ``out_dir`` already holds ``files`` of ``what`` (and ``force`` is off).
+    """Check, before a run, that ``out_dir`` can take ``what``; return it as a Path.
 
-    Raises ``NotADirectoryError`` if it is a file. Call it before a run, so that a run whose result
-    could not be written is not started.
+    Raises
+    ------
+    FileExistsError
+        ``out_dir`` already holds ``files`` of ``what`` and ``force`` is off.
+    NotADirectoryError
+        ``out_dir``, or the nearest of its parents that exists, is a file.
+    PermissionError
+        ``out_dir`` is a read-only folder, or it does not exist and cannot be created (the nearest
+        existing parent is not writable).
     """
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise NotADirectoryError(f"{out_dir}: exists and is not a folder")
-    if not force and out_dir.is_dir():
-        old = [f for f in files if (out_dir / f).exists()]
-        if old:
-            raise FileExistsError(
-                f"{out_dir}: holds {what} already ({', '.join(old)}); use --force to replace it"
-            )
+    if out_dir.is_dir():
+        if not _writable(out_dir):
+            raise PermissionError(f"{out_dir}: the folder is read-only; nothing is written into it")
+        if not force:
+            old = [f for f in files if (out_dir / f).exists()]
+            if old:
+                raise FileExistsError(
+                    f"{out_dir}: holds {what} already ({', '.join(old)}); use --force to replace it"
+                )
+        return out_dir
+    parent = out_dir.absolute().parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise NotADirectoryError(f"{out_dir}: cannot be created: {parent} is a file, not a folder")
+    if not _writable(parent):
+        raise PermissionError(f"{out_dir}: cannot be created: {parent} is not writable")
     return out_dir
 
 
@@ -263,7 +304,8 @@ def write(
     """
     out_dir = check_target(out_dir, force=force)
     spec = result.scenario.outputs
-    stage = staging_folder(out_dir.parent, out_dir.name)
+    # Staged inside an existing folder (its parent may not be writable), else beside it.
+    stage = staging_folder(out_dir if out_dir.is_dir() else out_dir.parent, out_dir.name)
     try:
         names: list[str] = []
         if spec.trajectory:
@@ -289,18 +331,30 @@ def write(
     return [out_dir / n for n in names]
 
 
+def stale_files(out_dir: Path) -> list[Path]:
+    """The files of an earlier result in ``out_dir``: :data:`RESULT_FILES` and what later steps wrote
+    from them (:data:`DERIVED_FILES`), which a new run would leave standing beside data they do not
+    describe."""
+    found = [out_dir / n for n in RESULT_FILES if (out_dir / n).exists()]
+    for pattern in DERIVED_FILES:
+        found += sorted(p for p in out_dir.glob(pattern) if p.is_file())
+    return found
+
+
 def _publish(stage: Path, out_dir: Path, names: list[str], force: bool) -> None:
-    """Move the staged files into ``out_dir``: one rename if it is new, else file by file."""
-    try:
-        os.rename(stage, out_dir)  # atomic; fails if out_dir exists (even empty, on some OSes)
-        return
-    except OSError:
-        if not out_dir.is_dir():
-            raise
+    """Move the staged files into ``out_dir``: one rename if it is new, else file by file (an existing
+    folder is never replaced: its owner, mode and other files stay)."""
+    if not out_dir.exists():
+        try:
+            os.rename(stage, out_dir)  # atomic
+            return
+        except OSError:
+            if not out_dir.is_dir():  # not someone else's folder made meanwhile
+                raise
     check_target(out_dir, force=force)  # someone may have written a result meanwhile
     (out_dir / "summary.json").unlink(missing_ok=True)
-    for old in RESULT_FILES:
-        if old not in names:
-            (out_dir / old).unlink(missing_ok=True)
+    for old in stale_files(out_dir):
+        if old.name not in names:
+            old.unlink(missing_ok=True)
     for n in names:  # summary.json is last: its presence means complete
         os.replace(stage / n, out_dir / n)

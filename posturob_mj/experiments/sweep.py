@@ -699,8 +699,9 @@ class SweepResult:
         header = self.header()
         k = len(self.sweep.grid.keys)
         lines = [[str(h) for h in header]]
-        for row in self.rows():
-            cells = [row[0], *(_cell(x) for x in row[1 : 1 + k]), row[1 + k]]
+        for v, row in zip(self.variants, self.rows()):
+            status = row[1 + k] if v.diverged_at_s is None else f"diverged at {v.diverged_at_s:.4g} s"
+            cells = [row[0], *(_cell(x) for x in row[1 : 1 + k]), status]
             for x in row[2 + k :]:
                 cells.append(
                     "-" if x is None else ("yes" if x is True else "no" if x is False else f"{x:.4g}")
