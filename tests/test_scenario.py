@@ -245,7 +245,7 @@ BAD = [
             "duration_s": 1.0,
             "stimulus": {"push": [{"type": "push_pulse", "amplitude_N": 1.0, "duration_s": -1}]},
         },
-        r"^w: stimulus\.push\.0\.duration_s: expected a finite number >= 1e-06 and <= 3600 \[s\], got -1$",
+        r"^w: stimulus\.push\[0\]\.duration_s: expected a finite number >= 1e-06 and <= 3600 \[s\], got -1$",
     ),
     (
         {
@@ -370,7 +370,7 @@ def test_overrides_are_checked(example):
 @pytest.mark.parametrize("kind", sorted(CONTROLLERS), ids=sorted(CONTROLLERS))
 def test_every_registered_controller_builds_from_its_defaults(kind):
     s = Scenario.from_dict({"duration_s": 0.01, "controller": {"type": kind}})
-    assert isinstance(s.controller.build(), CONTROLLERS[kind])
+    assert isinstance(s.controller.build(), CONTROLLERS[kind].cls)
     a, b = s.controller.build(), s.controller.build()
     assert a is not b, "a fresh controller for every run"
 

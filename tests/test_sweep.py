@@ -155,7 +155,8 @@ def test_bad_grid_is_refused(keys, values, match):
     [
         (["--set", "controller.kpp=1.0"], "controller.kpp: unknown key"),
         (["--set", "controller.kp=1.0"], "controller.kp: expected a list"),
-        (["--set", "stimulus.push.0.amplitude_N=10.0,1e9"], "stimulus.push.0.amplitude_N: expected"),
+        (["--set", "stimulus.push.0.amplitude_N=10.0,1e9"], "stimulus.push[0].amplitude_N: expected"),
+        (["--set", "stimulus.push[0].amplitude_N=10.0,1e9"], "stimulus.push[0].amplitude_N: expected"),
         (["--set", "stimulus.push.3.amplitude_N=1.0"], "stimulus.push.3: expected an index below 1"),
         (["--set", "duration_s=0.1,[1"], "--set duration_s: cannot read '[1'"),
         (["--set", "duration_s=0.1", "--set", "duration_s=0.2"], "--set duration_s: key given twice"),
@@ -168,6 +169,7 @@ def test_bad_grid_is_refused(keys, values, match):
         "unknown-key",
         "wrong-type",
         "out-of-range-in-last-variant",
+        "out-of-range-bracket-index",
         "index-past-end",
         "unreadable-value",
         "repeated-key",

@@ -92,7 +92,7 @@ MAX_VARIANTS = 1_000_000
 #: Sub-folder of the per-variant results.
 VARIANTS_DIR = "variants"
 
-_KEY = re.compile(r"[A-Za-z0-9_-]+(\.[A-Za-z0-9_-]+)*")
+_KEY = re.compile(r"[A-Za-z0-9_-]+(\[\d+\])?(\.[A-Za-z0-9_-]+(\[\d+\])?)*")
 _BARE = re.compile(r"[A-Za-z_][A-Za-z0-9_.+-]*")
 
 
