@@ -3,7 +3,7 @@
 Runs COMTEST's tilt test at its stimulus amplitudes (0.5, 1, 2, 4, 8 deg peak to peak; COMTEST's
 80-state PRTS, 20 s cycles, 3 cycles, the first skipped by the analysis) and analyses each run through
 COMTEST's own path: the centre-of-mass sway written as COMTEST's input file (``com.csv``: the COM angle
-[deg] at 100 Hz, :func:`posturob_mj.experiments.results.comtest_csv`), read back and analysed by
+[deg] at 100 Hz, :func:`posturob_mj.analysis.comtest.comtest_csv`), read back and analysed by
 :func:`posturob_mj.analysis.comtest.prts_indicators` (COMTEST mode, which reproduces COMTEST's Octave code).
 For
 each run it prints the FRF gain and phase per COMTEST bin and the human-likeness score, and, from the
@@ -115,7 +115,7 @@ def one_run(job: tuple[str, str, float]) -> dict:
     # COMTEST's path: the file COMTEST reads, read back, COMTEST's analysis.
     with tempfile.TemporaryDirectory() as tmp:
         csv = Path(tmp) / "com.csv"
-        csv.write_text(results.comtest_csv(traj))
+        csv.write_text(comtest.comtest_csv(traj))
         record = comtest.read_comtest_csv(csv)
     try:
         ind = analysis.prts_indicators(record, mode="comtest", amplitude_deg=amp)

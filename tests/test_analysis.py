@@ -245,15 +245,18 @@ def test_stimulus_from_results_summary(prts_run):
 
 
 def test_comtest_record_matches_com_csv(prts_results, prts_run):
-    """comtest_record rebuilds the run's com.csv exactly: 100 Hz COM angle in degrees from t = 0."""
+    """comtest_record rebuilds the run's com.csv exactly: 100 Hz COM sway in degrees about the initial
+    posture from t = 0, the baseline stated in summary.json."""
     traj, summary = prts_run
-    info = analysis.scenario_stimuli(summary=summary)["tilt"]
-    rec = analysis.comtest_record(traj, info=info)
+    rec = comtest.comtest_record(traj)
     csv = comtest.read_comtest_csv(prts_results / "com.csv")
     np.testing.assert_array_equal(rec.com_x, csv.com_x)
     np.testing.assert_allclose(rec.time_s, csv.time_s, atol=1e-9)
     assert rec.sample_rate_hz == pytest.approx(100.0)
-    np.testing.assert_allclose(rec.com_x, np.degrees(traj.com_angle[::10]), rtol=0, atol=0)
+    baseline = summary["com_csv"]["COM_x_baseline_deg"]
+    assert baseline == math.degrees(traj.com_angle[0]) and rec.com_x[0] == 0.0
+    np.testing.assert_array_equal(rec.com_x, np.degrees(traj.com_angle[::10]) - baseline)
+    assert (prts_results / "com.csv").read_text().splitlines()[0] == "time_s,COM_x_sway_deg"
 
 
 def test_comtest_frf_is_the_runs_deg_per_deg_frf(prts_run):
@@ -268,7 +271,7 @@ def test_comtest_frf_is_the_runs_deg_per_deg_frf(prts_run):
     traj, summary = prts_run
     info = analysis.scenario_stimuli(summary=summary)["tilt"]
     own = analysis.trajectory_frf(traj, "com_angle", info=info)
-    ind = analysis.prts_indicators(analysis.comtest_record(traj, info=info), amplitude_deg=1.0)
+    ind = analysis.prts_indicators(comtest.comtest_record(traj), amplitude_deg=1.0)
     ratio = ind.frf_per_deg / own.h
     np.testing.assert_allclose(np.abs(ratio), 1.0, atol=0.015)
     np.testing.assert_allclose(np.degrees(np.angle(ratio)), 0.0, atol=0.05)
@@ -279,8 +282,7 @@ def test_comtest_frf_has_the_reference_sign(prts_run):
     """A robot that follows the platform (a stiff PD keeps q ~ 0) is in phase with it at 0.05 Hz, as the
     human reference mean is (phase +24 deg): positive real part, |phase| < 30 deg."""
     traj, summary = prts_run
-    info = analysis.scenario_stimuli(summary=summary)["tilt"]
-    h = analysis.prts_indicators(analysis.comtest_record(traj, info=info)).result.h
+    h = analysis.prts_indicators(comtest.comtest_record(traj)).result.h
     ref = analysis.reference_human_frf()
     for v in (h[0], ref[0]):
         assert v.real > 0 and abs(math.degrees(np.angle(v))) < 30.0
@@ -290,7 +292,7 @@ def test_comtest_record_bad_step():
     """A record whose step does not divide 0.01 s cannot be COMTEST's 100 Hz input."""
     t = np.arange(0, 1.0, 0.003)
     with pytest.raises(ValueError, match="dividing 0.01 s"):
-        analysis.comtest_record(_synthetic(t, t, 0.003), start_s=0.0)
+        comtest.comtest_record(_synthetic(t, t, 0.003), start_s=0.0)
 
 
 def test_typical_human_score():
@@ -377,10 +379,11 @@ def test_cli_analyze_comtest_reference_csv(prts_csv, tmp_path, capsys):
 @pytest.mark.parametrize(
     "content, match",
     [
-        ("time,COM_y\n0,1\n", "COM_x"),
+        ("time\n0\n", "one column"),
         ("time,COM_x\n0,1\n0.01,nan\n", "NaN"),
+        ("time,COM_x\n0,1\n0.01,2\n", "--stimulus"),
     ],
-    ids=["wrong-column", "nan"],
+    ids=["one-column", "nan", "protocol-unknown"],
 )
 def test_cli_analyze_bad_csv(tmp_path, capsys, content, match):
     """A malformed CSV is one line on stderr naming the problem, exit code 2, nothing written."""

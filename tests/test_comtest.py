@@ -245,47 +245,53 @@ def test_prts_score_requires_11_values():
 @pytest.mark.parametrize(
     "text, message",
     [
-        ("time,COM_y\n0,1\n0.01,2\n", "missing column.*COM_x"),
-        ("COM_x\n1\n2\n", "missing column.*time"),
-        ("time,COM_x\n0,1\n0.01,nan\n", "line 3.*NaN"),
-        ("time,COM_x\n0,1\n0.02,2\n0.01,3\n", "strictly increasing"),
-        ("time,COM_x\n0,1\n0.01,2\n0.01,3\n", "strictly increasing"),
-        ("time,COM_x\n0,1\n0.01\n", "line 3.*1 fields"),
-        ("time,COM_x\n0,1\n0.01,\n", "line 3.*empty"),
-        ("time,COM_x\n0,1\n0.01,abc\n", "not a number"),
-        ("time,COM_x\n0,1\n", "at least 2 samples"),
-        ("", "empty file"),
+        ("time,COM_x\n0,1\n0.01,nan\n", "line 3: column 2 is nan .NaN or inf"),
+        ("time,COM_x\n0,1\n0.01,abc\n", "line 3: column 2 is not a number: 'abc'"),
+        ("time,COM_x\n0,0x10\n", "line 2: column 2 is not a number"),
+        ("time,COM_x\n0,1_0\n", "line 2: column 2 is not a number"),
+        ("time,COM_x\n0\n0.01\n", "one column"),
+        ("time,COM_x\n", "no data rows"),
+        ("", "no data rows"),
     ],
-    ids=[
-        "no-COM_x",
-        "no-time",
-        "nan",
-        "time-decreasing",
-        "time-repeated",
-        "ragged",
-        "empty-field",
-        "text",
-        "one-row",
-        "empty-file",
-    ],
+    ids=["nan", "text", "hex", "digit-separator", "one-column", "header-only", "empty-file"],
 )
-def test_reader_rejects_malformed_files(tmp_path, text, message):
+def test_reader_rejects_what_comtest_cannot_use(tmp_path, text, message):
     path = tmp_path / "bad.csv"
     path.write_text(text)
     with pytest.raises(ValueError, match=message):
         ct.read_comtest_csv(path)
 
 
-def test_reader_reads_both_layouts(tmp_path):
-    (tmp_path / "prts.csv").write_text("time,COM_x\n0.01,0.5\n0.02,-0.25\n")
-    (tmp_path / "sin.csv").write_text("time,input,COM_x\n0.01,1,0.5\n0.02,2,-0.25\n")
-    prts = ct.read_comtest_csv(tmp_path / "prts.csv")
-    sine = ct.read_comtest_csv(tmp_path / "sin.csv")
-    np.testing.assert_array_equal(prts.time_s, [0.01, 0.02])
-    np.testing.assert_array_equal(prts.com_x, [0.5, -0.25])
-    assert prts.input is None
-    np.testing.assert_array_equal(sine.input, [1.0, 2.0])
-    assert prts.sample_rate_hz == pytest.approx(100.0)
+def test_reader_reads_by_position_as_dlmread_does(tmp_path):
+    """First line skipped whatever it says, blank lines skipped, columns by position, CRLF read."""
+    (tmp_path / "a.csv").write_text("input,COM_x,time\n0.01,0.5,7\n\n0.02,-0.25,8\r\n")
+    rec = ct.read_comtest_csv(tmp_path / "a.csv")
+    np.testing.assert_array_equal(rec.time_s, [0.01, 0.02])
+    np.testing.assert_array_equal(rec.com_x, [0.5, -0.25])
+    np.testing.assert_array_equal(rec.input, [7.0, 8.0])
+    (tmp_path / "b.csv").write_text("0,9\n0.01,0.5\n0.02,-0.25\n")  # no header: the first row is lost
+    rec = ct.read_comtest_csv(tmp_path / "b.csv")
+    assert rec.input is None and rec.sample_rate_hz == pytest.approx(100.0)
+    np.testing.assert_array_equal(rec.com_x, [0.5, -0.25])
+
+
+def test_reader_reads_empty_fields_as_zeros_with_one_warning(tmp_path):
+    (tmp_path / "e.csv").write_text("h\n1,2,3\n4,,6\n7,8\n,,\n")
+    with pytest.warns(ct.EmptyFieldWarning, match=r"5 empty fields read as 0.*first on line 3") as caught:
+        rec = ct.read_comtest_csv(tmp_path / "e.csv")
+    assert len(caught) == 1
+    np.testing.assert_array_equal(
+        np.column_stack([rec.time_s, rec.com_x, rec.input]), [[1, 2, 3], [4, 0, 6], [7, 8, 0], [0, 0, 0]]
+    )
+
+
+def test_protocol_is_told_from_the_file_or_asked_for():
+    n = ct.PRTS_MIN_SAMPLES
+    assert ct.PRTS_MIN_SAMPLES == 6193  # 200 + 2 * 1997 + 1999: the end of COMTEST's third window
+    assert ct.protocol_of(_record(np.zeros(3), np.zeros(3), np.zeros(3)))[0] == "sine"
+    assert ct.protocol_of(_record(np.zeros(n), np.zeros(n)))[0] == "prts"
+    with pytest.raises(ValueError, match="--stimulus"):
+        ct.protocol_of(_record(np.zeros(n - 1), np.zeros(n - 1)))
 
 
 # =============================================================================
@@ -312,18 +318,18 @@ def _sine_record(
     return _record(t, y, input=u)
 
 
-def test_sine_comtest_mode_matches_comtest_octave_code():
-    """3 whole cycles with offsets; expected values printed (%.17g) by COMTEST's sinResp.m.
+def test_sine_comtest_mode_on_whole_cycles_is_exact():
+    """3 whole cycles in the record: COMTEST's FFT bin is the sine's frequency, no leakage.
 
-    Computed with GNU Octave 7.3 on this signal written as a CSV with header and read with
-    COMTEST's ``csvread`` (which turns the header into a row of zeros).  The two FFT libraries
-    differ by rounding only: 1e-12 relative.
+    Gain 0.6 and lag 0.7 rad are what the record holds; power is the ratio of mean squares, offsets
+    included: (0.6^2 * 0.8^2 / 2 + 0.05^2) / (0.8^2 / 2 + 0.1^2). Tolerances: FFT rounding, 1e-12.
+    (COMTEST's own code on such files: tests/test_comtest_octave.py.)
     """
     result = ct.sine_indicators(_sine_record(), mode="comtest")
-    assert result.pp_gain == pytest.approx(0.59999802403081048, rel=1e-12)
-    assert result.gain == pytest.approx(0.59983784453998845, rel=1e-12)
-    assert result.phase_rad == pytest.approx(-0.69941057437848686, rel=1e-12)
-    assert result.power == pytest.approx(0.35666666666666663, rel=1e-12)
+    assert result.gain == pytest.approx(0.6, rel=1e-12)
+    assert result.phase_rad == pytest.approx(-0.7, abs=1e-12)
+    assert result.power == pytest.approx((0.36 * 0.32 + 0.0025) / 0.33, rel=1e-12)
+    assert result.freq_hz == pytest.approx(0.3, rel=1e-12)
 
 
 def test_sine_corrected_mode_recovers_gain_and_phase_of_whole_cycles():
@@ -373,12 +379,12 @@ def test_sine_frequency_uses_the_time_column_only_in_corrected_mode():
     corrected = ct.sine_indicators(record, mode="corrected")
     comtest = ct.sine_indicators(record, mode="comtest")
     assert corrected.freq_hz == pytest.approx(0.3, rel=1e-6)
-    # 3 cycles in 501 samples (header zero) read as 100 Hz: 3 * 100 / 501 Hz.
-    assert comtest.freq_hz == pytest.approx(3 * 100 / 501, rel=1e-12)
+    # 3 cycles in 500 samples read as 100 Hz: 0.6 Hz.
+    assert comtest.freq_hz == pytest.approx(3 * 100 / 500, rel=1e-12)
 
 
 def test_sine_needs_the_input_column():
-    with pytest.raises(ValueError, match="input"):
+    with pytest.raises(ValueError, match="column 3"):
         ct.sine_indicators(_record([0.0, 0.01], [0.0, 1.0]))
 
 
@@ -388,7 +394,7 @@ def test_write_sine_yaml(tmp_path):
     assert path.name == "pi_sinsway.yaml"
     assert path.read_text() == (
         "type: 'vector'\nlabel: [ppGain, gain, phase, power]\n"
-        "value: [0.599998, 0.599838, -0.699411, 0.356667]\n"
+        f"value: [{result.pp_gain:g}, 0.6, -0.7, 0.356667]\n"
     )
 
 
@@ -617,10 +623,11 @@ def test_write_raised_cosine_yaml(tmp_path):
         (123456789.0, "1.23457e+08"),
         (-0.0, "-0"),
         (20.0, "20"),
-        (math.nan, ".nan"),
-        (-math.inf, "-.inf"),
+        (math.nan, "NaN"),
+        (math.inf, "Inf"),
+        (-math.inf, "-Inf"),
     ],
-    ids=["score", "small", "large", "neg-zero", "integer", "nan", "-inf"],
+    ids=["score", "small", "large", "neg-zero", "integer", "nan", "inf", "-inf"],
 )
 def test_vector_yaml_prints_like_octave_g(value, printed):
     assert ct.format_vector_yaml(["x"], [value]) == f"type: 'vector'\nlabel: [x]\nvalue: [{printed}]\n"
@@ -642,7 +649,7 @@ def test_sine_comtest_mode_picks_the_positive_frequency_bin():
     rng = np.random.default_rng(3)
     for _ in range(40):
         f = rng.choice([0.1, 0.2, 0.4, 0.5])
-        t = np.arange(2999) * 0.01  # + COMTEST's prepended zero = 3000 samples: whole periods
+        t = np.arange(3000) * 0.01  # whole periods
         phi, lag = rng.uniform(0, 2 * np.pi), math.radians(10.0)
         u = math.radians(1.0) * np.sin(2 * np.pi * f * t + phi)
         y = 1.3 * math.radians(1.0) * np.sin(2 * np.pi * f * t + phi - lag)
@@ -650,5 +657,5 @@ def test_sine_comtest_mode_picks_the_positive_frequency_bin():
         res = ct.sine_indicators(rec, mode="comtest")
         assert res.freq_hz == pytest.approx(f, rel=1e-3)  # a whole number of periods: exact bin
         # COMTEST's phase is angle(Y) - angle(U), unwrapped, in (-2 pi, 2 pi): wrap it to compare.
-        # 0.5 deg: the prepended csvread zero sample leaks a little.
-        assert math.degrees(np.angle(np.exp(1j * res.phase_rad))) == pytest.approx(-10.0, abs=0.5)
+        # Whole periods: the bin is exact and the phase too, to FFT rounding (1e-9 deg).
+        assert math.degrees(np.angle(np.exp(1j * res.phase_rad))) == pytest.approx(-10.0, abs=1e-9)

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from posturob_mj import cli
+from posturob_mj.analysis import comtest
 from posturob_mj.experiments import results
 from posturob_mj.experiments.scenario import Scenario, shipped
 from posturob_mj.simulation.trajectory import SIGNALS, Trajectory
@@ -86,16 +87,21 @@ def test_run_writes_complete_results(short, tmp_path, capsys):
 
 
 def test_com_csv_is_comtest_s_format(short, tmp_path, capsys):
-    """``time,COM_x`` at COMTEST's 100 Hz (every 10th sample of the 1 ms run), COM_x in degrees."""
+    """COMTEST's column order at its 100 Hz (every 10th sample of the 1 ms run): time, then COM_x as
+    sway in degrees about the initial posture, whose angle summary.json states."""
     out = tmp_path / "out"
     assert run_cli(capsys, "run", short, "--out", out)[0] == 0
     lines = (out / "com.csv").read_text().splitlines()
-    assert lines[0] == "time,COM_x"
+    assert lines[0] == "time_s,COM_x_sway_deg"
     rows = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
     # Times are k * 0.001 printed with 10 significant digits: equal to k * 0.01 to rounding.
     np.testing.assert_allclose(rows[:, 0], np.arange(21) * 0.01, rtol=0, atol=1e-12)
     tr = Trajectory.load_npz(out / "trajectory.npz")
-    np.testing.assert_array_equal(rows[:, 1], np.degrees(tr.com_angle[::10]))  # repr: every bit kept
+    info = json.loads((out / "summary.json").read_text())["com_csv"]
+    assert info["columns"] == ["time_s", "COM_x_sway_deg"] and info["rate_hz"] == 100.0
+    assert info["COM_x_baseline_deg"] == np.degrees(tr.com_angle[0])
+    # repr: every bit kept
+    np.testing.assert_array_equal(rows[:, 1], np.degrees(tr.com_angle[::10]) - info["COM_x_baseline_deg"])
 
 
 def test_com_csv_with_an_input_column(short):
@@ -103,9 +109,10 @@ def test_com_csv_with_an_input_column(short):
         {"outputs.comtest_input": "tilt", "outputs.comtest_start_s": 0.05}
     )
     tr = s.run().trajectory
-    lines = results.comtest_csv(tr, start_s=0.05, input="tilt").splitlines()
-    assert lines[0] == "time,input,COM_x" and lines[1].startswith("0.05,")
-    u = np.array([float(line.split(",")[1]) for line in lines[1:]])
+    lines = comtest.comtest_csv(tr, start_s=0.05, input="tilt").splitlines()
+    # COMTEST's sine analysis: response in column 2, input in column 3.
+    assert lines[0] == "time_s,COM_x_sway_deg,tilt_deg" and lines[1].startswith("0.05,")
+    u = np.array([float(line.split(",")[2]) for line in lines[1:]])
     np.testing.assert_array_equal(u, np.degrees(tr.platform[50::10, 3]))
 
 

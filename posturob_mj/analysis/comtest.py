@@ -140,9 +140,10 @@ response that lags has negative phase.  Phases are in radians.
 
 from __future__ import annotations
 
-import csv
 import math
 import os
+import re
+import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Literal
@@ -157,10 +158,15 @@ __all__ = [
     "COMTEST_SAMPLE_RATE_HZ",
     "ComtestRecord",
     "Mode",
+    "EmptyFieldWarning",
+    "PRTS_MIN_SAMPLES",
     "PRTS_PERIOD_S",
     "PrtsResult",
     "RaisedCosineResult",
     "SineResult",
+    "comtest_csv",
+    "comtest_record",
+    "csv_header",
     "format_prts_frf_yaml",
     "format_prts_score_yaml",
     "format_vector_yaml",
@@ -168,9 +174,11 @@ __all__ = [
     "prts_score",
     "prts_sequence",
     "prts_stimulus",
+    "protocol_of",
     "raised_cosine_indicators",
     "read_comtest_csv",
     "sine_indicators",
+    "sway_baseline_deg",
     "write_prts_yaml",
     "write_raised_cosine_yaml",
     "write_sine_yaml",
@@ -204,6 +212,12 @@ _COMTEST_START = 200  # startidx1
 _COMTEST_STIM_DELAY = -4  # stimdel [samples]
 _PLATFORM_DELAY_S = -_COMTEST_STIM_DELAY / COMTEST_SAMPLE_RATE_HZ  # 0.04 s
 _PRTS_HARMONICS = np.arange(1, 50, 2)  # odd harmonics 1..49 (decimate2)
+_PRTS_STIMULUS_SAMPLES = (
+    _PRTS_LEADING_ZEROS + _PRTS_REPETITIONS * _PRTS_CYCLE_SAMPLES + _PRTS_TRAILING_ZEROS
+)  # 6389
+_COMTEST_CYCLES = _PRTS_STIMULUS_SAMPLES // _COMTEST_STRIDE  # cycles1 = fix(6389 / 1997) = 3
+#: Rows COMTEST's PRTS analysis needs: its last window (cycle 3) ends at sample 200 + 2*1997 + 1999.
+PRTS_MIN_SAMPLES = _COMTEST_START + (_COMTEST_CYCLES - 1) * _COMTEST_STRIDE + _COMTEST_WINDOW - 1
 
 # --- Human-likeness score, PRTSinfo.m ("values computed on EC TILT DATASET") --
 # Weights of the 11 bins, applied to the real and to the imaginary parts.
@@ -788,18 +802,27 @@ _SCORE_INV_SIGMA = np.array(
 # =============================================================================
 
 
+#: A decimal number as dlmread reads it whole (no hexadecimal, no digit separators).
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+
+
+class EmptyFieldWarning(UserWarning):
+    """A COMTEST file had empty fields, read as 0 as COMTEST's ``dlmread`` reads them."""
+
+
 @dataclass(frozen=True)
 class ComtestRecord:
-    """One COMTEST input file.
+    """One COMTEST input file, by column position as COMTEST reads it.
 
     Attributes
     ----------
     time_s : ndarray, shape (n,)
-        Time column [s], strictly increasing.
+        Column 1: time [s].  COMTEST's PRTS and sine analyses ignore it; its raised-cosine times are
+        read from it.  Corrected mode requires it strictly increasing and uniform.
     com_x : ndarray, shape (n,)
-        ``COM_x`` column as stored (COMTEST: centre-of-mass sway angle [deg]).
+        Column 2: the response, COMTEST's ``COM_x`` (centre-of-mass sway angle [deg]).
     input : ndarray, shape (n,) or None
-        ``input`` column (the stimulus of a sine file), if present.
+        Column 3, if the file has one: the stimulus of a sine trial (COMTEST's ``u``).
     """
 
     time_s: np.ndarray
@@ -823,30 +846,29 @@ class ComtestRecord:
                 raise ValueError(f"{name} is not finite (NaN or inf) at sample {bad[0]}")
             array.setflags(write=False)
             object.__setattr__(self, name, array)
-        if n < 2:
-            raise ValueError(f"need at least 2 samples, got {n}")
-        steps = np.diff(self.time_s)
-        if np.any(steps <= 0):
-            i = int(np.flatnonzero(steps <= 0)[0])
-            raise ValueError(
-                f"time must be strictly increasing: time[{i + 1}] = {self.time_s[i + 1]} "
-                f"after time[{i}] = {self.time_s[i]}"
-            )
+        if n < 1:
+            raise ValueError("no data rows")
 
     @property
     def sample_rate_hz(self) -> float:
-        """Rate from the time column, ``1 / median(diff(time_s))`` [Hz]."""
+        """Rate from the time column, ``1 / median(diff(time_s))`` [Hz] (NaN for one sample)."""
+        if self.time_s.size < 2:
+            return math.nan
         return float(1.0 / np.median(np.diff(self.time_s)))
 
 
 def read_comtest_csv(path: str | os.PathLike) -> ComtestRecord:
-    """Read a COMTEST input CSV.
+    """Read a COMTEST input CSV as COMTEST's ``dlmread(FILE, ',', 1, 0)`` does.
+
+    The first line is skipped whatever it holds (a header; COMTEST never reads the names), blank lines
+    are skipped, and the rest is read by position: column 1 time, column 2 the response ``COM_x``,
+    column 3 (if any row has one) the input of a sine trial.  Empty fields, and the fields missing
+    from a row shorter than the longest, are read as 0, as ``dlmread`` reads them, with one
+    :class:`EmptyFieldWarning` saying how many.  Columns beyond the third are read and ignored.
 
     Parameters
     ----------
     path : path-like
-        CSV with header ``time,COM_x`` or ``time,input,COM_x`` (COMTEST reads
-        columns by position, so this order is required), then numeric rows.
 
     Returns
     -------
@@ -855,49 +877,155 @@ def read_comtest_csv(path: str | os.PathLike) -> ComtestRecord:
     Raises
     ------
     ValueError
-        Naming the problem: wrong or missing column, ragged row, empty or
-        non-numeric value, NaN or inf, fewer than 2 rows, time not strictly
-        increasing.
+        Naming the file, and the line and column where it applies: no data rows, only one column,
+        a field that is not a number (``dlmread`` would read a prefix of it, or 0, without a word),
+        NaN or inf (COMTEST's indicators of it would be NaN or empty).
     """
     path = Path(path)
     try:
-        with path.open(newline="") as handle:
-            rows = list(csv.reader(handle))
-    except (UnicodeDecodeError, csv.Error) as err:
-        raise ValueError(f"{path}: not a text CSV file ({str(err).splitlines()[0]})") from None
-    if not rows:
-        raise ValueError(f"{path}: empty file, expected header 'time,COM_x'")
-    header = [name.strip() for name in rows[0]]
-    accepted = (["time", "COM_x"], ["time", "input", "COM_x"])
-    if header not in accepted:
-        missing = [c for c in ("time", "COM_x") if c not in header]
-        why = f"missing column(s) {', '.join(missing)}; " if missing else ""
-        raise ValueError(
-            f"{path}: {why}expected header 'time,COM_x' or 'time,input,COM_x', got {','.join(header)!r}"
-        )
-    data = np.empty((len(rows) - 1, len(header)))
-    for i, row in enumerate(rows[1:]):
-        line = i + 2
-        if len(row) != len(header):
-            raise ValueError(f"{path}, line {line}: {len(row)} fields, expected {len(header)}")
-        for j, field in enumerate(row):
-            text = field.strip()
-            if not text:
-                raise ValueError(f"{path}, line {line}: empty value in column {header[j]}")
-            try:
-                value = float(text)
-            except ValueError:
-                raise ValueError(
-                    f"{path}, line {line}: column {header[j]} is not a number: {text!r}"
-                ) from None
+        text = path.read_text()
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not a text file") from None
+    lines = text.splitlines()[1:]
+    rows: list[list[float]] = []
+    line_numbers: list[int] = []
+    empty = 0
+    first_empty = None
+    for number, line in enumerate(lines, start=2):
+        if not line.strip():
+            continue
+        row = []
+        for column, field in enumerate(line.split(","), start=1):
+            field = field.strip()
+            if not field:
+                empty += 1
+                first_empty = first_empty or number
+                row.append(0.0)
+                continue
+            if not _NUMBER.fullmatch(field) and field.lower().lstrip("+-") not in ("nan", "inf", "infinity"):
+                raise ValueError(f"{path}, line {number}: column {column} is not a number: {field!r}")
+            value = float(field)
             if not math.isfinite(value):
-                raise ValueError(f"{path}, line {line}: column {header[j]} is {text} (NaN or inf)")
-            data[i, j] = value
-    columns = dict(zip(header, data.T))
-    try:
-        return ComtestRecord(time_s=columns["time"], com_x=columns["COM_x"], input=columns.get("input"))
-    except ValueError as error:
-        raise ValueError(f"{path}: {error}") from None
+                raise ValueError(f"{path}, line {number}: column {column} is {field} (NaN or inf)")
+            row.append(value)
+        rows.append(row)
+        line_numbers.append(number)
+    if not rows:
+        raise ValueError(f"{path}: no data rows after the first line (COMTEST skips the first line)")
+    width = max(len(row) for row in rows)
+    for row, number in zip(rows, line_numbers):
+        if len(row) < width:
+            empty += width - len(row)
+            first_empty = min(first_empty or number, number)
+            row.extend([0.0] * (width - len(row)))
+    if width < 2:
+        raise ValueError(f"{path}: one column; COMTEST reads time from column 1 and COM_x from column 2")
+    if empty:
+        warnings.warn(
+            f"{path}: {empty} empty field{'s' if empty > 1 else ''} read as 0, as COMTEST's dlmread "
+            f"reads them (the first on line {first_empty})",
+            EmptyFieldWarning,
+            stacklevel=2,
+        )
+    data = np.array(rows)
+    return ComtestRecord(time_s=data[:, 0], com_x=data[:, 1], input=data[:, 2] if width > 2 else None)
+
+
+#: The input column of our ``com.csv``: trajectory signal, conversion, header.
+_INPUT_COLUMNS = {"tilt": ("theta1", np.degrees, "tilt_deg"), "translation": ("x", None, "translation_m")}
+
+
+def csv_header(input: str = "none") -> tuple[str, ...]:
+    """The column names of our ``com.csv`` (``input`` as in :func:`comtest_record`)."""
+    if input != "none" and input not in _INPUT_COLUMNS:
+        raise ValueError(f"input: expected 'none', 'tilt' or 'translation', got {input!r}")
+    return ("time_s", "COM_x_sway_deg") + (() if input == "none" else (_INPUT_COLUMNS[input][2],))
+
+
+def sway_baseline_deg(trajectory) -> float:
+    """The centre-of-mass angle of the posture before any stimulus [deg]: the record's first sample.
+
+    ``COM_x`` of our COMTEST files is :attr:`~posturob_mj.simulation.trajectory.Trajectory.com_angle`
+    minus this, so that it is sway about the initial posture as in COMTEST's samples (the
+    raised-cosine sample starts at 0, the PRTS sample has zero mean).  The engines hold the robot still
+    until the run starts, and every stimulus starts at or after the first sample.
+    """
+    return float(np.degrees(trajectory.com_angle[0]))
+
+
+def comtest_record(trajectory, *, start_s: float | None = None, input: str = "none") -> ComtestRecord:
+    """A run as COMTEST's input, at COMTEST's 100 Hz: the one builder of ``com.csv`` and its record.
+
+    Parameters
+    ----------
+    trajectory : posturob_mj.simulation.trajectory.Trajectory
+        Its sample interval must divide 0.01 s.
+    start_s : float, optional
+        Simulation time of the first row [s] (default: the first sample).  COMTEST's PRTS analysis
+        expects its stimulus to start 1.97 s after the first row.
+    input : {"none", "tilt", "translation"}
+        Column 3: the realized platform tilt [deg] or translation [m] (COMTEST's sine files).
+
+    Returns
+    -------
+    ComtestRecord
+        ``time_s`` the simulation time [s]; ``com_x`` the centre-of-mass sway [deg], forward positive,
+        about the initial posture (:func:`sway_baseline_deg`); ``input`` as asked.
+    """
+    csv_header(input)  # checks input
+    dt = trajectory.dt
+    step = round(1.0 / (COMTEST_SAMPLE_RATE_HZ * dt))
+    if step < 1 or abs(step * dt * COMTEST_SAMPLE_RATE_HZ - 1.0) > 1e-6:
+        raise ValueError(f"COMTEST's 100 Hz needs a sample interval dividing 0.01 s, got {dt:g} s")
+    time = np.asarray(trajectory.time, dtype=float)
+    start_s = float(time[0]) if start_s is None else float(start_s)
+    first = round((start_s - time[0]) / dt)
+    if first < 0 or first >= len(time):
+        raise ValueError(f"start_s: {start_s:g} s is outside the record ({time[0]:g} to {time[-1]:g} s)")
+    idx = np.arange(first, len(time), step)
+    sway = np.degrees(trajectory.com_angle[idx]) - sway_baseline_deg(trajectory)
+    column = None
+    if input != "none":
+        name, convert, _ = _INPUT_COLUMNS[input]
+        column = trajectory.signal(name)[idx]
+        column = convert(column) if convert is not None else column
+    return ComtestRecord(time_s=time[idx], com_x=sway, input=column)
+
+
+def comtest_csv(trajectory, *, start_s: float | None = None, input: str = "none") -> str:
+    """Our ``com.csv``: :func:`comtest_record` as text, in COMTEST's column order.
+
+    Header ``time_s,COM_x_sway_deg`` (and ``,tilt_deg`` or ``,translation_m`` with an input column);
+    COMTEST skips the header and reads column 2 as the response, column 3 as the input.  Values are
+    printed with every bit (``repr``), times with 10 significant digits.
+    """
+    rec = comtest_record(trajectory, start_s=start_s, input=input)
+    header = csv_header(input)
+    columns = [rec.com_x.tolist()] + ([] if rec.input is None else [rec.input.tolist()])
+    rows = [
+        ",".join([f"{t:.10g}", *(repr(v) for v in values)])
+        for t, *values in zip(rec.time_s.tolist(), *columns)
+    ]
+    return "\n".join([",".join(header), *rows]) + "\n"
+
+
+def protocol_of(record: ComtestRecord) -> tuple[str, str]:
+    """Which COMTEST protocol a file is, where its shape tells: ``(kind, reason)``.
+
+    Three columns: ``"sine"`` (only COMTEST's sine analysis reads column 3).  Two columns and at least
+    :data:`PRTS_MIN_SAMPLES` rows: ``"prts"``.  Two columns and fewer rows could be a raised cosine
+    or a PRTS trial too short for COMTEST: a ValueError that names ``--stimulus``.
+    """
+    if record.input is not None:
+        return "sine", "the file has an input column (column 3)"
+    n = record.com_x.size
+    if n >= PRTS_MIN_SAMPLES:
+        return "prts", f"2 columns, {n} rows (COMTEST's PRTS needs {PRTS_MIN_SAMPLES})"
+    raise ValueError(
+        f"cannot tell the protocol from the file: 2 columns and {n} rows, a raised cosine or a PRTS "
+        f"trial too short for COMTEST's PRTS analysis ({PRTS_MIN_SAMPLES} rows); pass --stimulus "
+        f"raised_cosine (or prts, sine)"
+    )
 
 
 def _check_mode(mode: str) -> None:
@@ -906,8 +1034,16 @@ def _check_mode(mode: str) -> None:
 
 
 def _uniform_rate_hz(record: ComtestRecord) -> float:
-    """Sample rate of a uniformly sampled record; ValueError if jitter > 1 % of a step."""
+    """Sample rate of a uniformly sampled record; ValueError if time is not increasing or jitter > 1 %."""
+    if record.time_s.size < 2:
+        raise ValueError("corrected mode needs at least 2 samples to know the sample rate")
     steps = np.diff(record.time_s)
+    if np.any(steps <= 0):
+        i = int(np.flatnonzero(steps <= 0)[0])
+        raise ValueError(
+            f"time must be strictly increasing: time[{i + 1}] = {record.time_s[i + 1]:g} s "
+            f"after time[{i}] = {record.time_s[i]:g} s"
+        )
     dt = np.median(steps)
     worst = np.max(np.abs(steps - dt))
     if worst > 0.01 * dt:
@@ -1061,12 +1197,11 @@ class PrtsResult:
 def _comtest_prts_spectra(com_x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per-cycle spectra with COMTEST's windows (quirks 1-5), shapes (2, 25)."""
     stimulus = prts_stimulus()
-    n_cycles = stimulus.size // _COMTEST_STRIDE  # cycles1 = fix(6389/1997) = 3
-    last = _COMTEST_START + (n_cycles - 1) * _COMTEST_STRIDE + _COMTEST_WINDOW - 1
-    if com_x.size < last:
+    n_cycles = _COMTEST_CYCLES
+    if com_x.size < PRTS_MIN_SAMPLES:
         raise ValueError(
-            f"COMTEST's PRTS analysis needs at least {last} samples (cycles 2-{n_cycles} of its "
-            f"stimulus at 100 Hz), got {com_x.size}"
+            f"too short for COMTEST's PRTS analysis: {com_x.size} rows, it needs {PRTS_MIN_SAMPLES} "
+            f"(cycles 2-{n_cycles} of its stimulus at 100 Hz; Octave stops with an index error)"
         )
 
     def spectrum(signal: np.ndarray, first: int) -> np.ndarray:
@@ -1215,11 +1350,13 @@ def sine_indicators(record: ComtestRecord, *, mode: Mode = "comtest") -> SineRes
     """
     _check_mode(mode)
     if record.input is None:
-        raise ValueError("sine indicators need the 'input' column (header 'time,input,COM_x')")
+        raise ValueError(
+            "COMTEST's sine analysis reads the stimulus from column 3 (computePI_SIN.m: u = column 3, "
+            "y = column 2); the file has 2 columns"
+        )
     u, y = record.input, record.com_x
-    if mode == "comtest":
-        u, y = np.concatenate([[0.0], u]), np.concatenate([[0.0], y])  # csvread's header row
-    pp_gain = float(np.ptp(y) / np.ptp(u))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pp_gain = float(np.ptp(y) / np.ptp(u))
 
     if mode == "comtest":
         big_u, big_y = np.fft.fft(u), np.fft.fft(y)
@@ -1227,12 +1364,15 @@ def sine_indicators(record: ComtestRecord, *, mode: Mode = "comtest") -> SineRes
         # rounding may order either way; ties within 1e-12 go to the first (positive-frequency) bin.
         mag = np.abs(big_u)
         pitch = int(np.flatnonzero(mag >= mag.max() * (1.0 - 1e-12))[0])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            gain = np.abs(big_y[pitch]) / np.abs(big_u[pitch])
+            power = np.sum(np.abs(big_y) ** 2) / np.sum(np.abs(big_u) ** 2)
         return SineResult(
             mode=mode,
             pp_gain=pp_gain,
-            gain=float(np.abs(big_y[pitch]) / np.abs(big_u[pitch])),
+            gain=float(gain),
             phase_rad=float(np.angle(big_y[pitch]) - np.angle(big_u[pitch])),
-            power=float(np.sum(np.abs(big_y) ** 2) / np.sum(np.abs(big_u) ** 2)),
+            power=float(power),
             freq_hz=pitch * COMTEST_SAMPLE_RATE_HZ / u.size,
         )
 
@@ -1373,11 +1513,11 @@ def raised_cosine_indicators(record: ComtestRecord, *, mode: Mode = "comtest") -
 
 
 def _g(value: float) -> str:
-    """A number as Octave's ``%g`` prints it; non-finite values as YAML's .nan/.inf."""
+    """A number as Octave's ``%g`` prints it, non-finite values included (``NaN``, ``Inf``, ``-Inf``)."""
     if math.isnan(value):
-        return ".nan"
+        return "NaN"
     if math.isinf(value):
-        return ".inf" if value > 0 else "-.inf"
+        return "Inf" if value > 0 else "-Inf"
     return f"{value:g}"
 
 

@@ -11,8 +11,9 @@ stimulus it saw:
 * :func:`trajectory_frf` -- the cycle-averaged FRF of any response (centre-of-mass angle, leg or trunk
   in space, a joint angle, a torque, ...) to the platform tilt, translation or push, with coherence
   and 95 % confidence limits, frequency-binned as in Peterka's method; the first cycle is skipped.
-* :func:`comtest_record` -- the run as COMTEST's input (COM sway angle [deg] at 100 Hz, aligned as
-  COMTEST expects), for :func:`posturob_mj.analysis.comtest.prts_indicators` and its siblings.
+* COMTEST's indicators of the run's ``com.csv``, or of the record
+  :func:`posturob_mj.analysis.comtest.comtest_record` builds from the trajectory (COM sway [deg] about
+  the initial posture at 100 Hz, aligned as COMTEST expects).
 * :func:`analyze_trajectory`, :func:`analyze_csv`, :func:`analyze_path` -- everything at once, as an
   :class:`Analysis`; :func:`format_report` prints it, :func:`write_analysis` writes ``analysis.json``,
   COMTEST's YAML files and Bode plots (``posturob-mj analyze``).
@@ -73,7 +74,6 @@ __all__ = [
     "scenario_stimuli",
     "trajectory_frf",
     "predicted_frf",
-    "comtest_record",
     "prts_indicators",
     "reference_human_frf",
     "typical_human_score",
@@ -557,54 +557,12 @@ def predicted_frf(
 # =============================================================================
 
 
-def comtest_record(
-    trajectory: Trajectory,
-    *,
-    start_s: float | None = None,
-    input: str = "none",
-    info: StimulusInfo | None = None,
-) -> comtest.ComtestRecord:
-    """The run as COMTEST's input: COM sway angle [deg] at COMTEST's 100 Hz.
-
-    Parameters
-    ----------
-    trajectory : Trajectory
-        Its step must divide 0.01 s.
-    start_s : float, optional
-        Simulation time of the first row [s]. Default: for COMTEST's PRTS, its onset minus
-        :data:`COMTEST_ONSET_S` (COMTEST's windows then fall on the stimulus's cycles); otherwise the
-        first sample.
-    input : {"none", "tilt", "translation"}
-        Add the realized tilt [deg] or translation [m] as the ``input`` column (COMTEST's sine files).
-    info : StimulusInfo, optional
-        The tilt stimulus (default: from the run's scenario).
-
-    Returns
-    -------
-    posturob_mj.analysis.comtest.ComtestRecord
-        ``com_x`` = :attr:`Trajectory.com_angle` in degrees, forward positive.
-    """
-    dt = trajectory.dt
-    step = round(0.01 / dt)
-    if step < 1 or abs(step * dt - 0.01) > 1e-9:
-        raise ValueError(f"COMTEST's 100 Hz needs a sample interval dividing 0.01 s, got {dt:g} s")
-    time = np.asarray(trajectory.time, dtype=float)
-    if start_s is None:
-        if info is None:
-            info = scenario_stimuli(trajectory).get("tilt")
-        start_s = info.start_s - COMTEST_ONSET_S if info is not None and info.comtest else float(time[0])
-    first = round((start_s - time[0]) / dt)
-    if first < 0 or first >= len(time):
-        raise ValueError(f"start_s: {start_s:g} s is outside the record ({time[0]:g} to {time[-1]:g} s)")
-    idx = np.arange(first, len(time), step)
-    column = None
-    if input == "tilt":
-        column = np.degrees(trajectory.signal("theta1")[idx])
-    elif input == "translation":
-        column = trajectory.signal("x")[idx]
-    elif input != "none":
-        raise ValueError(f"input: expected 'none', 'tilt' or 'translation', got {input!r}")
-    return comtest.ComtestRecord(time_s=time[idx], com_x=np.degrees(trajectory.com_angle[idx]), input=column)
+def _comtest_start_s(trajectory: Trajectory, info: StimulusInfo | None) -> float:
+    """First row of a run's COMTEST record: for COMTEST's PRTS, its onset minus :data:`COMTEST_ONSET_S`
+    (COMTEST's windows then fall on the stimulus's cycles); otherwise the first sample."""
+    if info is not None and info.comtest:
+        return info.start_s - COMTEST_ONSET_S
+    return float(trajectory.time[0])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -808,7 +766,8 @@ def analyze_trajectory(
     mode : {"comtest", "corrected"}
         COMTEST indicator mode (:mod:`posturob_mj.analysis.comtest`).
     record : ComtestRecord, optional
-        COMTEST's input for the run (a results folder's ``com.csv``); default :func:`comtest_record`.
+        COMTEST's input for the run (a results folder's ``com.csv``); default
+        :func:`posturob_mj.analysis.comtest.comtest_record`.
     predict : bool
         Add the linearized closed loop's FRF (:mod:`posturob_mj.analysis.prediction`).
     source : str
@@ -828,7 +787,7 @@ def analyze_trajectory(
             "the run's stimulus is unknown (no summary.json scenario_data, no scenario file): no "
             "FRF; COMTEST's indicators of its COM sway, the record taken to follow COMTEST's timing"
         )
-        rec = record if record is not None else comtest_record(trajectory, start_s=float(trajectory.time[0]))
+        rec = record if record is not None else comtest.comtest_record(trajectory)
         return _analyze_record(rec, source=source, mode=mode, notes=notes)
     info = (
         infos.get("tilt")
@@ -850,7 +809,11 @@ def analyze_trajectory(
             notes += more
     if info.channel == "tilt" and info.kind == "prts":
         if info.comtest:
-            rec = record if record is not None else comtest_record(trajectory, info=info)
+            rec = (
+                record
+                if record is not None
+                else comtest.comtest_record(trajectory, start_s=_comtest_start_s(trajectory, info))
+            )
             try:
                 prts = prts_indicators(rec, mode=mode, amplitude_deg=math.degrees(info.amplitude))
             except ValueError as err:
@@ -861,11 +824,10 @@ def analyze_trajectory(
         rec = (
             record
             if record is not None and record.input is not None
-            else comtest_record(
+            else comtest.comtest_record(
                 trajectory,
                 start_s=info.start_s,
                 input=info.channel if info.channel != "push" else "none",
-                info=info,
             )
         )
         if rec.input is None:
@@ -873,7 +835,11 @@ def analyze_trajectory(
         else:
             sine = comtest.sine_indicators(rec, mode=mode)
     elif info.kind == "raised_cosine":
-        rec = record if record is not None else comtest_record(trajectory, info=info)
+        rec = (
+            record
+            if record is not None
+            else comtest.comtest_record(trajectory, start_s=_comtest_start_s(trajectory, info))
+        )
         rc = comtest.raised_cosine_indicators(rec, mode=mode)
     return Analysis(source, kind, mode, info, frfs, predicted, prts, sine, rc, tuple(notes))
 
@@ -883,13 +849,8 @@ def _analyze_record(
 ) -> Analysis:
     notes = list(notes)
     if kind == "auto":
-        if record.input is not None:
-            kind = "sine"
-        elif record.com_x.size >= 6193:
-            kind = "prts"
-        else:
-            kind = "raised_cosine"
-        notes.append(f"stimulus taken as {kind} from the file's columns and length")
+        kind, why = comtest.protocol_of(record)
+        notes.append(f"stimulus taken as {kind}: {why} (--stimulus sets it)")
     if kind == "prts":
         return Analysis(source, "prts", mode, prts=prts_indicators(record, mode=mode), notes=tuple(notes))
     if kind == "sine":
@@ -908,14 +869,19 @@ def _analyze_record(
 
 
 def analyze_csv(path: str | os.PathLike, *, mode: str = "comtest", kind: str = "auto") -> Analysis:
-    """COMTEST's indicators of a COMTEST CSV (``time,COM_x`` or ``time,input,COM_x``).
+    """COMTEST's indicators of a COMTEST CSV, read as COMTEST reads it (:func:`comtest.read_comtest_csv`).
 
-    ``kind`` ``"auto"``: sine if the file has an ``input`` column, PRTS if it is long enough for
-    COMTEST's PRTS analysis (6193 samples), raised cosine otherwise.
+    ``kind`` ``"auto"``: the protocol told from the file's shape (:func:`comtest.protocol_of`); a
+    ValueError naming ``--stimulus`` where it cannot be told. A file COMTEST cannot analyse (too short
+    for its PRTS, no input column for its sine, ...) is a ValueError naming the file and the reason.
     """
     if mode not in ("comtest", "corrected"):
         raise ValueError(f"mode: expected 'comtest' or 'corrected', got {mode!r}")
-    return _analyze_record(comtest.read_comtest_csv(path), source=str(path), mode=mode, kind=kind)
+    record = comtest.read_comtest_csv(path)
+    try:
+        return _analyze_record(record, source=str(path), mode=mode, kind=kind)
+    except ValueError as err:
+        raise ValueError(f"{path}: {err}") from None
 
 
 def analyze_path(

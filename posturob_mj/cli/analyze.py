@@ -1,7 +1,8 @@
 """``posturob-mj analyze RESULTS|CSV``: frequency responses and COMTEST's indicators of a run.
 
 ``RESULTS`` is a results folder of ``posturob-mj run`` (``trajectory.npz``, ``summary.json``,
-``com.csv``); ``CSV`` a COMTEST input file (``time,COM_x`` or ``time,input,COM_x``). Prints the
+``com.csv``); ``CSV`` a COMTEST input file, read as COMTEST reads it (first line skipped, column 2 the
+response, column 3 the input of a sine; empty fields are 0, with a warning saying how many). Prints the
 indicators as tables (:func:`posturob_mj.analysis.report.format_report`): per frequency bin the FRF's gain,
 phase, coherence and 95 % confidence limits, with the linear model's prediction for a run; for
 COMTEST's PRTS its FRF and the human-likeness score; for sine and raised-cosine runs their indicators.
@@ -15,6 +16,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
+import warnings
 from pathlib import Path
 
 from posturob_mj.simulation.trajectory import Trajectory
@@ -51,8 +54,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--stimulus",
         choices=("auto", "prts", "sine", "raised_cosine"),
         default="auto",
-        help="for a CSV: which COMTEST analysis (default: sine if it has an input column, "
-        "PRTS if long enough, else raised cosine)",
+        help="for a CSV: which COMTEST analysis (default: sine if it has a column 3, PRTS if 2 columns "
+        "and long enough for COMTEST's PRTS, else an error asking for this option)",
     )
     parser.add_argument(
         "--response",
@@ -77,9 +80,18 @@ def run(args: argparse.Namespace) -> int:
     for name in responses:
         if name not in known:
             raise ValueError(f"--response: no signal {name!r}; expected one of {', '.join(known)}")
-    result = analysis.analyze_path(
-        path, mode=args.mode, kind=args.stimulus, responses=responses, predict=not args.no_prediction
-    )
+    from posturob_mj.analysis import comtest
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", comtest.EmptyFieldWarning)
+        result = analysis.analyze_path(
+            path, mode=args.mode, kind=args.stimulus, responses=responses, predict=not args.no_prediction
+        )
+    for w in caught:
+        if issubclass(w.category, comtest.EmptyFieldWarning):
+            print(f"posturob-mj analyze: warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     out_dir = args.out if args.out is not None else (path if path.is_dir() else path.parent)
     written = analysis.write_analysis(result, out_dir, force=args.force)
     if args.json:

@@ -8,8 +8,10 @@ file                       content
 trajectory.npz             the record (:meth:`Trajectory.save_npz`: every signal named ``group/column``,
                            units and metadata in ``header.json``), every ``outputs.decimation``-th sample
 trajectory_analytic.npz    engine ``both``: the analytic model's record
-com.csv                    COMTEST's input (:func:`comtest_csv`): ``time,COM_x`` at 100 Hz, ``COM_x`` the
-                           centre-of-mass sway angle [deg]; ``time,input,COM_x`` with an input column
+com.csv                    COMTEST's input (:func:`posturob_mj.analysis.comtest.comtest_csv`) at 100 Hz:
+                           ``time_s``, ``COM_x_sway_deg`` (centre-of-mass sway about the initial posture
+                           [deg], the baseline in ``summary.json``'s ``com_csv``) and, with
+                           ``comtest_input``, ``tilt_deg`` or ``translation_m``, in COMTEST's column order
 replay.rrd                 with ``--rrd``: the rerun recording (:mod:`posturob_mj.replay.recording`)
 summary.json               :func:`summary`: sway, centre of pressure, events, platform tracking,
                            cross-check, wall time; ``files`` lists the folder's result files, itself
@@ -41,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from posturob_mj import __version__
+from posturob_mj.analysis import comtest
 from posturob_mj.experiments.events import MAX_EVENTS_PER_KIND
 from posturob_mj.experiments.scenario import RunResult
 from posturob_mj.io.atomic import staging_folder, write_file
@@ -50,8 +53,6 @@ __all__ = [
     "RESULT_FILES",
     "DERIVED_FILES",
     "stale_files",
-    "COMTEST_RATE_HZ",
-    "comtest_csv",
     "summary",
     "check_target",
     "write",
@@ -62,44 +63,6 @@ RESULT_FILES = ("trajectory.npz", "trajectory_analytic.npz", "com.csv", "replay.
 #: What ``posturob-mj analyze`` writes into a results folder (glob patterns): removed with the result
 #: it was computed from when ``force`` replaces it.
 DERIVED_FILES = ("analysis.json", "analysis.rrd", "bode_*.png", "pi_*.yaml")
-#: COMTEST reads every file as 100 Hz samples.
-COMTEST_RATE_HZ = 100.0
-
-
-# ---- COMTEST's input -------------------------------------------------------------------------------
-def comtest_csv(traj: Trajectory, *, start_s: float = 0.0, input: str = "none") -> str:
-    """COMTEST's input file: ``time,COM_x`` (or ``time,input,COM_x``), one row per 10 ms.
-
-    COMTEST treats every file as 100 Hz samples whatever its time column says, so the record is
-    sampled every ``0.01 / dt`` samples from ``start_s``. ``time`` is the simulation time [s], ``COM_x``
-    the centre-of-mass sway angle from the ankle, forward positive [deg] (``Trajectory.com_angle``),
-    ``input`` the realized platform tilt [deg] or translation [m].
-
-    Parameters
-    ----------
-    traj : Trajectory
-    start_s : float
-        Simulation time of the first row [s] (COMTEST's PRTS analysis expects the stimulus to start
-        1.97 s after it).
-    input : {"none", "tilt", "translation"}
-    """
-    dt = traj.dt
-    step = round(1.0 / (COMTEST_RATE_HZ * dt))
-    if step < 1 or abs(step * dt * COMTEST_RATE_HZ - 1.0) > 1e-6:
-        raise ValueError(f"com.csv: COMTEST's 100 Hz needs a sample interval dividing 0.01 s, got {dt:g} s")
-    first = round(start_s / dt)
-    idx = np.arange(first, len(traj), step)
-    t = np.asarray(traj.time)[idx]
-    com = np.degrees(traj.com_angle[idx])
-    if input == "none":
-        rows = [f"{ti:.10g},{c!r}" for ti, c in zip(t.tolist(), com.tolist())]
-        header = "time,COM_x"
-    else:
-        u = np.asarray(traj.platform)[idx, 3 if input == "tilt" else 0]
-        u = np.degrees(u) if input == "tilt" else u
-        rows = [f"{ti:.10g},{ui!r},{c!r}" for ti, ui, c in zip(t.tolist(), u.tolist(), com.tolist())]
-        header = "time,input,COM_x"
-    return "\n".join([header, *rows]) + "\n"
 
 
 # ---- summary ---------------------------------------------------------------------------------------
@@ -174,7 +137,9 @@ def summary(result: RunResult, files: list[str] | tuple[str, ...] = ()) -> dict[
     * ``platform_tracking_error``: realized minus commanded platform motion, max and RMS;
     * ``crosscheck`` (engine ``both``): analytic minus MuJoCo, max, RMS and RMS relative to MuJoCo's
       RMS per output (:func:`posturob_mj.simulation.crosscheck.compare`);
-    * ``wall_time_s`` and ``real_time_factor`` (simulated over wall time; > 1 is faster than real time).
+    * ``wall_time_s`` and ``real_time_factor`` (simulated over wall time; > 1 is faster than real time);
+    * ``com_csv`` (when ``com.csv`` is written): its columns, first row's time, rate and the baseline
+      ``COM_x_baseline_deg`` subtracted from the centre-of-mass angle.
 
     MuJoCo's record is the main one for engine ``both``; ``analytic`` holds the analytic model's figures.
     """
@@ -206,6 +171,16 @@ def summary(result: RunResult, files: list[str] | tuple[str, ...] = ()) -> dict[
     out["wall_time_s"] = result.wall_time_s
     out["real_time_factor"] = _num(result.real_time_factor)
     out["files"] = list(files)
+    if "com.csv" in files:
+        spec = s.outputs
+        out["com_csv"] = {
+            "columns": list(comtest.csv_header(spec.comtest_input)),
+            "start_s": spec.comtest_start_s,
+            "rate_hz": comtest.COMTEST_SAMPLE_RATE_HZ,
+            "COM_x_baseline_deg": comtest.sway_baseline_deg(result.trajectory),
+            "baseline": "COM_x_sway_deg is the centre-of-mass angle minus its value at the first sample "
+            "(the posture before any stimulus); the absolute angle is in trajectory.npz",
+        }
     out["scenario_data"] = _plain(s.data)
     return out
 
@@ -315,7 +290,9 @@ def write(
                 _decimated(result.analytic, spec.decimation).save_npz(stage / "trajectory_analytic.npz")
                 names.append("trajectory_analytic.npz")
         if spec.com_csv:
-            text = comtest_csv(result.trajectory, start_s=spec.comtest_start_s, input=spec.comtest_input)
+            text = comtest.comtest_csv(
+                result.trajectory, start_s=spec.comtest_start_s, input=spec.comtest_input
+            )
             write_file(stage / "com.csv", text)
             names.append("com.csv")
         if record is not None:
