@@ -80,7 +80,6 @@ def one_run(job: tuple[str, str, float]) -> dict:
     """Run one case and analyse it; everything returned is plain data (picklable)."""
     from posturob_mj.analysis import comtest, prediction
     from posturob_mj.analysis import report as analysis
-    from posturob_mj.experiments import results
 
     controller, engine, amp = job
     scen = _scenario(controller, engine, amp)

@@ -1397,7 +1397,11 @@ def sine_indicators(record: ComtestRecord, *, mode: Mode = "comtest") -> SineRes
 
 @dataclass(frozen=True)
 class RaisedCosineResult:
-    """Raised-cosine (step-like) indicators (``RCinfo.m``); NaN where undefined.
+    """Raised-cosine (step-like) indicators (``RCinfo.m``).
+
+    Where an indicator is undefined (no sample outside the band, a level never crossed) it is None
+    in comtest mode, where Octave has an empty value (printed as nothing in its YAML), and NaN in
+    corrected mode.
 
     Attributes
     ----------
@@ -1422,13 +1426,13 @@ class RaisedCosineResult:
     """
 
     mode: str
-    settling_time_s: float
+    settling_time_s: float | None
     peak_time_s: float
     settling_max: float
     settling_min: float
     overshoot_pct: float
-    rise_time_s: float
-    delay_time_s: float
+    rise_time_s: float | None
+    delay_time_s: float | None
 
 
 def _first_above(y: np.ndarray, level: float) -> int | None:
@@ -1475,13 +1479,15 @@ def raised_cosine_indicators(record: ComtestRecord, *, mode: Mode = "comtest") -
     if outside.size:
         settling = float(t[min(t.size - 1, outside[-1] + 1)])
     else:
-        settling = math.nan if mode == "comtest" else float(t[0])
+        settling = None if mode == "comtest" else float(t[0])
 
     peak = int(np.argmax(y))  # first maximum
     with np.errstate(divide="ignore", invalid="ignore"):
         overshoot = float((y.max() / final - 1) * 100)
     rise_level, delay_level = 0.9 * final, 0.5 * final
     rise = _crossing_time(t, y, rise_level)
+    if mode == "comtest" and math.isnan(rise):
+        rise = None  # Octave: an empty value
 
     if mode == "corrected":
         delay = _crossing_time(t, y, delay_level)
@@ -1489,8 +1495,14 @@ def raised_cosine_indicators(record: ComtestRecord, *, mode: Mode = "comtest") -
         rise_i, delay_i = _first_above(y, rise_level), _first_above(y, delay_level)
         if delay_i == 0:
             delay = float(t[0])
-        elif delay_i is None or rise_i is None or rise_i == 0:
-            delay = math.nan
+        elif delay_i is None or rise_i is None:
+            delay = None  # Octave: an empty value
+        elif rise_i == 0:
+            raise ValueError(
+                "COMTEST's raised-cosine analysis stops here (RCinfo.m's delay time reads t(riseIdx - 1) "
+                "with riseIdx = 1: index 0): the first sample is above 90 % of a negative final value "
+                "but not above 50 %"
+            )
         else:
             v1, v2 = y[delay_i - 1], y[delay_i]
             delay = float(t[rise_i - 1] + (t[rise_i] - t[rise_i - 1]) * (rise_level - v1) / (v2 - v1))
@@ -1512,8 +1524,11 @@ def raised_cosine_indicators(record: ComtestRecord, *, mode: Mode = "comtest") -
 # =============================================================================
 
 
-def _g(value: float) -> str:
-    """A number as Octave's ``%g`` prints it, non-finite values included (``NaN``, ``Inf``, ``-Inf``)."""
+def _g(value: float | None) -> str:
+    """A number as Octave's ``%g`` prints it, non-finite values included (``NaN``, ``Inf``, ``-Inf``);
+    None, Octave's empty value, as nothing."""
+    if value is None:
+        return ""
     if math.isnan(value):
         return "NaN"
     if math.isinf(value):

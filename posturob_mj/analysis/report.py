@@ -961,6 +961,11 @@ def _frf_table(f: FRF, title: str, predicted: np.ndarray | None = None, unit: st
     return lines
 
 
+def _g4(value: float | None) -> str:
+    """4 significant digits; ``-`` for COMTEST's empty value (None)."""
+    return "-" if value is None else f"{value:.4g}"
+
+
 def format_report(analysis: Analysis) -> str:
     """The analysis as text tables."""
     out = [f"{analysis.source}: {analysis.kind} stimulus, COMTEST mode {analysis.mode}"]
@@ -1016,9 +1021,9 @@ def format_report(analysis: Analysis) -> str:
         out += [
             "",
             "COMTEST raised-cosine indicators",
-            f"  settling time {r.settling_time_s:.4g} s   peak {r.peak_time_s:.4g} s   max "
+            f"  settling time {_g4(r.settling_time_s)} s   peak {r.peak_time_s:.4g} s   max "
             f"{r.settling_max:.4g}   min {r.settling_min:.4g}   overshoot {r.overshoot_pct:.4g} %",
-            f"  rise time {r.rise_time_s:.4g} s   delay time {r.delay_time_s:.4g} s",
+            f"  rise time {_g4(r.rise_time_s)} s   delay time {_g4(r.delay_time_s)} s",
         ]
     for n in analysis.notes:
         out.append(f"note: {n}")

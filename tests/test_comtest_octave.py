@@ -1,0 +1,176 @@
+"""COMTEST mode against COMTEST's own Octave code (commit 64875c8), run here by ``octave-cli``.
+
+Every value ``posturob-mj analyze`` writes into COMTEST's YAML files must be the one COMTEST prints, and
+a file COMTEST stops on must be an error here: on COMTEST's three samples, on files made to exercise its
+reader (header, empty fields, ragged rows), on the ``com.csv`` of every shipped COMTEST experiment, and
+on randomized runs (slow).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+
+import numpy as np
+import pytest
+from comtest_octave import YAML_FILES, comtest_octave_dir, run_comtest, same_as_printed, shared_comtest_dir
+from comtest_octave import yaml_values as _values
+
+from posturob_mj import cli
+from posturob_mj.analysis import comtest
+from posturob_mj.analysis import report as analysis
+
+SAMPLES = {
+    "prts": "prts/com_PRTS_Sample_np_PF_110208_a1_1_c_z.csv",
+    "sine": "sin/com_SinSample.csv",
+    "raised_cosine": "rc/com_RCsway.csv",
+}
+
+
+@pytest.fixture(scope="module")
+def octave(tmp_path_factory):
+    """A writable copy of COMTEST's Octave code (skips where octave-cli or shared/comtest is absent)."""
+    return comtest_octave_dir(tmp_path_factory.mktemp("octave"))
+
+
+def _ours(csv, protocol, out):
+    """Our COMTEST-mode YAML files of ``csv`` in ``out``, or the error's message."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", comtest.EmptyFieldWarning)
+            result = analysis.analyze_csv(csv, mode="comtest", kind=protocol)
+    except ValueError as err:
+        return str(err)
+    out.mkdir(parents=True, exist_ok=True)
+    if result.prts is not None:
+        comtest.write_prts_yaml(result.prts.result, out)
+    if result.sine is not None:
+        comtest.write_sine_yaml(result.sine, out)
+    if result.raised_cosine is not None:
+        comtest.write_raised_cosine_yaml(result.raised_cosine, out)
+    return None
+
+
+def _compare(octave, tmp_path, cases):
+    """Run COMTEST and us on ``cases`` [(name, csv, protocol)]; assert the same values or both failing."""
+    jobs = [(csv, protocol, tmp_path / "octave" / name) for name, csv, protocol in cases]
+    theirs = run_comtest(octave, jobs)
+    compared = 0
+    for (name, csv, protocol), (_, _, out_octave) in zip(cases, jobs):
+        out = tmp_path / "ours" / name
+        ours = _ours(csv, protocol, out)
+        failed = theirs[out_octave]
+        if failed is not None or ours is not None:
+            assert failed is not None, f"{name}: COMTEST analyses it, we say: {ours}"
+            assert ours is not None, f"{name}: COMTEST stops ({failed}), we analyse it"
+            assert ours.count("\n") == 0 and str(csv) in ours
+            continue
+        for yaml in YAML_FILES[protocol]:
+            a, b = _values(out / yaml), _values(out_octave / yaml)
+            assert len(a) == len(b), f"{name}/{yaml}: {a} != {b}"
+            for i, (x, y) in enumerate(zip(a, b)):
+                assert same_as_printed(x, y), f"{name}/{yaml}[{i}]: ours {x}, COMTEST {y}"
+                compared += 1
+    return compared
+
+
+def test_comtest_samples_by_comtest_and_by_analyze(octave, tmp_path, capsys):
+    """COMTEST's three samples: its code here gives its stored outputs, and analyze writes the same
+    files byte for byte (the sine sample's 463 rows of empty fields read as zeros, with one warning)."""
+    shared = shared_comtest_dir()
+    jobs = [(shared / path, protocol, tmp_path / "octave" / protocol) for protocol, path in SAMPLES.items()]
+    assert all(v is None for v in run_comtest(octave, jobs).values())
+    for protocol, path in SAMPLES.items():
+        csv = shared / path
+        out = tmp_path / "ours" / protocol
+        assert cli.main(["analyze", str(csv), "--stimulus", protocol, "--out", str(out)]) == 0
+        err = capsys.readouterr().err
+        if protocol == "sine":
+            assert err.count("\n") == 1 and "1389 empty fields read as 0" in err
+        else:
+            assert err == ""
+        for yaml in YAML_FILES[protocol]:
+            stored = (csv.parent / yaml).read_text()
+            assert (tmp_path / "octave" / protocol / yaml).read_text() == stored
+            assert (out / yaml).read_text() == stored
+
+
+def _write(path, text):
+    path.write_text(text)
+    return path
+
+
+def test_files_made_to_exercise_comtest_s_reader(octave, tmp_path):
+    """Header-less files, ragged rows, empty fields, extra columns, spaces, CRLF, blank lines, a
+    too-short PRTS, a sine without column 3, RC corner cases: the same values, or both stop."""
+    rng = np.random.default_rng(7)
+    t = np.arange(1, 1201) * 0.01
+    y = (1 - np.exp(-t) * np.cos(3 * t)).tolist()
+    u = np.sin(2 * np.pi * 0.4 * t).tolist()
+    t = t.tolist()
+    rows = [f"{a:.6g},{b!r},{c!r}" for a, b, c in zip(t, y, u)]
+    prts_sample = (shared_comtest_dir() / SAMPLES["prts"]).read_text().splitlines()
+    files = {
+        "rc-no-header": ("raised_cosine", "\n".join(r.rsplit(",", 1)[0] for r in rows) + "\n"),
+        "rc-negative": ("raised_cosine", "h\n" + "\n".join(f"{a:g},{-b!r}" for a, b in zip(t, y)) + "\n"),
+        "rc-ragged-crlf": (
+            "raised_cosine",
+            "t,y\r\n0,0\r\n0.01\r\n\r\n0.02, 0.5 \r\n0.03,1,9,9\r\n0.04,1\r\n",
+        ),
+        "rc-flat": ("raised_cosine", "t,y\n0,1\n0.01,1\n0.02,1\n"),
+        "rc-zero-final": ("raised_cosine", "t,y\n0,0\n0.01,2\n0.02,0\n"),
+        # Final value negative, first sample between 90 % and 50 % of it: Octave's index 0 error.
+        "rc-index-error": ("raised_cosine", "t,y\n0,-0.7\n0.01,-0.2\n0.02,-1\n"),
+        "sine-header-names-swapped": ("sine", "time,input,COM_x\n" + "\n".join(rows) + "\n"),
+        "sine-trailing-empty": ("sine", "h\n" + "\n".join(rows) + "\n" + ",,\n" * 37),
+        "sine-offset": (
+            "sine",
+            "h\n" + "\n".join(f"{a:g},{b + 3!r},{c!r}" for a, b, c in zip(t, y, u)) + "\n",
+        ),
+        "sine-two-columns": ("sine", "t,y\n0,1\n0.01,2\n"),
+        "sine-zero-input": ("sine", "t,y,u\n0,1,0\n0.01,2,0\n"),
+        "prts-sample-noise": (
+            "prts",
+            "\n".join(
+                [prts_sample[0]]
+                + [
+                    f"{line.split(',')[0]},{float(line.split(',')[1]) + rng.normal(0, 0.1)!r}"
+                    for line in prts_sample[1:]
+                ]
+            )
+            + "\n",
+        ),
+        "prts-too-short": ("prts", "\n".join(prts_sample[: comtest.PRTS_MIN_SAMPLES]) + "\n"),
+        "prts-just-long-enough": ("prts", "\n".join(prts_sample[: comtest.PRTS_MIN_SAMPLES + 1]) + "\n"),
+    }
+    cases = [
+        (name, _write(tmp_path / f"{name}.csv", text), protocol) for name, (protocol, text) in files.items()
+    ]
+    assert _compare(octave, tmp_path, cases) > 30
+
+
+@pytest.mark.slow
+def test_every_shipped_comtest_experiment(octave, tmp_path):
+    """The com.csv of each shipped COMTEST experiment: COMTEST's code and analyze agree, and what it
+    gives means what it should (sine gain near our FRF, raised-cosine rise and delay times > 0)."""
+    cases = []
+    for name, protocol in (
+        ("tilt_prts", "prts"),
+        ("tilt_sine", "sine"),
+        ("translation_raised_cosine", "raised_cosine"),
+    ):
+        out = tmp_path / "runs" / name
+        assert cli.main(["run", name, "--out", str(out)]) == 0
+        cases.append((name, out / "com.csv", protocol))
+    assert _compare(octave, tmp_path, cases) == 11 + 1 + 4 + 7  # every value of the four files
+    sine = [float(v) for v in _values(tmp_path / "octave" / "tilt_sine" / "pi_sinsway.yaml")]
+    frf = analysis.analyze_path(tmp_path / "runs" / "tilt_sine", predict=False).frfs["com_angle"]
+    # COMTEST's gain is at its FFT bin of 30 s of whole periods, the bin of our FRF: equal to 1e-3
+    # (the FRF averages 5 cycles after skipping the first; COMTEST takes all 6).
+    assert sine[1] == pytest.approx(abs(frf.h[0]), rel=1e-3)
+    assert math.degrees(sine[2]) == pytest.approx(frf.phase_deg[0], abs=0.5)  # same, in phase
+    rc = [float(v) for v in _values(tmp_path / "octave" / "translation_raised_cosine" / "pi_rcsway.yaml")]
+    assert rc[5] > 0 and rc[6] > 0
+    summary = json.loads((tmp_path / "runs" / "translation_raised_cosine" / "summary.json").read_text())
+    assert summary["com_csv"]["COM_x_baseline_deg"] == pytest.approx(1.66, abs=0.01)
