@@ -577,18 +577,19 @@ def test_raised_cosine_hand_computed_values():
 
 
 def test_raised_cosine_negative_final_value():
-    """Mirrored response: corrected mode gives the mirrored indicators, COMTEST an empty band."""
+    """Mirrored response: corrected mode gives the mirrored indicators, COMTEST an empty band (None:
+    Octave's empty value)."""
     up = ct.raised_cosine_indicators(_record(HAND_T, HAND_Y), mode="corrected")
     down = ct.raised_cosine_indicators(_record(HAND_T, -HAND_Y), mode="corrected")
     assert down == up
     comtest = ct.raised_cosine_indicators(_record(HAND_T, -HAND_Y), mode="comtest")
-    assert math.isnan(comtest.settling_time_s)
+    assert comtest.settling_time_s is None
     assert comtest.rise_time_s == 0.0 and comtest.overshoot_pct == -100.0
 
 
 def test_raised_cosine_never_outside_the_band():
     record = _record(HAND_T, np.ones(10))
-    assert math.isnan(ct.raised_cosine_indicators(record, mode="comtest").settling_time_s)
+    assert ct.raised_cosine_indicators(record, mode="comtest").settling_time_s is None
     assert ct.raised_cosine_indicators(record, mode="corrected").settling_time_s == 0.0
 
 
