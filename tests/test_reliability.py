@@ -242,3 +242,78 @@ def test_a_terminating_signal_mid_write_leaves_nothing(short, tmp_path, sig):
     assert proc.returncode == expected, proc.stderr
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["go.py", "short.toml"], "no .tmp, no result"
+
+
+# ---- pushes shorter than a step -----------------------------------------------------------------------
+def _short_push_run(tmp_path, capsys, push_toml, engine="both"):
+    path = tmp_path / "push.toml"
+    path.write_text(
+        textwrap.dedent(f"""\
+            name = "push"
+            duration_s = 0.3
+            engine = "{engine}"
+            foot = "rigid"
+            """)
+        + push_toml
+    )
+    out = tmp_path / "out"
+    rc, _, err = run_cli(capsys, "run", path, "--out", out)
+    assert rc == 0, err
+    from posturob_mj.simulation.trajectory import Trajectory
+
+    return [Trajectory.load_npz(p) for p in sorted(out.glob("trajectory*.npz"))], out
+
+
+def test_a_push_shorter_than_a_step_keeps_its_impulse_in_both_engines(tmp_path, capsys):
+    import json
+
+    push = '[stimulus.push]\ntype = "push_pulse"\namplitude_N = 5000.0\nt0_s = 0.1\nduration_s = 0.0005\n'
+    (mj, an), out = _short_push_run(tmp_path, capsys, push)
+    impulse = 5000.0 * 0.0005 / 2  # a raised-cosine pulse's impulse is F0 T / 2
+    for tr in (mj, an):
+        Fe = tr.signal("Fe")
+        # 1e-9 relative: the step mean is a difference of two values of the pulse's integral
+        assert Fe[:-1].sum() * tr.dt == pytest.approx(impulse, rel=1e-9)
+        assert np.count_nonzero(Fe) == 1, "the whole pulse lies inside one step"
+    assert np.array_equal(mj.signal("Fe"), an.signal("Fe")), "both engines apply the same push"
+    assert np.ptp(mj.signal("theta2_dot")) > 0, "the push moved the robot"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["push"]["impulse_N_s"] == pytest.approx(impulse, rel=1e-9)
+
+
+def test_a_train_of_microsecond_pushes_keeps_its_impulse(tmp_path, capsys):
+    push = (
+        '[stimulus.push]\ntype = "pulse_train"\namplitude_N = 5000.0\nt0_s = 0.1\n'
+        "period_s = 0.0004\nduration_s = 0.000001\ncount = 7\n"
+    )
+    (tr,), _ = _short_push_run(tmp_path, capsys, push, engine="mujoco")
+    # 1e-9 relative: exact integrals, rounding only
+    assert tr.signal("Fe")[:-1].sum() * tr.dt == pytest.approx(7 * 5000.0 * 1e-6 / 2, rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    "stimulus",
+    [
+        "PushPulse(120.0, 0.0103, 0.2)",
+        "PushPulse(5000.0, 0.0104, 0.0005)",
+        "PulseTrain(80.0, 0.001, 0.013, 0.004, 5)",
+        "Step(3.0, 0.01, 0.05)",
+        "Sine(2.0, 7.0, fade_s=0.02)",
+        "PushPulse(10.0, 0.02, 0.01) - 2 * PushPulse(4.0, 0.05, 0.003)",
+        "Profile([0.0, 0.02, 0.03, 0.07], [0.0, 5.0, -1.0, 2.0])",
+    ],
+)
+def test_step_mean_is_the_mean_over_the_step(stimulus):
+    """Against a fine trapezoid rule of ``pos`` over each 1 ms step."""
+    from posturob_mj.stimuli.waveforms import Profile, PulseTrain, PushPulse, Sine, Step  # noqa: F401
+
+    s = eval(stimulus)
+    dt = 1e-3
+    t = np.arange(100) * dt
+    sub = t[:, None] + np.linspace(0.0, dt, 20001)[None, :]
+    p = s(sub.ravel()).pos.reshape(sub.shape)
+    fine = np.trapezoid(p, sub, axis=1) / dt
+    scale = np.max(np.abs(fine))
+    # 1e-6 of the largest value: the trapezoid rule's error at 20000 intervals over a step that may
+    # hold a whole 0.5 ms pulse (h^2 F''/12 with F'' ~ 2 pi^2 F0 / T^2) is below 1e-7 of it
+    assert np.max(np.abs(s.step_mean(t, dt) - fine)) <= 1e-6 * scale

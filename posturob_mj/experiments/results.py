@@ -81,6 +81,18 @@ def _sway(x: np.ndarray) -> dict[str, float | None]:
     }
 
 
+def _push(traj: Trajectory) -> dict[str, float | None]:
+    """The push as applied: each sample is the force held over its step (the push's mean over the
+    step, :meth:`~posturob_mj.stimuli.disturbance.Disturbance.force_held`), so the impulse is exact
+    and a push shorter than a step shows as a lower, one-step force of the same impulse."""
+    Fe = np.asarray(traj.inputs)[:-1, 6]
+    return {
+        "impulse_N_s": _num(np.sum(np.abs(Fe)) * traj.dt) if len(Fe) else 0.0,
+        "net_impulse_N_s": _num(np.sum(Fe) * traj.dt) if len(Fe) else 0.0,
+        "peak_held_N": _num(np.max(np.abs(Fe))) if len(Fe) else 0.0,
+    }
+
+
 def _record_summary(traj: Trajectory) -> dict[str, Any]:
     """The figures of one record (see :func:`summary`)."""
     p = traj.params
@@ -120,6 +132,7 @@ def _record_summary(traj: Trajectory) -> dict[str, Any]:
         },
         "cop": cop_d,
         "platform_tracking_error": tracking,
+        "push": _push(traj),
         "events": flags,
         "event_list": [dataclasses.asdict(e) for e in traj.events[: 10 * MAX_EVENTS_PER_KIND]],
     }
@@ -135,6 +148,8 @@ def summary(result: RunResult, files: list[str] | tuple[str, ...] = ()) -> dict[
       closest approach to the toe (``Df``) and heel (``-Db``) edges (negative: beyond the edge);
     * ``events``: per kind (lift-off, slip, fall, ...) whether and when it first happened;
     * ``platform_tracking_error``: realized minus commanded platform motion, max and RMS;
+    * ``push``: the impulse of the push as applied (total of ``|Fe|`` and net) [N s] and its largest
+      held value [N];
     * ``crosscheck`` (engine ``both``): analytic minus MuJoCo, max, RMS and RMS relative to MuJoCo's
       RMS per output (:func:`posturob_mj.simulation.crosscheck.compare`);
     * ``wall_time_s`` and ``real_time_factor`` (simulated over wall time; > 1 is faster than real time);

@@ -4,8 +4,10 @@ The integrator takes the same steps as MuJoCo's ``RK4`` integrator with the same
 inputs with the same timing, so that the two engines can be compared sample by sample:
 
 * the platform motion is evaluated exactly at every Runge–Kutta stage (it is a known function of time);
-* open-loop torques and the push are sampled at the middle of each step and held over it (midpoint
-  zero-order hold, second-order accurate), as the MuJoCo engine writes ``ctrl`` and ``xfrc_applied``;
+* open-loop torques are sampled at the middle of each step and held over it (midpoint zero-order
+  hold, second-order accurate), as the MuJoCo engine writes ``ctrl``; the push is held at its mean over
+  the step (:meth:`~posturob_mj.stimuli.disturbance.Disturbance.force_held`), so that each step
+  carries its impulse, also a push shorter than a step, as the MuJoCo engine writes ``xfrc_applied``;
 * a controller follows :mod:`posturob_mj.control.controllers`: sampled (one-sample transport delay plus its
   own
   sensory and motor delays), or evaluated at every stage if it is ``continuous``.
@@ -98,7 +100,8 @@ def simulate(
     platform_fn = platform if platform is not None else disturbance.platform
 
     # Everything that is a known function of time is evaluated once, vectorized: the platform at the
-    # stage times t_k, t_k + dt/2 (the two middle stages share it) and the ZOH inputs at t_k + dt/2.
+    # stage times t_k, t_k + dt/2 (the two middle stages share it), the ZOH torques at t_k + dt/2 and
+    # the push's mean over each step.
     # The last stage of step k is evaluated just before t_{k+1} (its left limit), so that a stimulus
     # whose acceleration jumps on a sample (a raised cosine's edges) is integrated exactly.
     t = np.arange(n + 1) * dt
@@ -107,7 +110,7 @@ def simulate(
     plat_mid = np.asarray(platform_fn(t_mid), dtype=float)
     plat_end = np.asarray(platform_fn(t + dt * (1.0 - 1e-9)), dtype=float).tolist()
     command = np.asarray(disturbance.platform(t), dtype=float)
-    Fe = np.asarray(disturbance.force(t_mid), dtype=float)
+    Fe = np.asarray(disturbance.force_held(t, dt), dtype=float)
     ff = (
         np.zeros((n + 1, 2)) if torques is None else np.asarray(torques(t_mid), dtype=float).reshape(n + 1, 2)
     ).tolist()

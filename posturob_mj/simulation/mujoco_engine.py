@@ -8,7 +8,8 @@ a :class:`~posturob_mj.physics.parameters.Parameters`). This module adds what a 
   the whole run); the realized motion is recorded and the tracking error reported;
 * the push Fe acts horizontally at the ``push`` site, as a Cartesian force on the torso
   (``xfrc_applied``: the force at the torso's centre of mass plus the moment of its arm from there to the
-  site, the arm taken at the start of each step and held over it). Being an external force, it is seen
+  site, the arm taken at the start of each step and held over it), held over each step at its mean over
+  the step, so that a push shorter than a step keeps its impulse. Being an external force, it is seen
   by MuJoCo's force sensors and carried through the foot's contacts. (A site actuator would follow the
   arm exactly within a step, but its force is joint-space: the force sensors would miss it.)
 * torques come from open-loop signals, from a Python controller called every step
@@ -265,7 +266,7 @@ class Engine:
             ],
             1,
         )
-        Fe = disturbance.force(t_mid)
+        Fe = disturbance.force_held(t, dt)
         ff = (
             np.zeros((n + 1, 2))
             if torques is None

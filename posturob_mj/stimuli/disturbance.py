@@ -24,6 +24,9 @@ class _Zero:
         z = np.zeros(np.shape(t))
         return _Motion(z, z, z)
 
+    def step_mean(self, t, dt):
+        return np.zeros(np.shape(t))
+
     def __repr__(self) -> str:
         return "Zero()"
 
@@ -62,6 +65,15 @@ class Disturbance:
     def force(self, t) -> np.ndarray:
         """Push Fe [N], shape of ``t``."""
         return np.broadcast_to(np.asarray(self.push(t).pos, dtype=float), np.shape(t))
+
+    def force_held(self, t, dt: float) -> np.ndarray:
+        """The push held over each step ``[t, t + dt)`` [N], shape of ``t``: its mean over the step
+        (``Stimulus.step_mean``), so that each step carries the push's impulse exactly, also a push
+        shorter than a step, which a sample at one instant would miss. Both engines apply this.
+        A push that is a plain callable (no ``step_mean``) is sampled at mid-step."""
+        mean = getattr(self.push, "step_mean", None)
+        values = mean(t, dt) if mean is not None else self.push(np.asarray(t) + 0.5 * dt).pos
+        return np.broadcast_to(np.asarray(values, dtype=float), np.shape(t))
 
 
 def still() -> Disturbance:

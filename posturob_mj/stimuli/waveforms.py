@@ -318,6 +318,38 @@ class Stimulus(abc.ABC):
     def _eval(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(pos, vel, acc)``, each of shape ``(n,)``, at times ``t`` of shape ``(n,)``."""
 
+    def step_mean(self, t, dt: float) -> np.ndarray:
+        r"""Mean of ``pos`` over each step ``[t, t + dt)``: what a value held over the step must be
+        for the step to carry the stimulus' integral (a push's impulse), however short its features.
+
+        .. math:: \bar p_k = \frac{1}{\Delta t} \int_{t_k}^{t_k + \Delta t} p(t)\, dt
+
+        Exact for the pushes (:class:`PushPulse`, :class:`PulseTrain`), :class:`Profile` and their
+        sums; other waveforms, smooth on the scale of a step, by 3-point Gauss-Legendre quadrature
+        (exact for polynomials up to degree 5).
+
+        Parameters
+        ----------
+        t : float or ndarray, shape (n,)
+            Start of each step [s].
+        dt : float
+            Step [s], > 0.
+
+        Returns
+        -------
+        ndarray, shape of ``t``
+        """
+        arr = _times(t)
+        flat = np.atleast_1d(arr)
+        return self._step_mean(flat, float(dt)).reshape(arr.shape)
+
+    def _step_mean(self, t: np.ndarray, dt: float) -> np.ndarray:
+        nodes, weights = np.polynomial.legendre.leggauss(3)
+        total = np.zeros_like(t)
+        for x, w in zip(nodes, weights):
+            total += 0.5 * w * self._eval(t + 0.5 * dt * (1.0 + x))[0]
+        return total
+
     def __add__(self, other):
         if not isinstance(other, Stimulus):
             return NotImplemented
@@ -354,6 +386,9 @@ class Zero(Stimulus):
         z = np.zeros_like(t)
         return z, z.copy(), z.copy()
 
+    def _step_mean(self, t, dt):
+        return np.zeros_like(t)
+
 
 @dataclass(frozen=True)
 class Sum(Stimulus):
@@ -381,6 +416,12 @@ class Sum(Stimulus):
             pos, vel, acc = pos + p, vel + v, acc + a
         return pos, vel, acc
 
+    def _step_mean(self, t, dt):
+        total = np.zeros_like(t)
+        for s in self.terms:
+            total = total + s._step_mean(t, dt)
+        return total
+
 
 @dataclass(frozen=True)
 class Scaled(Stimulus):
@@ -397,6 +438,9 @@ class Scaled(Stimulus):
     def _eval(self, t):
         p, v, a = self.stimulus._eval(t)
         return self.gain * p, self.gain * v, self.gain * a
+
+    def _step_mean(self, t, dt):
+        return self.gain * self.stimulus._step_mean(t, dt)
 
 
 # --------------------------------------------------------------------------------------
@@ -1197,6 +1241,21 @@ class Profile(Stimulus):
         acc = np.where(inside, self._spline(tc, 2), 0.0)
         return pos, vel, acc
 
+    def _integral(self, t):
+        """``int_{time_s[0]}^t pos``, the holds before and after the samples included."""
+        t_lo, t_hi = self.time_s[0], self.time_s[-1]
+        tc = np.clip(t, t_lo, t_hi)
+        anti = self._spline.antiderivative()
+        return (
+            anti(tc)
+            - anti(t_lo)
+            + self.value[0] * np.minimum(t - t_lo, 0.0)
+            + self.value[-1] * np.maximum(t - t_hi, 0.0)
+        )
+
+    def _step_mean(self, t, dt):
+        return (self._integral(t + dt) - self._integral(t)) / dt
+
 
 def _csv_rows(fh):
     """Yield ``(line_number, cells)`` for non-blank, non-comment CSV rows."""
@@ -1245,6 +1304,12 @@ def _pulse(tau: np.ndarray, amp: float, dur: float):
     return f, df, d2f
 
 
+def _pulse_integral(tau: np.ndarray, amp: float, dur: float) -> np.ndarray:
+    """``int_0^tau`` of :func:`_pulse` [N s]: 0 before the pulse, its impulse ``amp*dur/2`` after."""
+    x = np.clip(tau, 0.0, dur)
+    return 0.5 * amp * (x - dur / (2.0 * np.pi) * np.sin(2.0 * np.pi * x / dur))
+
+
 @dataclass(frozen=True)
 class PushPulse(Stimulus):
     r"""A raised-cosine force pulse on the torso.
@@ -1285,6 +1350,10 @@ class PushPulse(Stimulus):
 
     def _eval(self, t):
         return _pulse(t - self.t0, self.amplitude_N, self.duration_s)
+
+    def _step_mean(self, t, dt):
+        a, d = self.amplitude_N, self.duration_s
+        return (_pulse_integral(t + dt - self.t0, a, d) - _pulse_integral(t - self.t0, a, d)) / dt
 
 
 @dataclass(frozen=True)
@@ -1329,6 +1398,16 @@ class PulseTrain(Stimulus):
         rel = t - self.t0
         k = np.clip(np.floor(rel / self.period_s), 0, self.count - 1)
         return _pulse(rel - k * self.period_s, self.amplitude_N, self.duration_s)
+
+    def _integral(self, t):
+        """``int_{-inf}^t`` of the train [N s]: the whole pulses before ``t`` and the current one's part."""
+        rel = t - self.t0
+        k = np.clip(np.floor(rel / self.period_s), 0, self.count - 1)
+        whole = 0.5 * self.amplitude_N * self.duration_s * k
+        return whole + _pulse_integral(rel - k * self.period_s, self.amplitude_N, self.duration_s)
+
+    def _step_mean(self, t, dt):
+        return (self._integral(t + dt) - self._integral(t)) / dt
 
 
 # --------------------------------------------------------------------------------------
