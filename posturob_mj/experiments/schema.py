@@ -49,6 +49,7 @@ from typing import Any
 import numpy as np
 
 from posturob_mj.control.controllers import Controller, IndependentChannel, JointPD, ZeroTorque
+from posturob_mj.control.dec import DEC
 from posturob_mj.experiments import events
 from posturob_mj.physics import analytic
 from posturob_mj.physics.parameters import FIELD_UNITS, Parameters
@@ -1150,13 +1151,24 @@ CONTROLLERS: Mapping[str, ControllerType] = MappingProxyType(
     {
         "joint_pd": ControllerType(JointPD),
         "independent_channel": ControllerType(IndependentChannel),
+        "dec": ControllerType(DEC),
         "zero_torque": ControllerType(ZeroTorque),
     }
 )
 
 
 def _unit_of(name: str) -> str:
-    suffixes = (("_s", "s"), ("_deg", "deg"), ("_rad", "rad"), ("_hz", "Hz"), ("_m", "m"), ("_N", "N"))
+    suffixes = (
+        ("_rad_s", "rad/s"),
+        ("_m_s2", "m/s^2"),
+        ("_N_m", "N m"),
+        ("_s", "s"),
+        ("_deg", "deg"),
+        ("_rad", "rad"),
+        ("_hz", "Hz"),
+        ("_m", "m"),
+        ("_N", "N"),
+    )
     for suffix, unit in suffixes:
         if name.endswith(suffix):
             return unit

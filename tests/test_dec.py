@@ -1,0 +1,189 @@
+"""Tests of :mod:`posturob_mj.control.dec`: the DEC's estimators, its linear form, its stability, and
+its amplitude-dependent response (slow: simulated PRTS runs)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from posturob_mj.analysis import prediction
+from posturob_mj.analysis import report as analysis
+from posturob_mj.control import stability
+from posturob_mj.control.dec import DEC, ankle_torque_from_sensors, dead_zone
+from posturob_mj.experiments import scenario
+from posturob_mj.physics import analytic, linear
+from posturob_mj.physics.parameters import Parameters
+
+PARAMS = Parameters()
+DEG = math.pi / 180.0
+
+
+def test_dead_zone_is_zero_below_and_slope_one_above():
+    assert dead_zone(0.3, 0.5) == 0.0 and dead_zone(-0.5, 0.5) == 0.0
+    assert dead_zone(2.0, 0.5) == 1.5 and dead_zone(-2.0, 0.5) == -1.5
+    assert dead_zone(-1e-12, 0.0) == -1e-12
+
+
+def test_ankle_torque_from_the_foot_sensors_is_the_ankle_torque():
+    """The foot's moment balance: exact (to rounding, 1e-9 N m) on a level platform at rest, for any
+    posture, torques and push."""
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        x = rng.normal(0.0, 0.05, 4)
+        u = np.zeros(7)
+        u[[0, 1, 6]] = rng.normal(0.0, [50.0, 20.0, 30.0])
+        y = analytic.outputs(PARAMS, x, u)
+        assert ankle_torque_from_sensors(PARAMS, y[7], y[8], y[9]) == pytest.approx(u[0], abs=1e-9)
+
+
+def _step(ctrl: DEC, y_seq, dt=1e-3):
+    ctrl.reset(PARAMS, dt)
+    return np.array([ctrl.torques(k * dt, y, 0.0) for k, y in enumerate(y_seq)])
+
+
+def test_linear_form_is_the_laws_linearization_without_thresholds():
+    """Small random output sequences through the sampled law and through its linear form (forward
+    Euler, as LinearForm says) give the same torques: the difference is second order in the 1e-6
+    perturbation (relative 1e-4 of the torque deviation leaves room for it)."""
+    ctrl = DEC(ki=(20.0, 5.0)).without_thresholds()
+    x0, u0 = linear.upright_equilibrium(PARAMS)
+    y0 = analytic.outputs(PARAMS, x0, u0)
+    rng = np.random.default_rng(2)
+    dy = rng.normal(0.0, 1e-6, (30, 10)) * np.maximum(1.0, np.abs(y0))
+    dy[0] = 0.0  # the law's filters start settled on its first sample, the linear form's at 0
+    T = _step(ctrl, y0 + dy)
+    T0 = _step(ctrl, np.broadcast_to(y0, dy.shape))
+    form = ctrl.linear_form(PARAMS)
+    xi = np.zeros(form.n_states)
+    lin = []
+    for k in range(dy.shape[0]):
+        if k:
+            xi = xi + 1e-3 * (form.A @ xi + form.B @ dy[k - 1])
+        lin.append(form.C @ xi + form.D @ dy[k])
+    lin = np.array(lin)
+    assert np.max(np.abs((T - T0) - lin)) <= 1e-4 * np.max(np.abs(lin))
+
+
+def test_thresholds_switch_the_estimates_off_in_the_linear_form():
+    """Below threshold the tilt estimate never moves (its state is dropped) and the loop is the
+    proprioceptive one; without thresholds it is compensated. Both are stable with 150 ms."""
+    below, above = DEC().linear_form(PARAMS), DEC().without_thresholds().linear_form(PARAMS)
+    assert above.n_states == below.n_states + 1
+    for form in (below, above):
+        m = stability.margins(form, stability.plant(PARAMS))
+        assert m.stable and m.delay_margin_s > 0.1
+    f = np.array([0.05, 0.15, 0.3])
+    g_below = np.abs(prediction.closed_loop(DEC(), PARAMS).frequency_response(f)["com_angle"])
+    g_above = np.abs(
+        prediction.closed_loop(DEC().without_thresholds(), PARAMS).frequency_response(f)["com_angle"]
+    )
+    # Following the platform (gain near 1 or above) against staying near the vertical.
+    assert np.all(g_below > 0.9) and np.all(g_above < 0.5 * g_below)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"tilt_threshold_rad_s": -1.0}, "tilt_threshold_rad_s"),
+        ({"push_gain": 2.0}, "push_gain"),
+        ({"kp": (1.0,)}, "kp"),
+        ({"derivative_tc_s": 0.0}, "derivative_tc_s"),
+        ({"gravity_compensation": 1.5}, "gravity_compensation"),
+    ],
+    ids=["threshold", "gain", "kp", "tc", "gravity"],
+)
+def test_bad_parameters_are_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        DEC(**kwargs)
+
+
+def test_experiment_files_name_it():
+    s = scenario.Scenario.from_dict(
+        {"name": "d", "duration_s": 0.01, "controller": {"type": "dec", "tilt_threshold_rad_s": 0.01}},
+        where="d",
+    )
+    assert isinstance(s.controller.build(), DEC)
+    with pytest.raises(ValueError, match="controller.push_gain"):
+        scenario.Scenario.from_dict(
+            {"name": "d", "duration_s": 0.01, "controller": {"type": "dec", "push_gain": -1}}, where="d"
+        )
+
+
+def _prts(engine: str, amplitude_deg: float, controller: dict, duration_s: float = 64.0, **extra):
+    data = {
+        "name": "dec",
+        "duration_s": duration_s,
+        "engine": engine,
+        "stimulus": {
+            "tilt": {
+                "type": "prts",
+                "preset": "comtest",
+                "amplitude_deg": amplitude_deg,
+                "cycles": 3,
+                "t0_s": 1.985,
+            },
+            **extra,
+        },
+        "controller": controller,
+    }
+    if engine == "mujoco":
+        data["foot"] = "contact"
+    return scenario.Scenario.from_dict(data, where="dec")
+
+
+@pytest.mark.slow
+def test_predicted_and_simulated_frf_agree_below_threshold():
+    """0.3 deg p-p: the PRTS's 0.13 deg/s stay below the 0.3 deg/s threshold, so the linear form
+    (estimates off) is the law. Analytic engine, bins with coherence > 0.9: 1 % and 1 deg, as for
+    the other controllers (tests/test_prediction.py), since the nonlinearity is second order."""
+    scen = _prts("analytic", 0.3, {"type": "dec"}, duration_s=44.0)
+    traj = scen.run().trajectory
+    info = analysis.stimulus_info(scen.disturbance.tilt, "tilt")
+    est = analysis.trajectory_frf(traj, "com_angle", info=info)
+    pred = analysis.predicted_frf(traj, "com_angle", info=info, loop=prediction.closed_loop(DEC(), PARAMS))
+    gain, phase = prediction.compare(est, pred).worst(min_coherence=0.9)
+    assert gain < 0.01 and phase < 1.0
+
+
+@pytest.mark.slow
+def test_gain_falls_with_amplitude():
+    """COMTEST's three lowest bins, gain per deg of tilt: at least 20 % lower at 8 deg than at 0.5
+    deg (the humans' trend), analytic engine."""
+    gains = {}
+    for amp in (0.5, 8.0):
+        scen = _prts("analytic", amp, {"type": "dec"})
+        traj = scen.run().trajectory
+        info = analysis.stimulus_info(scen.disturbance.tilt, "tilt")
+        gains[amp] = np.abs(analysis.trajectory_frf(traj, "com_angle", info=info).h[:3])
+    assert np.all(gains[8.0] <= 0.8 * gains[0.5])
+
+
+SHIPPED_UPRIGHT = [n for n in scenario.shipped() if n != "push_pulses"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", SHIPPED_UPRIGHT, ids=SHIPPED_UPRIGHT)
+def test_stays_upright_in_the_shipped_experiments(name):
+    """No fall, no lift-off (push_pulses' 220 N pulse is the exception: docs/analysis.md)."""
+    s = scenario.Scenario.from_toml(scenario.shipped()[name]).with_overrides({"controller": {"type": "dec"}})
+    kinds = {e.kind for e in s.run().trajectory.events}
+    assert not kinds & {"fall", "toe_liftoff", "heel_liftoff"}, kinds
+
+
+@pytest.mark.slow
+def test_stays_upright_under_tilt_and_push():
+    """Zebenay et al. 2015's test on PostuRob II: pseudorandom tilt (2 deg) with pushes on the torso
+    (50 N pulses of 0.2 s), MuJoCo, standing foot."""
+    push = {
+        "type": "pulse_train",
+        "amplitude_N": 50.0,
+        "t0_s": 5.0,
+        "period_s": 7.0,
+        "duration_s": 0.2,
+        "count": 3,
+    }
+    s = _prts("mujoco", 2.0, {"type": "dec"}, duration_s=30.0, push=push)
+    kinds = {e.kind for e in s.run().trajectory.events}
+    assert not kinds & {"fall", "toe_liftoff", "heel_liftoff"}, kinds
