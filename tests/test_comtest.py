@@ -131,15 +131,6 @@ def test_reference_file_time_column_is_not_100_hz(prts_dir):
 # =============================================================================
 
 
-def test_prts_sequence_is_a_ternary_m_sequence():
-    x = ct.prts_sequence()
-    assert x.shape == (80,)
-    # A maximal-length ternary sequence of 3^4 - 1 states: 27 of each non-zero value and 26 zeros;
-    # the second half is the negated first half (so only odd harmonics carry power).
-    assert (np.sum(x == 1), np.sum(x == -1), np.sum(x == 0)) == (27, 27, 26)
-    np.testing.assert_array_equal(x[40:], -x[:40])
-
-
 def test_prts_stimulus_layout():
     """197 zeros, three identical 2000-sample cycles starting at 0 with peak 0.5, 192 zeros."""
     s = ct.prts_stimulus()

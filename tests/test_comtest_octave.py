@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+import subprocess
 import warnings
 
 import numpy as np
@@ -94,6 +96,41 @@ def test_comtest_samples_by_comtest_and_by_analyze(octave, tmp_path, capsys):
             stored = (csv.parent / yaml).read_text()
             assert (tmp_path / "octave" / protocol / yaml).read_text() == stored
             assert (out / yaml).read_text() == stored
+
+
+def test_prts_stimulus_is_prtsinfo_s_bit_for_bit(octave, tmp_path):
+    """COMTEST's stimulus as PRTSinfo.m builds it (pseudogen3, rotation, normalisation, zeros), printed
+    by Octave with 17 digits, equals :func:`comtest.prts_stimulus` (built from the stimuli's one PRTS)
+    exactly."""
+    out = tmp_path / "stim.txt"
+    script = octave / "stim.m"
+    script.write_text(
+        f"addpath('{octave / 'src'}');\n"
+        "[x, x3out] = pseudogen3(4, [0,0,-1,1], [0 0 0 1], 25);\n"
+        "prts = x3out*100/(max(x3out)-min(x3out)); ln = 913;\n"
+        "prts = ([prts(ln:end) prts(1:ln-1)]) - prts(ln); prts1 = prts/max(prts);\n"
+        "stim = [zeros(1,197), prts1*0.5, prts1*0.5, prts1*0.5, zeros(1,192)];\n"
+        f"f = fopen('{out}', 'w'); fprintf(f, '%.17g\\n', stim); fclose(f);\n"
+    )
+    subprocess.run(["octave-cli", "-qf", "--no-window-system", str(script)], check=True, capture_output=True)
+    theirs = np.array([float(v) for v in out.read_text().split()])
+    np.testing.assert_array_equal(comtest.prts_stimulus(), theirs)
+
+
+def test_reference_data_file_is_prtsinfo_s_numbers():
+    """The score's reference (package data) holds PRTSinfo.m's Sv, m and invSigma digit for digit."""
+    source = shared_comtest_dir() / "octave" / "src" / "PRTSinfo.m"
+    if not source.is_file():
+        pytest.skip(f"COMTEST's Octave code not found at {source} (set POSTUROB_SHARED)")
+    text = source.read_text(errors="replace")
+
+    def matrix(name):
+        body = re.search(rf"\b{name}=\[(.*?)\];", text, re.S).group(1)
+        return np.array([[float(v) for v in row.split(",")] for row in body.split(";")])
+
+    np.testing.assert_array_equal(comtest._SCORE_WEIGHTS, matrix("Sv")[0])
+    np.testing.assert_array_equal(comtest._SCORE_MEAN, matrix("m")[0])
+    np.testing.assert_array_equal(comtest._SCORE_INV_SIGMA, matrix("invSigma"))
 
 
 def _write(path, text):

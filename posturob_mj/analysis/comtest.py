@@ -2,25 +2,67 @@
 
 COMTEST (public repository ``VittorioFreiburg/COMTEST``, ``ANALYSIS/OCTAVE``)
 is the Eurobench benchmark for upright stance on a moving support surface.
-This module reimplements its Octave indicators in numpy:
+This module reimplements its Octave indicators in numpy, as they are at
+COMTEST's commit **64875c8** (2022-05-18; a copy is in ``shared/comtest/octave``,
+and ``tests/test_comtest_octave.py`` runs it beside this module):
 
-* **PRTS** (``PRTSinfo.m``, ``PRTS2012.m``, ``pseudogen3.m``, ``dft.m``): the
-  11-bin frequency-response function (FRF) of the sway to COMTEST's
-  pseudorandom ternary sequence (PRTS) of support-surface tilt, and the
-  human-likeness score, a Mahalanobis-type distance of the FRF from reference
-  human data -- :func:`prts_indicators`.
-* **Sine** (``sinResp.m``): peak-to-peak gain, gain, phase and power ratio --
-  :func:`sine_indicators`.
-* **Raised cosine** (``RCinfo.m``): settling time, peak time, settling
-  max/min, overshoot, rise time, delay time -- :func:`raised_cosine_indicators`.
+* **PRTS** (``computePI_PRTS.m``, ``PRTSinfo.m``, ``PRTS2012.m``,
+  ``pseudogen3.m``, ``dft.m``, ``decimate2.m``): the 11-bin frequency-response
+  function (FRF) of the sway to COMTEST's pseudorandom ternary sequence (PRTS)
+  of support-surface tilt, and the human-likeness score, a Mahalanobis-type
+  distance of the FRF from reference human data -- :func:`prts_indicators`.
+* **Sine** (``computePI_SIN.m``, ``sinResp.m``): peak-to-peak gain, gain, phase
+  and power ratio -- :func:`sine_indicators`.
+* **Raised cosine** (``computePI_RC.m``, ``RCinfo.m``): settling time, peak
+  time, settling max/min, overshoot, rise time, delay time --
+  :func:`raised_cosine_indicators`.
 
-Input is COMTEST's CSV (:func:`read_comtest_csv`): a header ``time,COM_x``
-(PRTS, raised cosine) or ``time,input,COM_x`` (sine), then one row per sample.
-COMTEST writes ``COM_x`` as the centre-of-mass sway angle in degrees; it is
-used here as stored, and gains are in file units per stimulus unit.  Output
-is COMTEST's YAML (:func:`write_prts_yaml`, :func:`write_sine_yaml`,
-:func:`write_raised_cosine_yaml`), numbers printed like Octave's ``%g``
-(6 significant digits).
+Files, columns and baseline
+---------------------------
+COMTEST reads every file with ``dlmread(FILE, ',', 1, 0)`` and so does
+:func:`read_comtest_csv`: the first line is skipped whatever it says, blank
+lines are skipped, empty fields (and the fields a short row lacks) are 0 (with
+one :class:`EmptyFieldWarning` saying how many), and columns are taken by
+position, never by name:
+
+* column 1: time [s] (used by the raised cosine only; 100 Hz is assumed by the
+  PRTS and sine analyses, whatever it says);
+* column 2: the response ``y``, ``COM_x``, the centre-of-mass sway angle [deg];
+* column 3: the stimulus ``u`` of a sine trial (``computePI_SIN.m``: "order
+  inverted in order to match the PRTS data structure").
+
+COMTEST's converter ``extractTest.m`` writes ``[TIME, sway, tilt]`` in this
+order, although its sine sample's header reads ``time,input,COM_x``.  Our own
+``com.csv`` (:func:`comtest_csv`, the one builder of COMTEST's 100 Hz record,
+:func:`comtest_record`) has the header ``time_s,COM_x_sway_deg`` and, for a
+sine run, ``tilt_deg`` or ``translation_m`` in column 3.  ``COM_x_sway_deg`` is
+:attr:`~posturob_mj.simulation.trajectory.Trajectory.com_angle` in degrees minus
+its value at the first sample (:func:`sway_baseline_deg`, the posture before
+any stimulus, stated in ``summary.json`` as ``com_csv.COM_x_baseline_deg``), as
+COMTEST's samples are sway about the initial posture (its raised-cosine sample
+starts at 0, its PRTS sample has zero mean).  The absolute angles stay in
+``trajectory.npz``.  Gains are in file units per stimulus unit.  Output is
+COMTEST's YAML (:func:`write_prts_yaml`, :func:`write_sine_yaml`,
+:func:`write_raised_cosine_yaml`), numbers printed like Octave's ``%g`` (6
+significant digits; ``NaN``, ``Inf``, and nothing for Octave's empty value).
+
+A file COMTEST cannot analyse is a ValueError naming the reason: a PRTS record
+shorter than :data:`PRTS_MIN_SAMPLES` (Octave's index error), a sine file
+without column 3, the raised-cosine corner case where ``RCinfo.m`` indexes
+``t(0)``.  Two differences are deliberate: a field that is not a decimal
+number (``dlmread`` reads a prefix of it, or 0, without a word) and NaN or inf
+(COMTEST's indicators would be NaN or empty) are errors here.
+
+Older COMTEST versions differ from 64875c8, and so from this module:
+
+* before bc1c5c8 (2021-10-21) the sine analysis read the stimulus from column
+  2 and the response from column 3 (the sample's header order): gain and power
+  were the reciprocals of today's and the phase had the opposite sign;
+* before e6d0172 (2022-01-04) the sine file was read with ``csvread``, which
+  turned the header into a row of zeros: a zero sample was prepended to ``u``
+  and ``y``.
+
+This module followed those older versions until it was brought to 64875c8.
 
 Every indicator takes ``mode``: ``"comtest"`` reproduces COMTEST's results,
 quirks included, and is checked against COMTEST's stored reference outputs;
@@ -70,9 +112,8 @@ PRTS (FRF and score)
    their edges (:data:`posturob_mj.analysis.frf.COMTEST_PRTS_BINS`); the bin
    frequency is the mean of its harmonics.  Both modes (it defines the 11
    FRF values the score is built on).  Only odd harmonics are kept
-   (``decimate2(G, 2)``; ``decimate2.m`` is not in COMTEST's repository and is
-   taken as plain undersampling ``G(1:2:end)``, "no filtering, just
-   undersampling", which reproduces the stored outputs).
+   (``decimate2(G, 2)``, COMTEST's ``src/decimate2.m``: plain undersampling
+   ``G(1:2:end)``, "no filtering, just undersampling").
 7. *Phase.* COMTEST outputs the complex FRF; its internal phase
    "unwrapping" loop adds or subtracts 360 deg to the whole vector instead of
    one element.  comtest: ``phase_rad`` is the per-bin principal value
@@ -89,8 +130,8 @@ PRTS (FRF and score)
 
 Sine (``sinResp.m``, ``computePI_SIN.m``)
 
-10. *Header row.* ``csvread`` reads the header line as a row of zeros, so a
-    sample ``u = y = 0`` is prepended.  comtest: same.  corrected: no.
+10. *Columns.* ``y`` is column 2 and ``u`` column 3 in both modes (see
+    above); the header is skipped in both.
 11. *Spectral peak.* The stimulus bin is the first maximum of ``|fft(u)|``
     over all bins including DC, on the raw signals; with a DC offset larger
     than half the amplitude it is the DC bin.  And a record that is not a
@@ -140,11 +181,13 @@ response that lags has negative phase.  Phases are in radians.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
 import warnings
 from dataclasses import dataclass, replace
+from importlib import resources
 from pathlib import Path
 from typing import Literal
 
@@ -153,6 +196,7 @@ from scipy import optimize
 
 from posturob_mj.analysis.frf import COMTEST_PRTS_BINS, FRF, cycle_spectra, frf_from_spectra
 from posturob_mj.io.atomic import write_file
+from posturob_mj.stimuli.waveforms import COMTEST_SAMPLE_RATE_HZ, comtest_prts_samples
 
 __all__ = [
     "COMTEST_SAMPLE_RATE_HZ",
@@ -162,6 +206,7 @@ __all__ = [
     "PRTS_MIN_SAMPLES",
     "PRTS_PERIOD_S",
     "PrtsResult",
+    "REFERENCE_FILE",
     "RaisedCosineResult",
     "SineResult",
     "comtest_csv",
@@ -172,7 +217,6 @@ __all__ = [
     "format_vector_yaml",
     "prts_indicators",
     "prts_score",
-    "prts_sequence",
     "prts_stimulus",
     "protocol_of",
     "raised_cosine_indicators",
@@ -187,19 +231,11 @@ __all__ = [
 Mode = Literal["comtest", "corrected"]
 _MODES = ("comtest", "corrected")
 
-#: The rate COMTEST assumes for every file [Hz].
-COMTEST_SAMPLE_RATE_HZ = 100.0
-
 # --- PRTS stimulus, as built in PRTSinfo.m -----------------------------------
-_PRTS_STAGES = 4
-_PRTS_FEEDBACK = (0, 0, -1, 1)
-_PRTS_SEED = (0, 0, 0, 1)
-_PRTS_SAMPLES_PER_STATE = 25  # at 100 Hz: 0.25 s per state
-_PRTS_STATES = 3**_PRTS_STAGES - 1  # 80
-_PRTS_CYCLE_SAMPLES = _PRTS_STATES * _PRTS_SAMPLES_PER_STATE  # 2000 at 100 Hz
+_PRTS_CYCLE = comtest_prts_samples()  # one cycle at 100 Hz, max 1, starting at 0 (PRTSinfo's prts1)
+_PRTS_CYCLE_SAMPLES = _PRTS_CYCLE.size  # 2000 at 100 Hz
 #: PRTS cycle length [s]: 80 states * 25 samples / 100 Hz.
 PRTS_PERIOD_S = _PRTS_CYCLE_SAMPLES / COMTEST_SAMPLE_RATE_HZ
-_PRTS_SHIFT = 913 - 1  # rotation start, 0-based
 _PRTS_AMPLITUDE = 0.5  # peak of the normalised PRTS
 _PRTS_REPETITIONS = 3
 _PRTS_LEADING_ZEROS = 197  # samples at 100 Hz (1.97 s)
@@ -220,581 +256,22 @@ _COMTEST_CYCLES = _PRTS_STIMULUS_SAMPLES // _COMTEST_STRIDE  # cycles1 = fix(638
 PRTS_MIN_SAMPLES = _COMTEST_START + (_COMTEST_CYCLES - 1) * _COMTEST_STRIDE + _COMTEST_WINDOW - 1
 
 # --- Human-likeness score, PRTSinfo.m ("values computed on EC TILT DATASET") --
-# Weights of the 11 bins, applied to the real and to the imaginary parts.
-_SCORE_WEIGHTS = np.array(
-    [
-        1,
-        0.331373521580086,
-        0.244170630839062,
-        0.176813361212228,
-        0.158255384340563,
-        0.143019258172137,
-        0.104908277222552,
-        0.0821655856881506,
-        0.0700324606487870,
-        0.0462056556494213,
-        0.0329904440826550,
-    ]
-)
-# Mean of [real(FRF), imag(FRF)] (22,) and inverse covariance (22, 22).
-_SCORE_MEAN = np.array(
-    [
-        2.88966411490562,
-        4.30171276853011,
-        3.07116433186756,
-        1.65169885073674,
-        0.355669696188084,
-        -0.711948627331972,
-        -1.46715506890365,
-        -1.40695459041993,
-        -1.13245256517045,
-        -0.486213329009666,
-        -0.168961443385927,
-        1.26308497331590,
-        -0.742698089727794,
-        -2.93130086175759,
-        -3.82175033192058,
-        -3.67533247728104,
-        -2.81078249234543,
-        -1.67508865938885,
-        -0.854190765914096,
-        -0.169436767404806,
-        0.243623304347569,
-        0.148596044633691,
-    ]
-)
-_SCORE_INV_SIGMA = np.array(
-    [
-        [
-            1.65555146433233,
-            -0.0743859528674930,
-            -0.159173396477947,
-            0.251616028890373,
-            -0.241034181730027,
-            0.465238625091663,
-            0.252106442139734,
-            -0.255344111838048,
-            0.373918059579025,
-            -0.479223881426588,
-            0.726193851590616,
-            0.318302636484133,
-            0.633539452492353,
-            0.116796592899910,
-            -0.0989487236656392,
-            0.380893226893436,
-            -0.142599885998538,
-            0.0231288959456433,
-            -0.0424693039536184,
-            -1.04885752618067,
-            0.283697974337906,
-            0.202795489299636,
-        ],
-        [
-            -0.0743859528674930,
-            0.637737900166818,
-            -0.0798292131277895,
-            0.116575306184696,
-            -0.127252144637475,
-            0.131691322496275,
-            0.0666619259636417,
-            0.338116657813819,
-            -0.264182481961781,
-            -0.00777724516963966,
-            0.348843104917403,
-            -0.0185637340067671,
-            -0.00886091487689364,
-            0.195380142057254,
-            -0.0637899427763997,
-            0.227842335375362,
-            -0.197704056309993,
-            -0.0137614484726346,
-            0.0104115507992638,
-            0.0655322314120353,
-            0.326857539643826,
-            -0.266660689220821,
-        ],
-        [
-            -0.159173396477947,
-            -0.0798292131277895,
-            0.756862422290946,
-            -0.279806612594319,
-            0.185127485372927,
-            0.0994776425030845,
-            -0.131720349398245,
-            0.189820815958062,
-            0.183678462091355,
-            0.0177544574899737,
-            -0.658659617017108,
-            -0.193333687902760,
-            -0.114322147437514,
-            -0.0728290484514244,
-            0.135177164427581,
-            -0.0198721885181382,
-            0.00543365216445108,
-            -0.180403661735867,
-            0.247913073664435,
-            0.536387544157516,
-            -0.0455158298934611,
-            -0.559842332792321,
-        ],
-        [
-            0.251616028890373,
-            0.116575306184696,
-            -0.279806612594319,
-            1.06252761313828,
-            -1.06149893057748,
-            0.765301780099984,
-            -0.206967040281843,
-            0.273888395045228,
-            -0.159453100860005,
-            -0.0868916669307105,
-            -0.00433228410184182,
-            -0.00397688508942540,
-            0.141556959246335,
-            -0.105291279332633,
-            -0.0853201758707126,
-            0.269020175107432,
-            0.0195029487621079,
-            0.0172557228824819,
-            0.252439985200049,
-            -0.262379837551954,
-            0.234696694965528,
-            -0.156169164378123,
-        ],
-        [
-            -0.241034181730027,
-            -0.127252144637475,
-            0.185127485372927,
-            -1.06149893057748,
-            3.01995341561413,
-            -2.71753632596341,
-            1.37865893311355,
-            -0.735553773605844,
-            -0.191625671515790,
-            -0.209278303373577,
-            0.155634170485781,
-            0.593947440024040,
-            -0.131914480771180,
-            -0.298823976909908,
-            0.302890262066204,
-            -0.393739627412920,
-            0.643195646944508,
-            0.142786057131060,
-            -0.302949808253132,
-            -0.284615885744407,
-            -0.320348355885992,
-            -1.51624487821402,
-        ],
-        [
-            0.465238625091663,
-            0.131691322496275,
-            0.0994776425030845,
-            0.765301780099984,
-            -2.71753632596341,
-            4.38954545043642,
-            -2.07945233941084,
-            1.80887436186455,
-            0.474316078943591,
-            0.496194586649714,
-            0.0675058843773789,
-            -0.292385892887444,
-            0.269893624410432,
-            0.230731326933476,
-            -0.192568601744687,
-            0.133447299450626,
-            -0.490047251124890,
-            0.286186782488282,
-            0.785467375105949,
-            0.299277254206290,
-            -0.0596510478617399,
-            2.15528555472312,
-        ],
-        [
-            0.252106442139734,
-            0.0666619259636417,
-            -0.131720349398245,
-            -0.206967040281843,
-            1.37865893311355,
-            -2.07945233941084,
-            4.25752417078317,
-            -3.76859648427348,
-            0.995533582335334,
-            -0.507046210364734,
-            0.265754413376286,
-            0.343719607557762,
-            -9.37386189298894e-05,
-            -0.0853423481768414,
-            0.176004443643555,
-            -0.317724038323918,
-            0.470630906293544,
-            0.447931192980566,
-            -0.479961186590734,
-            -0.745937260228593,
-            1.12173114620033,
-            -2.01461021402023,
-        ],
-        [
-            -0.255344111838048,
-            0.338116657813819,
-            0.189820815958062,
-            0.273888395045228,
-            -0.735553773605844,
-            1.80887436186455,
-            -3.76859648427348,
-            10.2072080806529,
-            -4.83408537631055,
-            2.46229723881097,
-            1.43850599147053,
-            -0.00359209357757463,
-            -0.200917023440395,
-            -0.185737369492744,
-            0.304458229054068,
-            -0.406965010980982,
-            0.0355350927456568,
-            -1.91280281112027,
-            2.39363099142045,
-            0.589735518767877,
-            -0.692142916120112,
-            4.81201665447022,
-        ],
-        [
-            0.373918059579025,
-            -0.264182481961781,
-            0.183678462091355,
-            -0.159453100860005,
-            -0.191625671515790,
-            0.474316078943591,
-            0.995533582335334,
-            -4.83408537631055,
-            13.9784930348644,
-            -3.98309462692585,
-            0.463513405870911,
-            -0.201197546543605,
-            0.136744168120505,
-            0.228575796912953,
-            -0.527599488224277,
-            0.825052451709232,
-            -1.52007043578937,
-            -0.764130305424687,
-            -0.671565896542615,
-            0.738772853781688,
-            5.32105621107350,
-            3.41866266280854,
-        ],
-        [
-            -0.479223881426588,
-            -0.00777724516963966,
-            0.0177544574899737,
-            -0.0868916669307105,
-            -0.209278303373577,
-            0.496194586649714,
-            -0.507046210364734,
-            2.46229723881097,
-            -3.98309462692585,
-            20.8652121432848,
-            -3.62113513250004,
-            0.487004168442588,
-            -0.189798371714114,
-            0.204489801312223,
-            0.0941640936091905,
-            -0.691141574251426,
-            -0.310053904643100,
-            0.515107607347084,
-            -1.59682342985341,
-            -2.90162772820488,
-            2.43814400716697,
-            5.22718170162958,
-        ],
-        [
-            0.726193851590616,
-            0.348843104917403,
-            -0.658659617017108,
-            -0.00433228410184182,
-            0.155634170485781,
-            0.0675058843773789,
-            0.265754413376286,
-            1.43850599147053,
-            0.463513405870911,
-            -3.62113513250004,
-            41.3430416535730,
-            0.133902489393279,
-            0.0524645111754600,
-            0.108671487388959,
-            -0.0240852037783830,
-            -1.59713943268249,
-            0.613963602268303,
-            -3.03674630195700,
-            1.56474210067579,
-            -4.95277339381717,
-            -4.96481543587654,
-            4.32769474479659,
-        ],
-        [
-            0.318302636484133,
-            -0.0185637340067671,
-            -0.193333687902760,
-            -0.00397688508942540,
-            0.593947440024040,
-            -0.292385892887444,
-            0.343719607557762,
-            -0.00359209357757463,
-            -0.201197546543605,
-            0.487004168442588,
-            0.133902489393279,
-            1.73752448984712,
-            0.172035599535107,
-            0.171117639816693,
-            -0.00387249895873720,
-            0.285610718377118,
-            -0.0598959346429863,
-            0.260029115630190,
-            -0.224402587733141,
-            -0.453156797695670,
-            -0.0831953731704258,
-            -0.0280117278180415,
-        ],
-        [
-            0.633539452492353,
-            -0.00886091487689364,
-            -0.114322147437514,
-            0.141556959246335,
-            -0.131914480771180,
-            0.269893624410432,
-            -9.37386189298894e-05,
-            -0.200917023440395,
-            0.136744168120505,
-            -0.189798371714114,
-            0.0524645111754600,
-            0.172035599535107,
-            0.913578145504167,
-            -0.0285275322959195,
-            0.0501892118190464,
-            0.212043793199558,
-            0.203838784428552,
-            0.126003038163086,
-            0.300064266367987,
-            -0.463376940951623,
-            0.372709358197624,
-            -0.169514482966974,
-        ],
-        [
-            0.116796592899910,
-            0.195380142057254,
-            -0.0728290484514244,
-            -0.105291279332633,
-            -0.298823976909908,
-            0.230731326933476,
-            -0.0853423481768414,
-            -0.185737369492744,
-            0.228575796912953,
-            0.204489801312223,
-            0.108671487388959,
-            0.171117639816693,
-            -0.0285275322959195,
-            0.726210766854945,
-            -0.482105758193247,
-            0.608163945473527,
-            -0.571675656327167,
-            0.292468635215050,
-            -0.135694822703521,
-            0.356070871422193,
-            0.0190886738275889,
-            0.789534112331849,
-        ],
-        [
-            -0.0989487236656392,
-            -0.0637899427763997,
-            0.135177164427581,
-            -0.0853201758707126,
-            0.302890262066204,
-            -0.192568601744687,
-            0.176004443643555,
-            0.304458229054068,
-            -0.527599488224277,
-            0.0941640936091905,
-            -0.0240852037783830,
-            -0.00387249895873720,
-            0.0501892118190464,
-            -0.482105758193247,
-            0.908107659779847,
-            -1.09539672414262,
-            1.04760638294487,
-            -0.441944831178430,
-            0.526682663740307,
-            0.0876502676381535,
-            -0.377869942086794,
-            -0.977957378329076,
-        ],
-        [
-            0.380893226893436,
-            0.227842335375362,
-            -0.0198721885181382,
-            0.269020175107432,
-            -0.393739627412920,
-            0.133447299450626,
-            -0.317724038323918,
-            -0.406965010980982,
-            0.825052451709232,
-            -0.691141574251426,
-            -1.59713943268249,
-            0.285610718377118,
-            0.212043793199558,
-            0.608163945473527,
-            -1.09539672414262,
-            3.24723627693685,
-            -2.91424767245447,
-            1.87532436504296,
-            -0.753427760112559,
-            0.0457977508065704,
-            0.902830018294679,
-            0.888878846341514,
-        ],
-        [
-            -0.142599885998538,
-            -0.197704056309993,
-            0.00543365216445108,
-            0.0195029487621079,
-            0.643195646944508,
-            -0.490047251124890,
-            0.470630906293544,
-            0.0355350927456568,
-            -1.52007043578937,
-            -0.310053904643100,
-            0.613963602268303,
-            -0.0598959346429863,
-            0.203838784428552,
-            -0.571675656327167,
-            1.04760638294487,
-            -2.91424767245447,
-            5.04754490523749,
-            -3.04299240408981,
-            2.33119509422228,
-            -0.711983852666203,
-            -1.37309093700204,
-            -1.62512140614633,
-        ],
-        [
-            0.0231288959456433,
-            -0.0137614484726346,
-            -0.180403661735867,
-            0.0172557228824819,
-            0.142786057131060,
-            0.286186782488282,
-            0.447931192980566,
-            -1.91280281112027,
-            -0.764130305424687,
-            0.515107607347084,
-            -3.03674630195700,
-            0.260029115630190,
-            0.126003038163086,
-            0.292468635215050,
-            -0.441944831178430,
-            1.87532436504296,
-            -3.04299240408981,
-            6.80642074415528,
-            -4.53049134069076,
-            1.42242149239710,
-            0.208160828992498,
-            0.157420942422969,
-        ],
-        [
-            -0.0424693039536184,
-            0.0104115507992638,
-            0.247913073664435,
-            0.252439985200049,
-            -0.302949808253132,
-            0.785467375105949,
-            -0.479961186590734,
-            2.39363099142045,
-            -0.671565896542615,
-            -1.59682342985341,
-            1.56474210067579,
-            -0.224402587733141,
-            0.300064266367987,
-            -0.135694822703521,
-            0.526682663740307,
-            -0.753427760112559,
-            2.33119509422228,
-            -4.53049134069076,
-            8.05710475598883,
-            -3.83140597231427,
-            -0.791354613525467,
-            1.71393164087039,
-        ],
-        [
-            -1.04885752618067,
-            0.0655322314120353,
-            0.536387544157516,
-            -0.262379837551954,
-            -0.284615885744407,
-            0.299277254206290,
-            -0.745937260228593,
-            0.589735518767877,
-            0.738772853781688,
-            -2.90162772820488,
-            -4.95277339381717,
-            -0.453156797695670,
-            -0.463376940951623,
-            0.356070871422193,
-            0.0876502676381535,
-            0.0457977508065704,
-            -0.711983852666203,
-            1.42242149239710,
-            -3.83140597231427,
-            13.0755952829645,
-            1.11684074497453,
-            -4.35009611490460,
-        ],
-        [
-            0.283697974337906,
-            0.326857539643826,
-            -0.0455158298934611,
-            0.234696694965528,
-            -0.320348355885992,
-            -0.0596510478617399,
-            1.12173114620033,
-            -0.692142916120112,
-            5.32105621107350,
-            2.43814400716697,
-            -4.96481543587654,
-            -0.0831953731704258,
-            0.372709358197624,
-            0.0190886738275889,
-            -0.377869942086794,
-            0.902830018294679,
-            -1.37309093700204,
-            0.208160828992498,
-            -0.791354613525467,
-            1.11684074497453,
-            10.5543435080795,
-            4.43243534007609,
-        ],
-        [
-            0.202795489299636,
-            -0.266660689220821,
-            -0.559842332792321,
-            -0.156169164378123,
-            -1.51624487821402,
-            2.15528555472312,
-            -2.01461021402023,
-            4.81201665447022,
-            3.41866266280854,
-            5.22718170162958,
-            4.32769474479659,
-            -0.0280117278180415,
-            -0.169514482966974,
-            0.789534112331849,
-            -0.977957378329076,
-            0.888878846341514,
-            -1.62512140614633,
-            0.157420942422969,
-            1.71393164087039,
-            -4.35009611490460,
-            4.43243534007609,
-            26.4532141380107,
-        ],
-    ]
-)
+#: File of COMTEST's reference (package data): bin weights Sv (11,), mean m of [real(FRF), imag(FRF)]
+#: (22,) and its inverse covariance invSigma (22, 22), as PRTSinfo.m writes them.
+REFERENCE_FILE = "data/comtest_prts_reference.json"
+
+
+def _load_reference() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    data = json.loads(resources.files("posturob_mj.analysis").joinpath(REFERENCE_FILE).read_text())
+    weights, mean, inv_sigma = (np.array(data[k], dtype=float) for k in ("Sv", "m", "invSigma"))
+    if weights.shape != (11,) or mean.shape != (22,) or inv_sigma.shape != (22, 22):
+        raise ValueError(f"{REFERENCE_FILE}: expected Sv (11,), m (22,), invSigma (22, 22)")
+    for array in (weights, mean, inv_sigma):
+        array.setflags(write=False)
+    return weights, mean, inv_sigma
+
+
+_SCORE_WEIGHTS, _SCORE_MEAN, _SCORE_INV_SIGMA = _load_reference()
 
 
 # =============================================================================
@@ -1059,38 +536,6 @@ def _uniform_rate_hz(record: ComtestRecord) -> float:
 # =============================================================================
 
 
-def prts_sequence() -> np.ndarray:
-    """COMTEST's 80-state pseudorandom ternary sequence (``pseudogen3.m``).
-
-    A 4-stage ternary shift register with feedback ``[0, 0, -1, 1]`` and seed
-    ``[0, 0, 0, 1]``: each new state is ``mod(fb . register, 3)``, shifted in
-    from the left; finally 2 is replaced by -1.
-
-    Returns
-    -------
-    ndarray of int, shape (80,)
-        Values in {-1, 0, 1}: the stimulus *velocity* of each state.
-    """
-    register = list(_PRTS_SEED)
-    states = np.empty(_PRTS_STATES, dtype=int)
-    for j in range(_PRTS_STATES):
-        value = int(np.dot(_PRTS_FEEDBACK, register)) % 3
-        states[j] = value
-        register = [value] + register[:-1]
-    states[states == 2] = -1
-    return states
-
-
-def _prts_cycle_100hz() -> np.ndarray:
-    """One normalised PRTS position cycle at 100 Hz, shape (2000,), max 1, starts at 0."""
-    velocity = np.repeat(prts_sequence(), _PRTS_SAMPLES_PER_STATE)
-    position = np.concatenate([[0.0], np.cumsum(velocity)[:-1]])  # pseudogen3's xi
-    # Same operations in the same order as PRTSinfo.m, for bitwise-equal samples.
-    prts = position * 100 / (position.max() - position.min())
-    prts = np.roll(prts, -_PRTS_SHIFT) - prts[_PRTS_SHIFT]
-    return prts / prts.max()
-
-
 def prts_stimulus(sample_rate_hz: float = COMTEST_SAMPLE_RATE_HZ) -> np.ndarray:
     """COMTEST's PRTS tilt stimulus, as rebuilt in ``PRTSinfo.m``.
 
@@ -1109,7 +554,7 @@ def prts_stimulus(sample_rate_hz: float = COMTEST_SAMPLE_RATE_HZ) -> np.ndarray:
     ndarray, shape (floor(63.89 * sample_rate_hz),)
         Stimulus in COMTEST's units (the FRF is COM_x per unit of this).
     """
-    cycle = _prts_cycle_100hz()
+    cycle = _PRTS_CYCLE
     if sample_rate_hz == COMTEST_SAMPLE_RATE_HZ:
         return np.concatenate(
             [

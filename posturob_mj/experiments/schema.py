@@ -104,7 +104,7 @@ DT_RANGE_S = (1e-5, 0.01)
 MAX_TIME_S = 3600.0
 #: Shortest rise, fade, edge or pulse [s] (a shorter one is a typo, and its derivatives overflow).
 MIN_SPAN_S = 1e-6
-COMTEST_DT_S = 0.01  # COMTEST reads every file as 100 Hz
+COMTEST_DT_S = 1.0 / stimuli.COMTEST_SAMPLE_RATE_HZ  # COMTEST reads every file as 100 Hz
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")
 
 
@@ -1232,8 +1232,8 @@ class OutputSpec:
     comtest_start_s : float
         Simulation time of ``com.csv``'s first row [s], a multiple of 0.01 s.
     comtest_input : {"none", "tilt", "translation"}
-        Add an ``input`` column (the realized tilt [deg] or translation [m]), as COMTEST's sine
-        analysis reads ``time,input,COM_x``.
+        Add column 3, ``tilt_deg`` (the realized tilt) or ``translation_m``, which COMTEST's sine
+        analysis reads as its input (column 2, ``COM_x_sway_deg``, is the response).
     """
 
     trajectory: bool = True

@@ -75,6 +75,7 @@ __all__ = [
     "sample",
     "PRTS_REGISTERS",
     "COMTEST_FEEDBACK",
+    "COMTEST_SAMPLE_RATE_HZ",
     "COMTEST_SEED",
     "COMTEST_START_S",
     "PETERKA_FEEDBACK",
@@ -756,6 +757,9 @@ class RaisedCosine(Stimulus):
 # Pseudorandom ternary sequences
 # --------------------------------------------------------------------------------------
 
+#: The rate of COMTEST's files [Hz]: its platform files, its stimulus and every file its analysis reads
+#: (``PRTSinfo.m``: "this version does not generalize over t").
+COMTEST_SAMPLE_RATE_HZ: float = 100.0
 #: COMTEST 4-stage register taps (``GenStim.m``, ``PRTS2012.m``): x_j = x_{j-4} - x_{j-3}.
 COMTEST_FEEDBACK: tuple[int, ...] = (0, 0, -1, 1)
 #: COMTEST register seed ``[x_{-1}, x_{-2}, x_{-3}, x_{-4}]``.
@@ -909,9 +913,10 @@ def comtest_prts_samples() -> np.ndarray:
         One 20 s cycle at 100 Hz (dimensionless, maximum 1).
     """
     x = prts_sequence(4, feedback=COMTEST_FEEDBACK, seed=COMTEST_SEED)
-    xi = np.concatenate([[0.0], np.cumsum(np.repeat(x, 25).astype(float))])[:2000]
+    per_state = round(0.25 * COMTEST_SAMPLE_RATE_HZ)  # ppdt = 25
+    xi = np.concatenate([[0.0], np.cumsum(np.repeat(x, per_state).astype(float))])[: x.size * per_state]
     prts = xi * 100.0 / (xi.max() - xi.min())
-    ln = 913
+    ln = round(COMTEST_START_S * COMTEST_SAMPLE_RATE_HZ) + 1  # 913, 1-based
     prts = np.concatenate([prts[ln - 1 :], prts[: ln - 1]]) - prts[ln - 1]
     return prts / prts.max()
 
