@@ -22,6 +22,8 @@ from comtest_octave import yaml_values as _values
 from posturob_mj import cli
 from posturob_mj.analysis import comtest
 from posturob_mj.analysis import report as analysis
+from posturob_mj.experiments import results
+from posturob_mj.experiments.scenario import Scenario, shipped
 
 SAMPLES = {
     "prts": "prts/com_PRTS_Sample_np_PF_110208_a1_1_c_z.csv",
@@ -211,3 +213,54 @@ def test_every_shipped_comtest_experiment(octave, tmp_path):
     assert rc[5] > 0 and rc[6] > 0
     summary = json.loads((tmp_path / "runs" / "translation_raised_cosine" / "summary.json").read_text())
     assert summary["com_csv"]["COM_x_baseline_deg"] == pytest.approx(1.66, abs=0.01)
+
+
+def _variants(n_per_protocol: int = 8, seed: int = 2026):
+    """Randomized runs of the three COMTEST experiments: (name, shipped experiment, protocol, overrides)."""
+    rng = np.random.default_rng(seed)
+    setups = [("mujoco", "contact"), ("mujoco", "rigid"), ("analytic", "rigid"), ("both", "rigid")]
+    for k in range(n_per_protocol):
+        engine, foot = setups[k % len(setups)]
+        common = {"engine": engine, "foot": foot}
+        yield (
+            f"prts-{k}",
+            "tilt_prts",
+            "prts",
+            {**common, "stimulus.tilt.amplitude_deg": float(rng.uniform(0.3, 4.0))},
+        )
+        yield (
+            f"sine-{k}",
+            "tilt_sine",
+            "sine",
+            {
+                **common,
+                "duration_s": 20.0,
+                "stimulus.tilt.amplitude_deg": float(rng.uniform(0.2, 2.0)),
+                "stimulus.tilt.freq_hz": float(np.round(rng.uniform(0.05, 1.5), 3)),
+            },
+        )
+        yield (
+            f"rc-{k}",
+            "translation_raised_cosine",
+            "raised_cosine",
+            {
+                **common,
+                "stimulus.translation.amplitude_m": float(rng.uniform(-0.12, 0.12)),
+                "stimulus.translation.duration_s": float(rng.uniform(0.4, 2.0)),
+            },
+        )
+
+
+@pytest.mark.slow
+def test_randomized_runs(octave, tmp_path):
+    """24 randomized runs (amplitudes, frequencies, distances, engines, foot modes): the com.csv each
+    writes is analysed by COMTEST's code and by analyze with the same values."""
+    cases = []
+    for name, experiment, protocol, overrides in _variants():
+        run = Scenario.from_toml(shipped()[experiment]).with_overrides(overrides).run()
+        out = tmp_path / "runs" / name
+        results.write(run, out)
+        cases.append((name, out / "com.csv", protocol))
+    assert len(cases) >= 20
+    # Every value of every file: 12 per PRTS run, 4 per sine, 7 per raised cosine, none failing.
+    assert _compare(octave, tmp_path, cases) == 8 * (12 + 4 + 7)

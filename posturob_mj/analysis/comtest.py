@@ -56,8 +56,9 @@ number (``dlmread`` reads a prefix of it, or 0, without a word) and NaN or inf
 Older COMTEST versions differ from 64875c8, and so from this module:
 
 * before bc1c5c8 (2021-10-21) the sine analysis read the stimulus from column
-  2 and the response from column 3 (the sample's header order): gain and power
-  were the reciprocals of today's and the phase had the opposite sign;
+  2 and the response from column 3 (the sample's header order): ppGain, gain
+  and power were the reciprocals of today's and the phase had the opposite
+  sign;
 * before e6d0172 (2022-01-04) the sine file was read with ``csvread``, which
   turned the header into a row of zeros: a zero sample was prepended to ``u``
   and ``y``.
