@@ -24,7 +24,7 @@ Adding to it
 ------------
 * a waveform: a :class:`Waveform` entry in :data:`WAVEFORMS` (its class, its keys, its channels);
 * a controller: a :class:`ControllerType` entry in :data:`CONTROLLERS` (its class; the keys are the
-  class's constructor arguments, typed by their defaults; ``bounds`` adds ranges);
+  class's constructor arguments, typed by their defaults; ``check`` adds what a file may not ask for);
 * a section (``[robot]``...): a :class:`Section` entry in :data:`SECTIONS` (its keys, or a reader and a
   JSON Schema of its own, and what it builds). :func:`read_sections` reads a file's sections from any
   such mapping, so a reader that leaves a section out passes a mapping without it.
@@ -835,6 +835,10 @@ def _build_prts(v: dict, t: _Table, ctx: Context):
 def _build_profile(v: dict, t: _Table, ctx: Context):
     units, limit = CHANNELS[ctx.channel]
     file = v["file"]
+    if v["column"] is not None and v["column"] == v["time_column"]:
+        raise t.error(
+            "column", f"a value column, not the time column (time_column = {v['time_column']!r})", v["column"]
+        )
     path = Path(file) if Path(file).is_absolute() else ctx.base_dir / file
     try:
         s = stimuli.Profile.from_csv(path, v["column"], time_column=v["time_column"], scale=units[v["unit"]])
@@ -1055,7 +1059,51 @@ def _read_stimulus(data: Any, ctx: Context) -> Disturbance:
     ts = _Table({} if data is None else data, "stimulus", ctx.where)
     ts.allow(CHANNELS)
     chans = {ch: read_channel(ts.data[ch], f"stimulus.{ch}", ch, ctx) for ch in CHANNELS if ts.has(ch)}
+    for ch, s in chans.items():
+        _channel_within_limit(s, f"stimulus.{ch}", ch, ctx)
     return Disturbance(**chans)
+
+
+def _peak_bound(s: stimuli.Stimulus) -> float:
+    """An upper bound of ``|pos(t)|`` for every ``t`` (inf where none is known)."""
+    if isinstance(s, stimuli.Sum):
+        return sum(_peak_bound(x) for x in s.terms)
+    if isinstance(s, stimuli.Scaled):
+        return abs(s.gain) * _peak_bound(s.stimulus)
+    if isinstance(s, stimuli.SumOfSines):
+        return float(sum(abs(a) for a in s.amplitudes))
+    if isinstance(s, stimuli.Profile):
+        return float(np.max(np.abs(s.value)))
+    for name in ("amplitude", "amplitude_N"):  # a step, ramp, sine, raised cosine, PRTS or pulse
+        if hasattr(s, name):
+            return abs(getattr(s, name))
+    return math.inf
+
+
+_CHUNK = 100_000  # samples evaluated at a time when a channel's sum must be sampled
+
+
+def _channel_within_limit(s: stimuli.Stimulus, path: str, channel: str, ctx: Context) -> None:
+    """The channel's command, all its waveforms added, within the channel's limit at every sample.
+
+    Each waveform's amplitude is bounded when it is read; waveforms that add (an array of tables, or
+    the sines of a ``sum_of_sines``) may exceed the limit together, so their sum is sampled at the
+    run's steps, unless the sum of their amplitudes already stays within it.
+    """
+    units, limit = CHANNELS[channel]
+    if _peak_bound(s) <= limit:
+        return
+    for start in range(0, ctx.n_samples, _CHUNK):
+        t = np.arange(start, min(start + _CHUNK, ctx.n_samples)) * ctx.dt_s
+        pos = np.abs(s(t).pos)
+        k = int(np.argmax(pos))
+        if pos[k] > limit:
+            unit, scale = next(iter(units.items()))
+            peak = f"{pos[k] / scale:.6g} {unit} at t = {t[k]:g} s"
+            raise ValueError(
+                f"{ctx.where}: {path}: the waveforms add up to {peak}; "
+                f"expected a command within +-{limit / scale:g} {unit} (the channel's limit)"
+            )
 
 
 def _waveform_json(channel: str, w: Waveform) -> dict:
@@ -1107,14 +1155,14 @@ class ControllerType:
     """A controller a file can name: its class, whose constructor arguments are the table's keys.
 
     Each argument's kind follows its default's type (a bool, an int, a float, a tuple: a list of
-    numbers, a str); ``bounds`` gives ranges to some (``{"kp": (0.0, None)}``: every element >= 0).
-    The class checks the rest (shapes, delays against the step).
+    numbers, a str); the class checks the values (shapes, ranges, delays against the step).
+    ``check(controller)`` adds what a file must not ask for although the class allows it (a negative
+    gain), raising ``ValueError("<argument>: expected ..., got ...")``; ``note`` says it in the reference.
     """
 
     cls: type[Controller]
-    bounds: Mapping[str, tuple[float | None, float | None]] = dataclasses.field(
-        default_factory=lambda: MappingProxyType({})
-    )
+    check: Callable[[Controller], None] | None = None
+    note: str = ""
 
     def arguments(self) -> dict[str, inspect.Parameter]:
         return {
@@ -1146,12 +1194,42 @@ class ControllerType:
         return Table(self.keys(), self.cls)
 
 
+def _gains_not_negative(*names: str, diagonal: bool = False) -> Callable[[Controller], None]:
+    """A check that the gains ``names`` (their diagonals: ``diagonal``) are >= 0.
+
+    A negative stiffness or damping pushes the robot away from its reference: a sign typo, not an
+    experiment. Cross gains of a full gain matrix (off the diagonal) may have either sign.
+    """
+
+    def check(c: Controller) -> None:
+        for name in names:
+            g = np.asarray(getattr(c, name), dtype=float)
+            values = np.diag(g) if diagonal and g.ndim == 2 else g.ravel()
+            if np.any(values < 0.0):
+                what = "a gain matrix whose diagonal is" if diagonal else "gains"
+                raise ValueError(
+                    f"{name}: expected {what} >= 0 (a negative gain pushes the robot away from its "
+                    f"reference), got {_show(_plain(getattr(c, name)))}"
+                )
+
+    return check
+
+
+def _plain(x: Any) -> Any:
+    """Nested tuples as lists, as a file writes them."""
+    return [_plain(v) for v in x] if isinstance(x, (tuple, list)) else x
+
+
 #: Controllers a file can name, ``[controller] type = "..."``; one entry adds one.
 CONTROLLERS: Mapping[str, ControllerType] = MappingProxyType(
     {
-        "joint_pd": ControllerType(JointPD),
-        "independent_channel": ControllerType(IndependentChannel),
-        "dec": ControllerType(DEC),
+        "joint_pd": ControllerType(JointPD, _gains_not_negative("kp", "kd"), "Gains are >= 0."),
+        "independent_channel": ControllerType(
+            IndependentChannel,
+            _gains_not_negative("kp", "kd", "ki", diagonal=True),
+            "The gain matrices' diagonals are >= 0 (cross gains may have either sign).",
+        ),
+        "dec": ControllerType(DEC, _gains_not_negative("kp", "kd", "ki"), "Gains are >= 0."),
         "zero_torque": ControllerType(ZeroTorque),
     }
 )
@@ -1195,11 +1273,22 @@ def _read_controller(data: Any, ctx: Context) -> ControllerSpec:
     try:
         c = spec.build()
         c.delay_samples(ctx.dt_s)
+        if entry.check is not None:
+            entry.check(c)
     except (ValueError, TypeError) as err:
         msg = str(err)
         head = msg.split(":", 1)[0]
         path = f"controller.{msg}" if head in sig else f"controller: {msg}"
         raise ValueError(f"{where}: {path}") from None
+    given = [k for k in ("sensory_delay_s", "motor_delay_s") if k in kwargs]
+    delay = getattr(c, "sensory_delay_s", 0.0) + getattr(c, "motor_delay_s", 0.0)
+    if given and delay >= ctx.duration_s:  # nothing the controller senses would act within the run
+        raise t.error(
+            given[0],
+            f"delays shorter than the run (duration_s = {ctx.duration_s:g} s; sensory + motor = "
+            f"{delay:g} s here, so the controller would never act)",
+            t.data[given[0]],
+        )
     return spec
 
 
@@ -1359,11 +1448,28 @@ _INITIAL = Table(
 
 
 # ---- parameters -------------------------------------------------------------------------------------
+#: Smallest values of some parameters a file may set, and why: lengths that shape the model's bodies. A
+#: leg of 1e-9 m is a typo in units, and MuJoCo cannot even build its geom (its ends coincide).
+PARAMETER_MINIMA: Mapping[str, tuple[float, str]] = MappingProxyType(
+    {
+        "L1": (1e-3, "the ankle's height above the sole: the foot's geoms; a foot under 1 mm is no foot"),
+        "L2": (1e-3, "the leg's length, ankle to hip: the leg's geom; a leg under 1 mm is no leg"),
+    }
+)
+
+
 def _read_parameters(data: Any, ctx: Context) -> Parameters:
     where = ctx.where
     p = {} if data is None else data
     if not isinstance(p, dict):
         raise ValueError(f"{where}: parameters: expected a table of Parameters fields, got {_show(p)}")
+    names = [f.name for f in dataclasses.fields(Parameters)]
+    for key in p:
+        if key not in names:
+            raise ValueError(
+                f"{where}: parameters.{key_name(key)}: unknown parameter; expected one of "
+                f"{', '.join(sorted(names))}"
+            )
     for key, v in p.items():  # the models' arithmetic overflows on absurd magnitudes
         number = isinstance(v, (int, float)) and not isinstance(v, bool)
         if number and not (_finite(v) and abs(v) <= MAX_PARAMETER):
@@ -1371,7 +1477,14 @@ def _read_parameters(data: Any, ctx: Context) -> Parameters:
                 f"{where}: parameters.{key_name(key)}: expected a finite number within "
                 f"+-{MAX_PARAMETER:g} (SI), got {_show(v)}"
             )
-    return Parameters.from_dict(p, where=f"{where}: parameters.")
+    params = Parameters.from_dict(p, where=f"{where}: parameters.")
+    for key, (least, why) in PARAMETER_MINIMA.items():
+        if key in p and getattr(params, key) < least:
+            raise ValueError(
+                f"{where}: parameters.{key}: expected at least {least:g} [{FIELD_UNITS[key]}] ({why}), "
+                f"got {_show(p[key])}"
+            )
+    return params
 
 
 def _parameters_json() -> dict:
@@ -1380,7 +1493,7 @@ def _parameters_json() -> dict:
     for f in dataclasses.fields(Parameters):
         props[f.name] = {
             "type": "number",
-            "minimum": -MAX_PARAMETER,
+            "minimum": PARAMETER_MINIMA[f.name][0] if f.name in PARAMETER_MINIMA else -MAX_PARAMETER,
             "maximum": MAX_PARAMETER,
             "default": f.default,
             "description": f"{docs.get(f.name, f.name)} [{FIELD_UNITS[f.name]}]".replace(
@@ -1397,13 +1510,18 @@ def _parameters_json() -> dict:
 
 def _parameters_rows() -> list[str]:
     docs = param_docs(Parameters)
-    return [
-        f"| `{f.name}` | number [{FIELD_UNITS[f.name]}] | `{f.default:g}` | {docs.get(f.name, '')} |"
-        for f in dataclasses.fields(Parameters)
-    ]
+    rows = []
+    for f in dataclasses.fields(Parameters):
+        least = f" >= {PARAMETER_MINIMA[f.name][0]:g}" if f.name in PARAMETER_MINIMA else ""
+        kind = f"number{least} [{FIELD_UNITS[f.name]}]"
+        rows.append(f"| `{f.name}` | {kind} | `{f.default:g}` | {docs.get(f.name, '')} |")
+    return rows
 
 
 # ---- the top level ----------------------------------------------------------------------------------
+TOP_DEFAULT_VARIANT = "physics"
+
+
 def _steps_ok(v: dict, t: _Table) -> None:
     dt, duration = v["dt_s"], v["duration_s"]
     n = round(duration / dt)
@@ -1461,9 +1579,10 @@ TOP = Table(
         Key(
             "variant",
             "string",
-            default="physics",
+            default=TOP_DEFAULT_VARIANT,
             choices=analytic.VARIANTS,
-            doc="the analytic model's equations: ours, or the document's S-function literally",
+            doc="the analytic model's equations: ours, or the document's S-function literally "
+            "(engines analytic and both)",
         ),
     ),
     None,
@@ -1485,6 +1604,11 @@ def _read_top(data: dict, ctx: Context, name: str | None) -> dict:
                 f"{ctx.where}: name: expected a name of letters, digits, '_', '-', '.' (it names "
                 f"the results folder), got {_show(v['name'])}; add a name key"
             )
+    if v["engine"] == "mujoco" and v["variant"] != TOP_DEFAULT_VARIANT:
+        raise ValueError(
+            f"{ctx.where}: variant: chooses the analytic model's equations, which engine 'mujoco' does not "
+            f"use; remove it, or use engine 'analytic' or 'both', got {v['variant']!r}"
+        )
     if v["engine"] == "analytic":
         if v["foot"] not in (None, "rigid"):
             raise ValueError(
@@ -1652,8 +1776,9 @@ def markdown(sections: Mapping[str, Section] = SECTIONS) -> str:
         "`[stimulus.tilt]`, `[stimulus.translation]`, `[stimulus.push]`: one waveform table, or an array "
         "of tables (`[[stimulus.push]]`, at most 100) whose waveforms add. The channel's amount keys are "
         + ", ".join(f"{ch}: " + " \\| ".join(f"`amplitude_{u}`" for u in CHANNELS[ch][0]) for ch in CHANNELS)
-        + ". Each channel's amplitude is bounded (tilt 45 deg, translation 2 m, push 5000 N) to keep a "
-        "typo from running. Times are in s from the start of the run.",
+        + ". Each channel's command, its waveforms added, is bounded at every step of the run (tilt "
+        "45 deg, translation 2 m, push 5000 N) to keep a typo from running. Times are in s from the "
+        "start of the run.",
         "",
     ]
     for kind, w in WAVEFORMS.items():
@@ -1666,12 +1791,15 @@ def markdown(sections: Mapping[str, Section] = SECTIONS) -> str:
         "## Controllers",
         "",
         "`[controller] type = \"...\"`; the table's other keys are the class's constructor arguments, "
-        "with its defaults.",
+        "with its defaults. Delays set in the file (`sensory_delay_s` + `motor_delay_s`) must be shorter "
+        "than the run.",
         "",
     ]
     for kind, entry in CONTROLLERS.items():
         first = (inspect.getdoc(entry.cls) or "").split("\n")[0]
         out += [f'### `type = "{kind}"` ({entry.cls.__module__}.{entry.cls.__name__})', "", first, ""]
+        if entry.note:
+            out += [entry.note, ""]
         rows = entry.table().rows()
         out += [*_ROW_HEAD, *rows, ""] if rows else ["No other keys.", ""]
     return "\n".join(out).rstrip() + "\n"

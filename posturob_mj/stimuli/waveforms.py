@@ -1145,12 +1145,15 @@ class Profile(Stimulus):
         for name, arr in (("time_s", t), ("value", y)):
             bad = np.flatnonzero(~np.isfinite(arr))
             if bad.size:
-                raise ValueError(f"Profile: {name} must be finite, got {arr[bad[0]]!r} at index {bad[0]}")
+                raise ValueError(
+                    f"Profile: {name} must be finite, got {float(arr[bad[0]])!r} at index {bad[0]}"
+                )
         dec = np.flatnonzero(np.diff(t) <= 0.0)
         if dec.size:
             i = dec[0] + 1
             raise ValueError(
-                f"Profile: time_s must be strictly increasing, got {t[i]!r} at index {i} after {t[i - 1]!r}"
+                f"Profile: time_s must be strictly increasing, got {float(t[i])!r} at index {i} after "
+                f"{float(t[i - 1])!r}"
             )
         t.setflags(write=False)
         y.setflags(write=False)
@@ -1212,6 +1215,11 @@ class Profile(Stimulus):
             vi = others[0]
         else:
             vi = _column_index(p, "column", column, header, ncol)
+            if vi == ti:
+                raise ValueError(
+                    f"{p}: column={column!r} is the time column (time_column={time_column!r}); "
+                    "name the value column"
+                )
         t = np.empty(len(rows))
         y = np.empty(len(rows))
         for k, (line, cells) in enumerate(rows):
@@ -1233,7 +1241,8 @@ class Profile(Stimulus):
         if dec.size:
             i = dec[0] + 1
             raise ValueError(
-                f"{p}: time must be strictly increasing, line {rows[i][0]} has {t[i]!r} after {t[i - 1]!r}"
+                f"{p}: time must be strictly increasing, line {rows[i][0]} has {float(t[i])!r} after "
+                f"{float(t[i - 1])!r}"
             )
         return cls(t, y * scale)
 

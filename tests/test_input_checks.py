@@ -1,0 +1,220 @@
+"""Regression tests: experiment-file input that was accepted without a word, or refused with a message
+that named nothing, is refused with one line naming the file and the key (exit code 2 from the command
+line, nothing written).
+
+Each test is named after the behaviour it holds. The checks live in
+:mod:`posturob_mj.experiments.schema` (bounds on a channel's summed command, parameters' lower bounds,
+non-negative gains, delays against the run, the variant against the engine, a profile's columns) and
+:class:`posturob_mj.stimuli.waveforms.Profile` (its CSV messages).
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from posturob_mj import cli
+from posturob_mj.experiments.scenario import Scenario
+
+
+def read(data: dict, tmp_path=None):
+    return Scenario.from_dict(data, where="w", base_dir=tmp_path or ".")
+
+
+def refused(data: dict, message: str, tmp_path=None) -> str:
+    with pytest.raises(ValueError, match=message) as err:
+        read(data, tmp_path)
+    text = str(err.value)
+    assert "\n" not in text
+    return text
+
+
+def tilt(*waveforms, duration_s=2.0) -> dict:
+    return {"duration_s": duration_s, "stimulus": {"tilt": list(waveforms)}}
+
+
+STEP45 = {"type": "step", "amplitude_deg": 45.0}
+
+
+# ---- bounds per channel, on the summed command --------------------------------------------------------
+def test_two_45_deg_tilt_steps_are_refused_as_a_90_deg_command():
+    refused(
+        tilt(STEP45, STEP45), r"^w: stimulus\.tilt: the waveforms add up to 90 deg at t = .* within \+-45 deg"
+    )
+
+
+def test_a_sum_of_sines_of_three_45_deg_sines_is_refused():
+    data = {
+        "duration_s": 10.0,
+        "stimulus": {
+            "tilt": {"type": "sum_of_sines", "amplitudes_deg": [45, 45, 45], "freqs_hz": [0.1, 0.2, 0.3]}
+        },
+    }
+    refused(data, r"^w: stimulus\.tilt: the waveforms add up to 1\d\d(\.\d+)? deg at t = ")
+
+
+def test_two_2_m_translation_steps_are_refused():
+    step = {"type": "step", "amplitude_m": 2.0}
+    data = {"duration_s": 2.0, "stimulus": {"translation": [step, step]}}
+    refused(data, r"^w: stimulus\.translation: the waveforms add up to 4 m at t = .* within \+-2 m")
+
+
+def test_pushes_adding_up_to_10000_N_are_refused():
+    pulse = {"type": "push_pulse", "amplitude_N": 5000.0, "duration_s": 0.1, "t0_s": 0.5}
+    data = {"duration_s": 2.0, "stimulus": {"push": [pulse, pulse]}}
+    refused(data, r"^w: stimulus\.push: the waveforms add up to 10000 N at t = 0\.55 s")
+
+
+def test_waveforms_that_stay_within_the_limit_together_are_accepted():
+    """A 40 deg step out and back: the amplitudes add up to 80 deg, the command never exceeds 40."""
+    back = {"type": "step", "amplitude_deg": -40.0, "t0_s": 1.0}
+    s = read(tilt({"type": "step", "amplitude_deg": 40.0}, back))
+    assert len(s.disturbance.tilt.terms) == 2
+    pulse = {"type": "push_pulse", "amplitude_N": 5000.0, "duration_s": 0.1}
+    read({"duration_s": 2.0, "stimulus": {"push": [pulse, {**pulse, "t0_s": 1.0}]}})
+
+
+# ---- errors that named nothing ----------------------------------------------------------------------
+def test_a_1e_9_m_leg_is_refused_naming_the_parameter_and_its_lower_bound():
+    refused(
+        {"duration_s": 0.01, "parameters": {"L2": 1e-9}},
+        r"^w: parameters\.L2: expected at least 0\.001 \[m\] \(the leg's length.*\), got 1e-09$",
+    )
+
+
+def test_a_1_mm_leg_still_builds_and_runs():
+    """The lower bound is where the model stops being a robot, not where MuJoCo stops building it."""
+    s = read({"duration_s": 0.01, "parameters": {"L2": 1e-3}, "outputs": {"com_csv": False}})
+    assert s.run().trajectory.time[-1] == pytest.approx(0.01, abs=1e-12)  # whole steps of 1 ms
+
+
+def test_csv_profile_errors_show_plain_numbers(tmp_path):
+    (tmp_path / "p.csv").write_text("time,deg\n0,0\n1,1\n0.5,0\n")
+    text = refused(
+        tilt({"type": "profile", "file": "p.csv", "unit": "deg"}),
+        r"^w: stimulus\.tilt\[0\]\.file: .*p\.csv: time must be strictly increasing, "
+        r"line 4 has 0\.5 after 1\.0$",
+        tmp_path,
+    )
+    assert "np." not in text
+
+
+@pytest.mark.parametrize(
+    "text, where",
+    [
+        ('duration_s = 1.0\n"" = 1\n', '""'),
+        ('duration_s = 1.0\n[parameters]\n"" = 1\n', 'parameters.""'),
+        (
+            'duration_s = 1.0\n[stimulus.tilt]\ntype = "step"\namplitude_deg = 1.0\n"" = 1\n',
+            'stimulus.tilt.""',
+        ),
+    ],
+    ids=["top", "parameters", "waveform"],
+)
+def test_an_empty_toml_key_is_named_as_written(tmp_path, text, where):
+    path = tmp_path / "e.toml"
+    path.write_text(text)
+    with pytest.raises(ValueError) as err:
+        Scenario.from_toml(path)
+    assert str(err.value).startswith(f"{path}: {where}: unknown ")
+
+
+# ---- accepted without a word ------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    "controller, message",
+    [
+        ({"type": "joint_pd", "kp": [-1.0, 400.0]}, r"^w: controller\.kp: expected gains >= 0"),
+        ({"type": "joint_pd", "kd": [200.0, -60.0]}, r"^w: controller\.kd: expected gains >= 0"),
+        ({"type": "joint_pd", "passive_damping": [-1.0, 0.0]}, r"^w: controller\.passive_damping: "),
+        (
+            {"type": "independent_channel", "kp": [-130.0, 25.0]},
+            r"^w: controller\.kp: expected a gain matrix whose diagonal is >= 0",
+        ),
+        (
+            {"type": "independent_channel", "ki": [[0.0, 0.0], [0.0, -1.0]]},
+            r"^w: controller\.ki: expected a gain matrix whose diagonal is >= 0",
+        ),
+        ({"type": "dec", "kp": [130.0, -25.0]}, r"^w: controller\.kp: expected gains >= 0"),
+    ],
+    ids=[
+        "joint_pd-kp",
+        "joint_pd-kd",
+        "joint_pd-passive",
+        "independent_channel-kp",
+        "independent_channel-ki",
+    ],
+)
+def test_a_negative_gain_is_refused(controller, message):
+    refused({"duration_s": 0.5, "controller": controller}, message)
+
+
+def test_a_cross_gain_of_either_sign_is_accepted():
+    """Off the diagonal of a full gain matrix a negative gain is a design, not a sign typo."""
+    s = read(
+        {"duration_s": 0.5, "controller": {"type": "independent_channel", "kd": [[360.0, -5.0], [0.0, 23.0]]}}
+    )
+    assert s.controller.build().kd[0][1] == -5.0
+
+
+def test_a_sensory_delay_longer_than_the_run_is_refused():
+    refused(
+        {"duration_s": 2.0, "controller": {"type": "joint_pd", "sensory_delay_s": 100.0}},
+        r"^w: controller\.sensory_delay_s: expected delays shorter than the run \(duration_s = 2 s; "
+        r"sensory \+ motor = 100 s",
+    )
+
+
+def test_a_controller_s_own_default_delays_on_a_short_run_are_accepted():
+    """independent_channel's 150 ms of default delay on a 0.1 s run: the file asked for no delay."""
+    read({"duration_s": 0.1, "controller": {"type": "independent_channel"}})
+
+
+def test_the_seed_variant_with_the_mujoco_engine_is_refused():
+    refused(
+        {"duration_s": 0.1, "variant": "seed"},
+        r"^w: variant: chooses the analytic model's equations, which engine 'mujoco' does not use",
+    )
+    for engine in ("analytic", "both"):
+        assert read({"duration_s": 0.1, "variant": "seed", "engine": engine}).variant == "seed"
+
+
+@pytest.mark.parametrize(
+    "column, message",
+    [
+        (
+            0,
+            r"^w: stimulus\.tilt\[0\]\.column: expected a value column, not the time column "
+            r"\(time_column = 0\)",
+        ),
+        ("time", r"^w: stimulus\.tilt\[0\]\.file: .*: column='time' is the time column"),
+    ],
+    ids=["index", "name"],
+)
+def test_a_profile_value_column_that_is_the_time_column_is_refused(tmp_path, column, message):
+    (tmp_path / "q.csv").write_text("time,deg\n0,0\n1,1\n2,0\n")
+    refused(tilt({"type": "profile", "file": "q.csv", "unit": "deg", "column": column}), message, tmp_path)
+
+
+# ---- on the command line: exit 2, one line, nothing written -----------------------------------------
+@pytest.mark.parametrize(
+    "text, fragment",
+    [
+        ("duration_s = 0.1\n[parameters]\nL2 = 1e-9\n", "parameters.L2: expected at least 0.001"),
+        ("duration_s = 0.1\n[controller]\ntype = 'joint_pd'\nkp = [-800.0, 400.0]\n", "controller.kp:"),
+        ("duration_s = 0.1\nvariant = 'seed'\n", "variant:"),
+        (
+            "duration_s = 0.1\n[[stimulus.tilt]]\ntype = 'step'\namplitude_deg = 45\n"
+            "[[stimulus.tilt]]\ntype = 'step'\namplitude_deg = 45\n",
+            "stimulus.tilt: the waveforms add up to 90 deg",
+        ),
+    ],
+    ids=["tiny-leg", "negative-kp", "seed-on-mujoco", "tilt-sum"],
+)
+def test_the_command_line_refuses_with_one_line_and_writes_nothing(tmp_path, capsys, text, fragment):
+    path = tmp_path / "x.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    rc = cli.main(["run", str(path), "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and fragment in err and err.count("\n") == 1
+    assert f"{path}: " in err
+    assert not out.exists()
