@@ -141,6 +141,7 @@ def test_an_empty_toml_key_is_named_as_written(tmp_path, text, where):
         "joint_pd-passive",
         "independent_channel-kp",
         "independent_channel-ki",
+        "dec-kp",
     ],
 )
 def test_a_negative_gain_is_refused(controller, message):
