@@ -183,6 +183,8 @@ def summary(result: RunResult, files: list[str] | tuple[str, ...] = ()) -> dict[
                 for name, e in result.crosscheck.items()
             },
         }
+    if "twin" in result.trajectory.meta:  # a served run (posturob-mj serve): the loop's figures
+        out["twin"] = result.trajectory.meta["twin"]
     out["wall_time_s"] = result.wall_time_s
     out["real_time_factor"] = _num(result.real_time_factor)
     out["files"] = list(files)

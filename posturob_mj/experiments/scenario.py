@@ -289,13 +289,21 @@ class Scenario:
         """Steps of the run (the record has one more sample)."""
         return round(self.duration_s / self.dt_s)
 
-    def run(self, progress: Callable[[float], None] | None = None) -> RunResult:
+    def run(
+        self,
+        progress: Callable[[float], None] | None = None,
+        *,
+        controller: Callable[[], Controller] | None = None,
+    ) -> RunResult:
         """Run the experiment.
 
         Parameters
         ----------
         progress : callable, optional
             Called with the fraction done, 0 to 1, about a hundred times (MuJoCo runs only).
+        controller : callable, optional
+            Builds each simulation's controller in place of the file's (``posturob-mj serve`` leaves
+            the file's out this way); called once per simulation.
 
         Returns
         -------
@@ -307,20 +315,23 @@ class Scenario:
             The state became NaN, infinite or absurd (with its time), and no fall came first.
         """
         start = time.perf_counter()
+        build = self.controller.build if controller is None else controller
         if self.engine == "analytic":
-            traj = self._stopping(lambda d: self._analytic(d, progress=progress))
+            traj = self._stopping(lambda d: self._analytic(d, progress=progress, build=build))
             result = RunResult(self, traj)
         else:
             share = 1.0 if self.engine == "mujoco" else 0.8
             report = None if progress is None else (lambda f: progress(share * f))
-            tm = self._stopping(lambda d: self._mujoco(d, report))
+            tm = self._stopping(lambda d: self._mujoco(d, report, build))
             if self.engine == "mujoco":
                 result = RunResult(self, tm)
             else:
                 plat = analytic_sim.platform_from_samples(tm.time, tm.platform, self.disturbance.platform)
                 rest = None if progress is None else (lambda f: progress(share + (1 - share) * f))
                 ta = self._stopping(
-                    lambda d: self._analytic(min(d, float(tm.time[-1])), platform=plat, progress=rest)
+                    lambda d: self._analytic(
+                        min(d, float(tm.time[-1])), platform=plat, progress=rest, build=build
+                    )
                 )
                 end = float(min(tm.time[-1], ta.time[-1]))
                 errors = crosscheck.compare(events.truncate(tm, end), events.truncate(ta, end))
@@ -337,11 +348,12 @@ class Scenario:
         duration_s: float,
         platform: Callable | None = None,
         progress: Callable[[float], None] | None = None,
+        build: Callable[[], Controller] | None = None,
     ) -> Trajectory:
         return analytic_sim.simulate(
             self.params,
             self.disturbance,
-            self.controller.build(),
+            (build or self.controller.build)(),
             duration_s=duration_s,
             dt=self.dt_s,
             x0=self.x0,
@@ -351,8 +363,13 @@ class Scenario:
             progress=progress,
         )
 
-    def _mujoco(self, duration_s: float, progress: Callable[[float], None] | None) -> Trajectory:
-        controller = self.controller.build()
+    def _mujoco(
+        self,
+        duration_s: float,
+        progress: Callable[[float], None] | None,
+        build: Callable[[], Controller] | None = None,
+    ) -> Trajectory:
+        controller = (build or self.controller.build)()
         inside = isinstance(controller, JointPD) and controller.continuous
         engine = mujoco_sim.Engine(
             self.params,

@@ -73,7 +73,20 @@ class DivergenceError(RuntimeError):
         return (type(self), (self.time, self.detail))
 
 
-EVENT_KINDS = ("toe_liftoff", "heel_liftoff", "slip", "cop_edge", "fall", "touchdown")
+#: The kinds of events: those found in a run's record (:mod:`posturob_mj.experiments.events`), and
+#: those of a served run (:mod:`posturob_mj.twin.server`: the watchdog engaged, commands resumed, the run
+#: stopped before its duration).
+EVENT_KINDS = (
+    "toe_liftoff",
+    "heel_liftoff",
+    "slip",
+    "cop_edge",
+    "fall",
+    "touchdown",
+    "watchdog",
+    "resumed",
+    "stopped",
+)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,0 +1,177 @@
+r"""The twin's UDP datagrams: a fixed little-endian byte layout, version 1.
+
+Two datagrams, one each way per step. Every field is a little-endian ``uint32`` or IEEE 754 ``float64``;
+the ``uint32`` fields come in pairs, so every ``float64`` starts at a multiple of 8 bytes (Simulink's
+Byte Pack and Byte Unpack blocks with 8-byte alignment, a C ``struct`` without padding, MATLAB's
+``typecast``, Python's :mod:`struct` with ``"<"`` all read it alike).
+
+**State** (simulation to controller), 176 bytes:
+
+======  =====  ===========  ================================================================================
+offset  type   name         meaning
+======  =====  ===========  ================================================================================
+0       u32    magic        :data:`STATE_MAGIC` = 0x53325250 (the bytes ``"PR2S"``)
+4       u32    version      :data:`VERSION` = 1
+8       u32    seq          step number ``k``, 0, 1, 2, ...: the command for this step must echo it
+12      u32    flags        bit 0 :data:`FLAG_FINAL`: the run has ended, do not reply; bit 1
+                            :data:`FLAG_FALLBACK`: the twin applies its own fallback torques (watchdog)
+16      u32    n_samples    number of steps of the run (``seq`` runs from 0 to ``n_samples - 1``)
+20      u32    reserved     0
+24      f64    t_s          start of step ``k``, ``k * dt_s`` [s]
+32      f64    dt_s         the step [s]
+40      f64    y[10]        the 10 outputs ``theta2 .. Fb`` (units of
+                            :data:`posturob_mj.physics.analytic.OUTPUT_UNITS`), sampled one step earlier, at
+                            ``t_s - dt_s`` (step 0: the robot held still before the run)
+120     f64    theta1_rad   the platform's tilt from its encoder, sampled with ``y``
+128     f64    platform[6]  the platform's programmed motion at the time of ``y``: ``x`` [m], ``x_dot``
+                            [m/s], ``x_ddot`` [m/s^2], ``theta1`` [rad], ``theta1_dot`` [rad/s],
+                            ``theta1_ddot`` [rad/s^2]
+======  =====  ===========  ================================================================================
+
+**Command** (controller to simulation), 32 bytes:
+
+======  =====  ===========  ================================================================================
+offset  type   name         meaning
+======  =====  ===========  ================================================================================
+0       u32    magic        :data:`COMMAND_MAGIC` = 0x43325250 (the bytes ``"PR2C"``)
+4       u32    version      :data:`VERSION` = 1
+8       u32    seq          the ``seq`` of the state this answers (:data:`HELLO_SEQ` to announce oneself)
+12      u32    reserved     0
+16      f64    Tl_Nm        ankle torque [N m], applied over step ``seq``
+24      f64    Tt_Nm        hip torque [N m]
+======  =====  ===========  ================================================================================
+
+This is the timing of :class:`posturob_mj.control.controllers.SampledLoop`: the outputs a controller sees
+at step ``k`` are those of sample ``k - 1`` (a one-sample transport delay: the accelerometer and the
+force sensors at sample ``k`` depend on the torque of step ``k``), and its torque is held over the step.
+A controller's own delays are its own business (the Python client's :class:`~posturob_mj.twin.client.
+LocalController` applies them as ``run`` does).
+
+Nothing in a datagram is executed or interpreted beyond these numbers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import struct
+
+import numpy as np
+
+from posturob_mj.physics.analytic import OUTPUT_NAMES
+
+__all__ = [
+    "VERSION",
+    "STATE_MAGIC",
+    "COMMAND_MAGIC",
+    "STATE_SIZE",
+    "COMMAND_SIZE",
+    "HELLO_SEQ",
+    "FLAG_FINAL",
+    "FLAG_FALLBACK",
+    "State",
+    "Command",
+    "pack_state",
+    "unpack_state",
+    "pack_command",
+    "parse_command",
+    "DROP_REASONS",
+]
+
+#: Layout version carried in every datagram.
+VERSION = 1
+#: ``"PR2S"`` read as a little-endian uint32.
+STATE_MAGIC = int.from_bytes(b"PR2S", "little")
+#: ``"PR2C"`` read as a little-endian uint32.
+COMMAND_MAGIC = int.from_bytes(b"PR2C", "little")
+#: A command with this ``seq`` only announces its sender (the twin starts and sends it step 0).
+HELLO_SEQ = 0xFFFFFFFF
+#: State flag: the run has ended; this datagram asks for no reply.
+FLAG_FINAL = 1
+#: State flag: the watchdog has engaged; the twin applies its fallback torques until commands return.
+FLAG_FALLBACK = 2
+
+_STATE = struct.Struct("<6I19d")
+_COMMAND = struct.Struct("<4I2d")
+#: Bytes of a state datagram.
+STATE_SIZE = _STATE.size
+#: Bytes of a command datagram.
+COMMAND_SIZE = _COMMAND.size
+assert STATE_SIZE == 176 and COMMAND_SIZE == 32
+assert len(OUTPUT_NAMES) == 10
+
+#: Why a received datagram was dropped (the keys of the twin's drop counters).
+DROP_REASONS = ("malformed", "oversized", "foreign_sender", "out_of_order", "stale", "nonfinite")
+
+
+@dataclasses.dataclass(frozen=True)
+class State:
+    """A decoded state datagram (fields as in the module docstring; ``y`` shape (10,), ``platform`` (6,))."""
+
+    seq: int
+    flags: int
+    n_samples: int
+    t_s: float
+    dt_s: float
+    y: np.ndarray
+    theta1_rad: float
+    platform: np.ndarray
+
+    @property
+    def final(self) -> bool:
+        """The run has ended."""
+        return bool(self.flags & FLAG_FINAL)
+
+
+@dataclasses.dataclass(frozen=True)
+class Command:
+    """A decoded command datagram: step ``seq`` and the torques ``[Tl, Tt]`` [N m]."""
+
+    seq: int
+    Tl_Nm: float
+    Tt_Nm: float
+
+
+def pack_state(
+    seq: int, flags: int, n_samples: int, t_s: float, dt_s: float, y, theta1_rad, platform
+) -> bytes:
+    """A state datagram, :data:`STATE_SIZE` bytes; ``y`` has 10 values, ``platform`` 6."""
+    return _STATE.pack(
+        STATE_MAGIC, VERSION, seq, flags, n_samples, 0, t_s, dt_s, *y[:10], theta1_rad, *platform[:6]
+    )
+
+
+def unpack_state(data: bytes) -> State:
+    """Decode a state datagram; ``ValueError`` if it is not one of this version."""
+    if len(data) != STATE_SIZE:
+        raise ValueError(f"state datagram: expected {STATE_SIZE} bytes, got {len(data)}")
+    v = _STATE.unpack(data)
+    if v[0] != STATE_MAGIC or v[1] != VERSION:
+        raise ValueError(
+            f"state datagram: expected magic {STATE_MAGIC:#x} version {VERSION}, got {v[0]:#x} {v[1]}"
+        )
+    d = v[6:]
+    return State(v[2], v[3], v[4], d[0], d[1], np.array(d[2:12]), d[12], np.array(d[13:19]))
+
+
+def pack_command(seq: int, Tl_Nm: float, Tt_Nm: float) -> bytes:
+    """A command datagram, :data:`COMMAND_SIZE` bytes."""
+    return _COMMAND.pack(COMMAND_MAGIC, VERSION, seq, 0, Tl_Nm, Tt_Nm)
+
+
+def parse_command(data: bytes) -> Command | str:
+    """Decode a command datagram, or say why it is dropped (one of :data:`DROP_REASONS`).
+
+    ``"oversized"``: longer than a command; ``"malformed"``: shorter, or a wrong magic or version;
+    ``"nonfinite"``: a torque is NaN or infinite. Never raises.
+    """
+    if len(data) > COMMAND_SIZE:
+        return "oversized"
+    if len(data) < COMMAND_SIZE:
+        return "malformed"
+    magic, version, seq, _, Tl, Tt = _COMMAND.unpack(data)
+    if magic != COMMAND_MAGIC or version != VERSION:
+        return "malformed"
+    if not (math.isfinite(Tl) and math.isfinite(Tt)):
+        return "nonfinite"
+    return Command(seq, Tl, Tt)

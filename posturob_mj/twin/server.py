@@ -1,0 +1,495 @@
+r"""The twin in the loop: an experiment's robot, platform motion and pushes, driven over UDP.
+
+:func:`serve` runs an experiment (:class:`~posturob_mj.experiments.scenario.Scenario`) with its
+controller left out: every step it sends the outside controller a state datagram and applies the torques
+of the command datagram that answers it (layout: :mod:`posturob_mj.twin.protocol`). The engine is the
+experiment's own (MuJoCo, or the analytic model; engine ``both`` serves MuJoCo), and the timing is that
+of :class:`~posturob_mj.control.controllers.SampledLoop`: the twin is, to the engine, a sampled controller
+without delays (:class:`RemoteController`), so a served run and ``posturob-mj run`` are the same
+computation, and the result (a :class:`~posturob_mj.experiments.scenario.RunResult`) is written as
+``run`` writes it.
+
+Modes
+-----
+* real time (the default): step ``k`` starts at ``T0 + k dt`` on the wall clock (``time.perf_counter``).
+  The state goes out at the start of the step; the command for the step is awaited until
+  ``window_s`` after it. Then the engine steps. A step whose work ends after the next step's start is a
+  *deadline miss* of the simulation (counted, with a histogram of how late); the schedule is not shifted,
+  so a late step is caught up by the next ones.
+* lockstep (``lockstep=True``): each step waits for its command, however long (up to ``timeout_s``): the
+  run is a deterministic function of the commands, bit-identical to ``run`` with the same controller.
+
+Faults
+------
+* No command for a step in time (real time): the last command is held. After ``watchdog_s`` without a
+  command the twin applies ``fallback`` torques, ``"gravity"`` (those that hold the sampled posture
+  still against gravity, :func:`posturob_mj.physics.analytic.gravity_terms`) or ``"zero"``, until
+  commands return: events ``watchdog`` and ``resumed``.
+* A datagram that is malformed, oversized, from another sender than the controller's, out of order
+  (a step not yet asked for), stale (a step already taken) or carries NaN or infinity is dropped and
+  counted (:data:`posturob_mj.twin.protocol.DROP_REASONS`); nothing in it is used.
+* Torques beyond ``torque_limit_Nm`` are clipped (counted).
+* The run ends after the experiment's duration, when :meth:`RemoteController.request_stop` is called
+  (the command line does on SIGINT), or when the controller has been silent for ``timeout_s``; a run
+  that ended early is recomputed up to its last step from the torques applied (the engine is
+  deterministic, so the record is that of the live run) and says why it stopped (event ``stopped``).
+
+Safety: the socket binds to ``127.0.0.1`` unless told otherwise; the controller is the first sender of a
+valid command (a hello, :data:`~posturob_mj.twin.protocol.HELLO_SEQ`) unless ``peer`` fixes it; a datagram's
+content is only ever read as the numbers of the layout.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import gc
+import math
+import select
+import socket
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from posturob_mj.control.controllers import Controller
+from posturob_mj.experiments.scenario import RunResult, Scenario
+from posturob_mj.physics import analytic
+from posturob_mj.physics.parameters import Parameters
+from posturob_mj.simulation.trajectory import Event
+from posturob_mj.twin import protocol
+
+__all__ = ["ServeConfig", "RemoteController", "StopServing", "serve", "open_socket", "LATENESS_BINS_MS"]
+
+#: Edges of the deadline-miss histogram: how late a step's work ended after the next step's start [ms].
+LATENESS_BINS_MS = (0.0, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0, math.inf)
+#: Largest datagram read; anything longer than a command is dropped as oversized.
+_RECV_BYTES = 65536
+#: Longest single wait [s] (a stop request is noticed within it).
+_POLL_S = 0.1
+
+
+@dataclasses.dataclass(frozen=True)
+class ServeConfig:
+    """How the twin serves (SI units).
+
+    Parameters
+    ----------
+    bind : str
+        Address to bind, ``127.0.0.1`` by default (only this machine can reach the twin).
+    port : int
+        UDP port to bind; 0 picks a free one (:attr:`RemoteController.address` says which).
+    peer : (str, int), optional
+        The controller's address. Default: the sender of the first valid command (a hello).
+    lockstep : bool
+        Wait for every command instead of the wall clock.
+    window_s : float, optional
+        Real time: how long after a step's start its command is awaited [s]; default 0.6 of the step.
+    watchdog_s : float
+        Real time: after this long without a command, ``fallback`` torques [s].
+    fallback : {"gravity", "zero"}
+    timeout_s : float
+        The run ends when the controller has been silent this long [s].
+    wait_s : float, optional
+        How long to wait for the controller's first datagram [s]; default: until stopped.
+    torque_limit_Nm : (float, float)
+        Ankle and hip torques are clipped to +- these [N m].
+    """
+
+    bind: str = "127.0.0.1"
+    port: int = 5005
+    peer: tuple[str, int] | None = None
+    lockstep: bool = False
+    window_s: float | None = None
+    watchdog_s: float = 0.05
+    fallback: str = "gravity"
+    timeout_s: float = 2.0
+    wait_s: float | None = None
+    torque_limit_Nm: tuple[float, float] = (400.0, 200.0)
+
+    def __post_init__(self) -> None:
+        if self.fallback not in ("gravity", "zero"):
+            raise ValueError(f"fallback: expected 'gravity' or 'zero', got {self.fallback!r}")
+        for name in ("watchdog_s", "timeout_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name}: expected a positive number of seconds, got {v!r}")
+        if self.window_s is not None and not (math.isfinite(self.window_s) and self.window_s > 0):
+            raise ValueError(f"window_s: expected a positive number of seconds, got {self.window_s!r}")
+        if len(self.torque_limit_Nm) != 2 or not all(v > 0 for v in self.torque_limit_Nm):
+            raise ValueError(f"torque_limit_Nm: expected two positive numbers, got {self.torque_limit_Nm!r}")
+        if not 0 <= self.port <= 65535:
+            raise ValueError(f"port: expected 0 to 65535, got {self.port!r}")
+
+
+class StopServing(Exception):
+    """The served run ends before its duration, before step ``k`` (``reason`` says why)."""
+
+    def __init__(self, k: int, reason: str):
+        self.k = k
+        self.reason = reason
+        super().__init__(f"stopped before step {k}: {reason}")
+
+
+def open_socket(config: ServeConfig) -> socket.socket:
+    """The twin's UDP socket, bound to ``config.bind:config.port``, non-blocking."""
+    try:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.bind((config.bind, config.port))
+    except OSError as err:
+        raise ValueError(
+            f"--bind/--port: cannot bind UDP {config.bind}:{config.port} ({err.strerror})"
+        ) from None
+    sock.setblocking(False)
+    return sock
+
+
+class RemoteController(Controller):
+    """The outside controller, as the engines see it: a sampled controller without delays.
+
+    Each call of :meth:`torques` for a new step exchanges one pair of datagrams (a repeated call for the
+    same step returns the same torques). The step's torques, the received commands and the timing are
+    kept (:meth:`stats`, :meth:`replayer`).
+
+    Parameters
+    ----------
+    sock : socket.socket
+        Bound, non-blocking (:func:`open_socket`).
+    config : ServeConfig
+    n_samples : int
+        Samples of the run (steps plus one).
+    platform_program : ndarray, shape (n_samples, 6)
+        The platform's programmed motion at each sample (``Disturbance.platform``).
+    """
+
+    def __init__(self, sock: socket.socket, config: ServeConfig, n_samples: int, platform_program):
+        self.sock = sock
+        self.config = config
+        self.n_samples = n_samples
+        self.program = np.asarray(platform_program, dtype=float)
+        self.peer = config.peer
+        self._address = sock.getsockname()
+        self.applied = np.zeros((n_samples, 2))
+        #: per step: 0 its own command, 1 the last command held, 2 fallback torques
+        self.status = np.zeros(n_samples, dtype=np.int8)
+        #: per step: how late the step's work ended after the next step's start [s] (<= 0: in time)
+        self.lateness_s = np.full(n_samples, np.nan)
+        #: per step: wall time from sending the state to receiving its command [s] (NaN: none)
+        self.round_trip_s = np.full(n_samples, np.nan)
+        self.drops = dict.fromkeys(protocol.DROP_REASONS, 0)
+        self.clipped = 0
+        self.events: list[Event] = []
+        self._k = -1
+        self._last = np.zeros(2)
+        self._missing = 0
+        self._fallback = False
+        self._stop: str | None = None
+        self._t0 = math.nan
+        self._heard = math.nan
+
+    @property
+    def address(self) -> tuple[str, int]:
+        """The twin's bound address."""
+        return self._address
+
+    def request_stop(self, reason: str = "interrupted") -> None:
+        """End the run before the next step (safe to call from a signal handler)."""
+        self._stop = reason
+
+    # ---- datagrams ---------------------------------------------------------------------------------
+    def _receive(self, k: int) -> protocol.Command | None:
+        """Read every waiting datagram; the command for step ``k`` if one came (others are counted)."""
+        found = None
+        while True:
+            try:
+                data, sender = self.sock.recvfrom(_RECV_BYTES)
+            except (BlockingIOError, InterruptedError):
+                return found
+            except OSError:  # e.g. ICMP port unreachable reported on a later recv: not a datagram
+                continue
+            if self.peer is not None and sender != self.peer:
+                self.drops["foreign_sender"] += 1
+                continue
+            cmd = protocol.parse_command(data)
+            if isinstance(cmd, str):
+                self.drops[cmd] += 1
+                continue
+            if self.peer is None:
+                self.peer = sender
+            self._heard = time.perf_counter()
+            if cmd.seq == protocol.HELLO_SEQ:
+                continue
+            if cmd.seq == k and found is None:
+                found = cmd
+            elif cmd.seq < k or (cmd.seq == k and found is not None):
+                self.drops["stale"] += 1
+            else:
+                self.drops["out_of_order"] += 1
+
+    def _wait(self, timeout_s: float) -> bool:
+        """Wait at most ``timeout_s`` for a datagram; True if one is waiting."""
+        if timeout_s <= 0.0:
+            return False
+        ready, _, _ = select.select([self.sock], [], [], min(timeout_s, _POLL_S))
+        return bool(ready)
+
+    def wait_for_hello(self) -> None:
+        """Wait until the controller announces itself (any valid command; the twin then knows its
+        address), for ``config.wait_s``."""
+        start = time.perf_counter()
+        while math.isnan(self._heard):
+            if self._stop is not None:
+                raise StopServing(0, self._stop)
+            left = (
+                math.inf if self.config.wait_s is None else self.config.wait_s - (time.perf_counter() - start)
+            )
+            if left <= 0.0:
+                raise StopServing(0, f"no controller within {self.config.wait_s:g} s")
+            self._wait(left)
+            self._receive(-1)
+        self.drops = dict.fromkeys(protocol.DROP_REASONS, 0)  # what came before the run is not its own
+
+    def send_final(self) -> None:
+        """Tell the controller the run has ended (a state flagged :data:`protocol.FLAG_FINAL`)."""
+        if self.peer is None:
+            return
+        k = max(self._k + 1, 0)
+        y = np.zeros(10)
+        with_final = protocol.pack_state(
+            k, protocol.FLAG_FINAL, self.n_samples, k * self.dt, self.dt, y, 0.0, y
+        )
+        try:
+            self.sock.sendto(with_final, self.peer)
+        except OSError:
+            pass
+
+    # ---- the controller the engine sees --------------------------------------------------------
+    def reset(self, params: Parameters, dt: float) -> None:
+        super().reset(params, dt)
+        self._coef = analytic.coefficients(params)
+
+    def torques(self, t, y, theta1):
+        k = round(t / self.dt)
+        if k == self._k:
+            return self.applied[k].copy()
+        if k != self._k + 1 or k >= self.n_samples:
+            raise ValueError(f"RemoteController: expected step {self._k + 1}, got {k}")
+        cfg, dt = self.config, self.dt
+        now = time.perf_counter()
+        if k == 0:
+            self._t0 = now
+        tick = self._t0 + k * dt
+        if k > 0:
+            self.lateness_s[k - 1] = now - tick
+        if self._stop is not None:
+            raise StopServing(k, self._stop)
+        if not cfg.lockstep:
+            while time.perf_counter() < tick:  # wait for the step's start, reading what comes
+                if self._wait(tick - time.perf_counter()):
+                    self._receive(k - 1)
+        flags = protocol.FLAG_FALLBACK if self._fallback else 0
+        j = max(k - 1, 0)
+        datagram = protocol.pack_state(k, flags, self.n_samples, k * dt, dt, y, theta1, self.program[j])
+        sent = time.perf_counter()
+        try:
+            self.sock.sendto(datagram, self.peer)
+        except OSError:
+            pass  # the controller's port is gone: as if the datagram were lost
+        cmd = self._receive(k)
+        if cfg.lockstep:
+            while cmd is None:
+                if self._stop is not None:
+                    raise StopServing(k, self._stop)
+                if time.perf_counter() - self._heard > cfg.timeout_s:
+                    raise StopServing(k, f"controller silent for {cfg.timeout_s:g} s")
+                if self._wait(cfg.timeout_s):
+                    cmd = self._receive(k)
+        else:
+            end = tick + (cfg.window_s if cfg.window_s is not None else 0.6 * dt)
+            while cmd is None and time.perf_counter() < end:
+                if self._wait(end - time.perf_counter()):
+                    cmd = self._receive(k)
+            if cmd is None and time.perf_counter() - self._heard > cfg.timeout_s:
+                raise StopServing(k, f"controller silent for {cfg.timeout_s:g} s")
+        if cmd is not None:
+            self.round_trip_s[k] = time.perf_counter() - sent
+        self._k = k
+        return self._apply(k, cmd, y, theta1)
+
+    def _apply(self, k: int, cmd: protocol.Command | None, y, theta1) -> np.ndarray:
+        """The torques of step ``k``: the command, held, or the fallback; clipped to the limits."""
+        t = k * self.dt
+        if cmd is not None:
+            if self._fallback:
+                self.events.append(Event(t, "resumed", "commands again: the controller's torques"))
+            self._fallback = False
+            self._missing = 0
+            tau = np.array([cmd.Tl_Nm, cmd.Tt_Nm])
+        else:
+            self._missing += 1
+            if self._missing * self.dt < self.config.watchdog_s:
+                self.status[k] = 1
+                tau = self._last
+            else:
+                if not self._fallback:
+                    self.events.append(
+                        Event(
+                            t,
+                            "watchdog",
+                            f"no command for {self._missing * self.dt * 1e3:.0f} ms: "
+                            f"{self.config.fallback} torques",
+                        )
+                    )
+                self._fallback = True
+                self.status[k] = 2
+                if self.config.fallback == "zero":
+                    tau = np.zeros(2)
+                else:
+                    alpha = theta1 + y[0]
+                    tau = np.array(analytic.gravity_entries(self._coef, alpha, alpha + y[1], math.sin))
+        if cmd is not None or self.status[k] == 1:
+            self._last = tau
+        lim = self.config.torque_limit_Nm
+        clipped = np.clip(tau, (-lim[0], -lim[1]), lim)
+        if np.any(clipped != tau):
+            self.clipped += 1
+        self.applied[k] = clipped
+        return clipped.copy()
+
+    # ---- after the run -------------------------------------------------------------------------------
+    def replayer(self, steps: int) -> Controller:
+        """A controller that applies this run's torques of steps ``0 .. steps`` again (no network)."""
+        return _Replayed(self.applied[: steps + 1].copy())
+
+    def stats(self, steps: int) -> dict:
+        """The served run's figures for ``summary.json`` (over steps ``0 .. steps``)."""
+        n = steps + 1
+        late = self.lateness_s[: max(n - 1, 0)]
+        late = late[np.isfinite(late)]
+        miss = late > 0.0
+        counts, _ = np.histogram(late[miss] * 1e3, bins=LATENESS_BINS_MS)
+        rt = self.round_trip_s[:n]
+        rt = rt[np.isfinite(rt)]
+        status = self.status[:n]
+        cfg = self.config
+        return {
+            "mode": "lockstep" if cfg.lockstep else "real_time",
+            "bind": f"{self.address[0]}:{self.address[1]}",
+            "peer": None if self.peer is None else f"{self.peer[0]}:{self.peer[1]}",
+            "protocol_version": protocol.VERSION,
+            "steps": n,
+            "commands_received": int(np.count_nonzero(np.isfinite(self.round_trip_s[:n]))),
+            "steps_held": int(np.count_nonzero(status == 1)),
+            "steps_fallback": int(np.count_nonzero(status == 2)),
+            "watchdog_s": cfg.watchdog_s,
+            "fallback": cfg.fallback,
+            "torque_limit_Nm": list(cfg.torque_limit_Nm),
+            "steps_clipped": self.clipped,
+            "dropped": dict(self.drops),
+            "deadline": None
+            if cfg.lockstep
+            else {
+                "steps_timed": int(late.size),
+                "misses": int(np.count_nonzero(miss)),
+                "met_share": float(1.0 - np.count_nonzero(miss) / late.size) if late.size else None,
+                "late_ms_bins": [b if math.isfinite(b) else None for b in LATENESS_BINS_MS],
+                "late_ms_counts": counts.tolist(),
+                "worst_late_ms": float(late.max() * 1e3) if late.size else None,
+            },
+            "round_trip_ms": {
+                "median": float(np.median(rt) * 1e3) if rt.size else None,
+                "p99": float(np.percentile(rt, 99) * 1e3) if rt.size else None,
+                "max": float(rt.max() * 1e3) if rt.size else None,
+            },
+        }
+
+
+class _Replayed(Controller):
+    """The torques of a served run, step by step (see :meth:`RemoteController.replayer`)."""
+
+    def __init__(self, applied: np.ndarray):
+        self.applied = applied
+
+    def torques(self, t, y, theta1):
+        return self.applied[round(t / self.dt)].copy()
+
+
+def serve(
+    scenario: Scenario,
+    config: ServeConfig = ServeConfig(),
+    *,
+    sock: socket.socket | None = None,
+    on_ready: Callable[[RemoteController], None] | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> tuple[RunResult, dict]:
+    """Serve ``scenario`` to an outside controller and return the run and the twin's figures.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its controller is left out; engine ``both`` is served on MuJoCo.
+    config : ServeConfig
+    sock : socket.socket, optional
+        An already bound socket (:func:`open_socket` of ``config`` by default); closed at the end.
+    on_ready : callable, optional
+        Called with the :class:`RemoteController` once the socket is bound, before waiting for the
+        controller (to learn the port, or to hook a stop request).
+    progress : callable, optional
+        As for :meth:`Scenario.run`.
+
+    Returns
+    -------
+    (RunResult, dict)
+        The run, as ``Scenario.run`` returns it, with the twin's events; and :meth:`RemoteController.stats`
+        plus ``stopped`` (the reason, or ``None`` when the run went to its end).
+    """
+    if scenario.engine == "both":
+        scenario = dataclasses.replace(scenario, engine="mujoco")
+    n = scenario.n_steps
+    program = scenario.disturbance.platform(np.arange(n + 1) * scenario.dt_s)
+    sock = open_socket(config) if sock is None else sock
+    try:
+        remote = RemoteController(sock, config, n + 1, program)
+        if on_ready is not None:
+            on_ready(remote)
+        built = []
+
+        def controller() -> Controller:
+            # the live controller first; a rerun of the scenario (after a fall) replays its torques
+            built.append(remote if not built else remote.replayer(n))
+            return built[-1]
+
+        stopped = None
+        collecting = gc.isenabled()
+        gc.disable()  # a collection can take milliseconds: none during the live run
+        try:
+            remote.wait_for_hello()
+            result = scenario.run(progress=progress, controller=controller)
+            steps = n
+        except StopServing as stop:
+            stopped = stop
+        finally:
+            if collecting:
+                gc.enable()
+        if stopped is not None:
+            steps = stopped.k - 1
+            if steps < 1:
+                raise ValueError(f"serve: {scenario.source}: {stopped.reason} before the run had a step")
+            short = dataclasses.replace(scenario, duration_s=steps * scenario.dt_s)
+            result = short.run(controller=lambda: remote.replayer(steps))
+        remote.send_final()
+        wall_s = time.perf_counter() - remote._t0
+    finally:
+        sock.close()
+    twin = remote.stats(steps)
+    twin["stopped"] = None if stopped is None else stopped.reason
+    extra = list(remote.events)
+    if stopped is not None:
+        extra.append(Event(steps * scenario.dt_s, "stopped", stopped.reason))
+    traj = result.trajectory
+    kept = [e for e in extra if e.time <= traj.time[-1]]
+    traj = dataclasses.replace(
+        traj,
+        events=tuple(sorted(tuple(traj.events) + tuple(kept), key=lambda e: e.time)),
+        meta={**traj.meta, "controller": "remote", "twin": twin},
+    )
+    return dataclasses.replace(result, trajectory=traj, wall_time_s=wall_s), twin

@@ -1,0 +1,212 @@
+"""Tests of the twin in the loop (:mod:`posturob_mj.twin`, ``posturob-mj serve``): the datagram layout,
+lockstep against ``run`` bit for bit, the result folder, and the faults of a real loop."""
+
+from __future__ import annotations
+
+import json
+import socket
+import struct
+import textwrap
+import threading
+
+import numpy as np
+import pytest
+
+from posturob_mj import cli
+from posturob_mj.experiments.scenario import Scenario
+from posturob_mj.simulation.trajectory import SIGNALS
+from posturob_mj.twin import client, protocol, server
+
+SHORT = textwrap.dedent("""\
+    name = "twin_short"
+    duration_s = {duration}
+    [stimulus.tilt]
+    type = "sine"
+    amplitude_deg = 1.0
+    freq_hz = 1.0
+    fade_s = 0.1
+    [stimulus.push]
+    type = "push_pulse"
+    amplitude_N = 40.0
+    t0_s = 0.2
+    duration_s = 0.2
+    [controller]
+    type = "joint_pd"
+    sensory_delay_s = 0.003
+    motor_delay_s = 0.002
+    passive_damping = [10.0, 2.0]
+    """)
+
+
+@pytest.fixture
+def short(tmp_path):
+    """A 0.6 s MuJoCo experiment (tilt and push) with a sampled joint PD: 3 + 2 ms delays, a passive path."""
+    path = tmp_path / "twin_short.toml"
+    path.write_text(SHORT.format(duration=0.6))
+    return path
+
+
+def serve_in_thread(scenario, config):
+    """``server.serve`` in a thread; returns (thread, its result box, the bound address)."""
+    box, ready = {}, threading.Event()
+
+    def on_ready(remote):
+        box["remote"] = remote
+        ready.set()
+
+    def target():
+        try:
+            box["result"] = server.serve(scenario, config, on_ready=on_ready)
+        except BaseException as err:  # reported by the test
+            box["error"] = err
+            ready.set()
+
+    th = threading.Thread(target=target, daemon=True)
+    th.start()
+    assert ready.wait(30)
+    return th, box, box["remote"].address
+
+
+def test_layout_is_fixed():
+    """The documented offsets and sizes, and a round trip of both datagrams."""
+    assert (protocol.STATE_SIZE, protocol.COMMAND_SIZE) == (176, 32)
+    y = np.arange(10.0)
+    data = protocol.pack_state(7, protocol.FLAG_FALLBACK, 100, 0.007, 0.001, y, 0.25, np.arange(6.0) + 20)
+    assert data[:4] == b"PR2S" and struct.unpack_from("<I", data, 4)[0] == protocol.VERSION
+    assert struct.unpack_from("<4I", data, 8) == (7, protocol.FLAG_FALLBACK, 100, 0)
+    assert struct.unpack_from("<2d", data, 24) == (0.007, 0.001)
+    assert struct.unpack_from("<10d", data, 40) == tuple(y)
+    assert struct.unpack_from("<d", data, 120)[0] == 0.25
+    assert struct.unpack_from("<6d", data, 128) == tuple(np.arange(6.0) + 20)
+    s = protocol.unpack_state(data)
+    assert (s.seq, s.n_samples, s.theta1_rad, s.final) == (7, 100, 0.25, False)
+    c = protocol.pack_command(9, -1.5, 2.5)
+    assert c == b"PR2C" + struct.pack("<3I2d", 1, 9, 0, -1.5, 2.5)
+    assert protocol.parse_command(c) == protocol.Command(9, -1.5, 2.5)
+
+
+@pytest.mark.parametrize(
+    "data, reason",
+    [
+        (b"", "malformed"),
+        (b"PR2C" + bytes(27), "malformed"),
+        (b"XXXX" + struct.pack("<3I2d", 1, 0, 0, 0.0, 0.0), "malformed"),
+        (b"PR2C" + struct.pack("<3I2d", 2, 0, 0, 0.0, 0.0), "malformed"),
+        (protocol.pack_command(0, 0.0, 0.0) + b"\0", "oversized"),
+        (protocol.pack_command(0, float("nan"), 0.0), "nonfinite"),
+        (protocol.pack_command(0, 0.0, float("-inf")), "nonfinite"),
+    ],
+    ids=["empty", "short", "magic", "version", "long", "nan", "inf"],
+)
+def test_bad_commands_are_named(data, reason):
+    assert protocol.parse_command(data) == reason
+
+
+def test_lockstep_is_run_bit_for_bit(short):
+    """serve --lockstep driven by the Python client with JointPD (sensory and motor delays, a passive
+    path) gives the trajectory of ``run`` with the same controller, every array bit-identical."""
+    scenario = Scenario.from_toml(short)
+    reference = scenario.run().trajectory
+    th, box, address = serve_in_thread(scenario, server.ServeConfig(port=0, lockstep=True, timeout_s=20))
+    steps = client.drive(scenario.controller.build(), scenario.params, address)
+    th.join(30)
+    assert "error" not in box, box.get("error")
+    served, twin = box["result"]
+    assert steps == scenario.n_steps + 1 == twin["commands_received"]
+    for name in SIGNALS:
+        a, b = np.asarray(getattr(reference, name)), np.asarray(getattr(served.trajectory, name))
+        assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True), name
+    assert served.trajectory.meta["controller"] == "remote"
+    assert twin["dropped"] == dict.fromkeys(protocol.DROP_REASONS, 0)
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_serve_writes_runs_result_folder(short, tmp_path, capsys):
+    """``posturob-mj serve --lockstep`` writes the folder ``run`` writes, with a ``twin`` summary, and
+    ``replay`` reads it."""
+    port, out = free_port(), tmp_path / "served"
+    codes = []
+    th = threading.Thread(
+        target=lambda: codes.append(
+            cli.main(["serve", str(short), "--lockstep", "--port", str(port), "--out", str(out)])
+        ),
+        daemon=True,
+    )
+    th.start()
+    scenario = Scenario.from_toml(short)
+    client.drive(scenario.controller.build(), scenario.params, ("127.0.0.1", port), timeout_s=20)
+    th.join(30)
+    assert codes == [0], capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["com.csv", "summary.json", "trajectory.npz"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["twin"]["mode"] == "lockstep" and summary["twin"]["stopped"] is None
+    assert summary["twin"]["commands_received"] == scenario.n_steps + 1
+    assert cli.main(["replay", str(out), "-o", str(tmp_path / "r.rrd")]) == 0
+    assert cli.main(["serve", str(short), "--out", str(out)]) == 2  # never overwritten
+    assert "use --force" in capsys.readouterr().err
+
+
+def test_faults_are_dropped_counted_and_logged(tmp_path):
+    """Real time: bad datagrams are dropped and counted; a silent controller is held, then the watchdog
+    applies gravity-holding torques (event), commands resume (event), torques are clipped, and silence
+    past the timeout ends the run (event), whose record is complete up to then."""
+    path = tmp_path / "twin_faults.toml"
+    path.write_text(SHORT.format(duration=2.0))
+    scenario = Scenario.from_toml(path)
+    config = server.ServeConfig(port=0, watchdog_s=0.05, timeout_s=0.1, torque_limit_Nm=(300.0, 150.0))
+    th, box, address = serve_in_thread(scenario, config)
+    law = client.LocalController(scenario.controller.build(), scenario.params)
+    foreign = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    with client.Client(address, timeout_s=5) as link:
+        for state in link.states():
+            k = state.seq
+            tau = law.command(state)
+            if k == 10:
+                for bad in (
+                    b"junk",
+                    protocol.pack_command(k, 0.0, 0.0)[:-1],
+                    protocol.pack_command(k, 0.0, 0.0) + b"\0" * 100,
+                    protocol.pack_command(k, float("nan"), 0.0),
+                    protocol.pack_command(k, 0.0, float("inf")),
+                    protocol.pack_command(k + 500, 0.0, 0.0),  # a step far ahead
+                ):
+                    link.sock.sendto(bad, link.server)
+                foreign.sendto(protocol.pack_command(k, 1e3, 1e3), link.server)
+            if 100 <= k < 180 or k >= 300:
+                continue  # silence: held, then the watchdog; from 300 on, past the timeout
+            if 200 <= k < 300:
+                tau = (1e4, -1e4)  # clipped to the limits
+            link.send(k, *tau)
+            if k == 10:
+                link.send(k, *tau)  # a duplicate: stale when it is read
+    foreign.close()
+    th.join(30)
+    assert "error" not in box, box.get("error")
+    result, twin = box["result"]
+    d = twin["dropped"]
+    assert (d["malformed"], d["oversized"], d["nonfinite"], d["out_of_order"], d["foreign_sender"]) == (
+        2,
+        1,
+        2,
+        1,
+        1,
+    )
+    assert d["stale"] >= 1
+    traj = result.trajectory
+    kinds = [e.kind for e in traj.events if e.kind in ("watchdog", "resumed", "stopped")]
+    assert kinds[:2] == ["watchdog", "resumed"] and kinds[-1] == "stopped"
+    watchdog = next(e for e in traj.events if e.kind == "watchdog")
+    # 50 ms of holding before the fallback; scheduling may make a step late on a loaded machine, which
+    # moves the start of the silence by a step or two (one step is 1 ms).
+    assert 0.148 <= watchdog.time <= 0.156
+    assert twin["steps_fallback"] >= 25 and twin["steps_held"] >= 49
+    assert twin["steps_clipped"] >= 90
+    Tl = traj.inputs[:, 0]
+    assert np.max(np.abs(Tl)) <= 300.0 and np.isclose(np.max(np.abs(Tl)), 300.0)
+    # the run ended 0.1 s after the last command (step 299), give or take the steps a late wake-up costs
+    assert 0.39 <= traj.time[-1] <= 0.42 and twin["stopped"].startswith("controller silent")
