@@ -84,7 +84,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
-from posturob_mj.control.controllers import JointPD
+from posturob_mj.control.controllers import Controller, JointPD
 from posturob_mj.experiments import events, schema
 from posturob_mj.experiments.schema import (
     CHANNELS,
