@@ -399,3 +399,21 @@ def test_cli_analyze_missing_path(tmp_path, capsys):
     """A path that does not exist is bad input (exit 2)."""
     assert cli.main(["analyze", str(tmp_path / "nope")]) == 2
     assert "no such" in capsys.readouterr().err
+
+
+def test_cli_analyze_two_cycle_prts_file(tmp_path, capsys):
+    """A 2-cycle PRTS record (4000 rows at 100 Hz) is too short for COMTEST's PRTS analysis, which stops
+    on it: exit code 2 with the reason; without --stimulus, it could also be a raised cosine, and the
+    error asks for --stimulus. Nothing is written."""
+    path = tmp_path / "com.csv"
+    t = np.arange(4000) * 0.01
+    path.write_text(
+        "time_s,COM_x_sway_deg\n" + "".join(f"{a:.10g},{np.sin(a).item()!r}\n" for a in t.tolist())
+    )
+    assert cli.main(["analyze", str(path), "--stimulus", "prts"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(path) in err and "too short" in err and "6193" in err
+    assert cli.main(["analyze", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(path) in err and "--stimulus" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["com.csv"]

@@ -35,11 +35,12 @@ amplitude of its human reference set (``PRTSinfo.m`` "EC tilt dataset", built by
 from ``SAMPLES{EY=2, resp=1, rot=3, trans=1:3}``; rotation level 3 is 1 deg in ``reizNummer.m``).
 :attr:`PrtsIndicators.frf_per_deg` divides the amplitude out. Because COMTEST's stimulus is the
 commanded waveform (PostuRob's tilt positive toes down) and ``COM_x`` is :attr:`Trajectory.com_angle`
-(forward positive), a PostuRob run gives COMTEST a FRF with the reference data's sign: a body following
-the platform has phase 0, as the reference mean has at 0.05 Hz (+24 deg). COMTEST's own sample file
-does not: its FRF is 150-170 deg from the reference mean in every coherent bin, i.e. that recording
-has the opposite sign to COMTEST's rebuilt stimulus (the lab's pipeline negates its tilt channel,
-``SwayRunFuss.m``: ``stim.rot = data(:,38)*-1``, and ``PRTS2012.m`` models the stimulus as ``-prts``).
+about the initial posture (forward positive), a PostuRob run gives COMTEST a FRF with the reference
+data's sign: a body following the platform has phase 0, as the reference mean has at 0.05 Hz (+24 deg).
+COMTEST's own sample file does not: its FRF is 150-170 deg from the reference mean in every coherent
+bin, i.e. that recording has the opposite sign to COMTEST's rebuilt stimulus (the lab's pipeline negates
+its tilt channel, ``SwayRunFuss.m``: ``stim.rot = data(:,38)*-1``, and ``PRTS2012.m`` models the
+stimulus as ``-prts``).
 """
 
 from __future__ import annotations
