@@ -72,6 +72,9 @@ def test_every_shipped_experiment_satisfies_the_json_schema(validator, name):
         {"duration_s": 1.0, "controller": {"type": "joint_pd", "gain": 1.0}},
         {"duration_s": 1.0, "events": {"fall_com_angle_deg": 0.0}},
         {"duration_s": 1.0, "parameters": {"mass": 1.0}},
+        {"duration_s": 1.0, "variant": "seed"},
+        {"duration_s": 1.0, "engine": "analytic", "foot": "contact"},
+        {"duration_s": 1.0, "parameters": {"L2": 1e-9}},
     ],
     ids=[
         "unknown-key",
@@ -85,6 +88,9 @@ def test_every_shipped_experiment_satisfies_the_json_schema(validator, name):
         "unknown-controller-key",
         "zero-fall-angle",
         "unknown-parameter",
+        "seed-variant-on-mujoco",
+        "contact-foot-on-analytic",
+        "tiny-leg",
     ],
 )
 def test_json_schema_refuses_what_the_reader_refuses(validator, data):
@@ -153,3 +159,34 @@ def test_array_paths_in_errors_and_overrides_use_brackets():
     a = s.with_overrides({"stimulus.push[1].amplitude_N": 2.0})
     b = s.with_overrides({"stimulus.push.1.amplitude_N": 2.0})
     assert a.disturbance.push == b.disturbance.push and a.disturbance.push.terms[1].amplitude_N == 2.0
+
+
+@pytest.mark.parametrize(
+    "data",
+    [
+        {"duration_s": 1.0, "engine": "both", "variant": "seed"},
+        {"duration_s": 1.0, "engine": "analytic", "foot": "rigid", "variant": "seed"},
+        {
+            "duration_s": 1.0,
+            "stimulus": {
+                "push": [
+                    {"type": "push_pulse", "amplitude_N": 10.0, "duration_s": 0.1},
+                    {
+                        "type": "pulse_train",
+                        "amplitude_N": -5.0,
+                        "period_s": 0.2,
+                        "duration_s": 0.1,
+                        "count": 2,
+                    },
+                ],
+                "translation": {"type": "raised_cosine", "amplitude_mm": 30.0, "duration_s": 0.5},
+            },
+            "controller": {"type": "independent_channel", "kd": [[360.0, -5.0], [0.0, 23.0]]},
+            "initial": {"theta2_rad": 0.01},
+        },
+    ],
+    ids=["seed-on-both", "seed-on-analytic", "pushes-and-a-translation"],
+)
+def test_json_schema_accepts_what_the_reader_accepts(validator, data):
+    Scenario.from_dict(data)
+    assert not [e.message for e in validator.iter_errors(data)]

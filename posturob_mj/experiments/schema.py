@@ -1724,9 +1724,16 @@ def json_schema(sections: Mapping[str, Section] = SECTIONS) -> dict:
     """A JSON Schema (draft 07) of the experiment file, for editors."""
     s = TOP.json()
     s["properties"].update({k: sec.json() for k, sec in sections.items()})
+    mujoco = {"anyOf": [{"not": {"required": ["engine"]}}, {"properties": {"engine": {"const": "mujoco"}}}]}
+    s["allOf"] = [  # the checks of _read_top that tie two keys
+        {"if": mujoco, "then": {"properties": {"variant": {"const": TOP_DEFAULT_VARIANT}}}},
+        {
+            "if": {"properties": {"engine": {"const": "analytic"}}, "required": ["engine"]},
+            "then": {"properties": {"foot": {"const": "rigid"}}},
+        },
+    ]
     return {
         "$schema": "http://json-schema.org/draft-07/schema#",
-        "$id": "https://posturob-mj/experiment-file.schema.json",
         "title": "posturob-mj experiment file",
         "description": "One scripted platform-perturbation run of PostuRob II (TOML). Generated from "
         "posturob_mj/experiments/schema.py by `posturob-mj schema`; do not edit.",

@@ -552,9 +552,11 @@ class Ramp(Stimulus):
         return self.amplitude / (self.duration_s - self.edge_s)
 
     @classmethod
-    def from_rate(cls, rate: float, t0: float, duration_s: float, edge_s: float = 0.1) -> Ramp:
-        """Ramp given its constant-part velocity ``rate`` [rad/s or m/s] instead of amplitude."""
+    def from_rate(cls, rate: float, t0: float, duration_s: float, edge_s: float | None = None) -> Ramp:
+        """Ramp given its constant-part velocity ``rate`` [rad/s or m/s] instead of amplitude
+        (``edge_s`` None: the class's default)."""
         rate = _real("Ramp", "rate", rate)
+        edge_s = cls.edge_s if edge_s is None else edge_s
         d = _real("Ramp", "duration_s", duration_s, lo=0, lo_open=True, unit="s")
         e = _real("Ramp", "edge_s", edge_s, lo=0, lo_open=True, hi=d / 2, unit=f"s; duration_s/2 = {d / 2:g}")
         return cls(rate * (d - e), t0, d, e)
@@ -1052,18 +1054,18 @@ class PRTS(Stimulus):
         _set(self, "_scale", self.amplitude / steps.peak_to_peak())
 
     @classmethod
-    def comtest(cls, amplitude: float, cycles: int = 1, t0: float = 0.0, edge_s: float = 0.05) -> PRTS:
+    def comtest(cls, amplitude: float, cycles: int = 1, t0: float = 0.0, edge_s: float | None = None) -> PRTS:
         """COMTEST's 80-state, 20 s PRTS, starting where COMTEST starts it (9.12 s in).
 
         ``amplitude`` is the peak-to-peak [rad or m], exactly (COMTEST's own files are
-        0.45 % larger, see :func:`comtest_prts_samples`).
+        0.45 % larger, see :func:`comtest_prts_samples`). ``edge_s`` None: the class's default.
         """
         return cls(
             amplitude,
             n_stages=4,
             cycles=cycles,
             t0=t0,
-            edge_s=edge_s,
+            edge_s=cls.edge_s if edge_s is None else edge_s,
             state_s=0.25,
             start_s=COMTEST_START_S,
             feedback=COMTEST_FEEDBACK,
@@ -1071,14 +1073,17 @@ class PRTS(Stimulus):
         )
 
     @classmethod
-    def peterka(cls, amplitude: float, cycles: int = 1, t0: float = 0.0, edge_s: float = 0.05) -> PRTS:
-        """The 242-state, 60.5 s PRTS of Peterka 2002 (J Neurophysiol 88:1097), from state 0."""
+    def peterka(cls, amplitude: float, cycles: int = 1, t0: float = 0.0, edge_s: float | None = None) -> PRTS:
+        """The 242-state, 60.5 s PRTS of Peterka 2002 (J Neurophysiol 88:1097), from state 0.
+
+        ``edge_s`` None: the class's default.
+        """
         return cls(
             amplitude,
             n_stages=5,
             cycles=cycles,
             t0=t0,
-            edge_s=edge_s,
+            edge_s=cls.edge_s if edge_s is None else edge_s,
             state_s=0.25,
             start_s=0.0,
             feedback=PETERKA_FEEDBACK,
