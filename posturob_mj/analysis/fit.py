@@ -1,0 +1,398 @@
+r"""Fitting a controller's parameters to a target FRF on the linearized closed loop.
+
+The target is the FRF of the centre-of-mass angle to the platform tilt [deg/deg]: COMTEST's reference
+human mean (:func:`reference_target`), a COMTEST PRTS file's (:func:`comtest_file_target`), or a run's
+(:func:`run_target`). The model is :mod:`posturob_mj.analysis.prediction`'s closed loop of the robot and
+the controller that ``make`` builds from the free parameters, averaged over each bin's harmonics as
+the estimate averages them. Two errors, both least squares within bounds
+(:func:`scipy.optimize.least_squares`, trust-region reflective):
+
+* ``"wls"`` -- weighted complex least squares, :math:`r_k = w_k (H_k - \hat H_k)`, real and imaginary
+  parts; by default :math:`w_k = 1/\sigma_k`, the estimate's standard error from its confidence limits
+  (floored at :data:`MODEL_ERROR_FLOOR` of :math:`|\hat H_k|`), or :math:`1/|\hat H_k|` (relative
+  error) for a target without limits;
+* ``"score"`` -- COMTEST's human-likeness score itself: the score is :math:`\lVert L\,d\rVert` with
+  :math:`d` the weighted deviation of the FRF (COMTEST's units) from the reference mean and
+  :math:`L^T L = S\Sigma^{-1}S` (:func:`posturob_mj.analysis.comtest.prts_score`), so its square is a sum of
+  squares.
+
+Confidence intervals are the Gauss-Newton ones: :math:`\mathrm{cov} = s^2 (J^TJ)^{-1}` at the
+optimum, :math:`s^2` = residual sum of squares over its degrees of freedom (at least 1 when the
+weights are the estimate's own standard errors), and Student's t at 95 %.
+
+:func:`fit_single_pendulum` is the lab's own model and error (COMTEST's
+``ANALYSIS/MATLAB/Model_SingelPendelCOMrot.m``): a single inverted pendulum, a delayed PID on the
+sensory-weighted body sway, passive stiffness and damping,
+
+.. math::
+
+    \frac{\mathrm{COM}}{\mathrm{tilt}}(s) =
+    \frac{W_p\,\mathrm{PID}(s)\,e^{-sT_d} + K_{pas}s + B_{pas}s^2}
+         {s(Js^2 - mgh) + \mathrm{PID}(s)\,e^{-sT_d} + K_{pas}s + B_{pas}s^2},
+    \qquad \mathrm{PID}(s) = K_d s^2 + K_p s + K_i
+
+fitted by Nelder-Mead on the mean of :math:`|d|^2`, :math:`d = (H - \hat H)/|H + \hat H|`, over all bins
+but the first and the last, from ``Ki 77, Kp 950, Kd 250, Wp 0.8, Td 0.15, Kpas 90, Bpas 60``, and then
+clipped as that code clips (``Wp <= 1``, ``Ki >= 0``, ``Td >= 0.1``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping, Sequence
+
+import numpy as np
+from scipy import optimize, stats
+
+from posturob_mj.analysis import comtest, prediction
+from posturob_mj.analysis import report as analysis
+from posturob_mj.analysis.frf import COMTEST_PRTS_BINS, FRF
+from posturob_mj.control import stability
+from posturob_mj.control.controllers import Controller
+from posturob_mj.physics import analytic
+from posturob_mj.physics.parameters import Parameters
+from posturob_mj.simulation.trajectory import Trajectory
+
+__all__ = [
+    "Target",
+    "Bound",
+    "FitResult",
+    "reference_target",
+    "comtest_file_target",
+    "run_target",
+    "fit",
+    "LAB_START",
+    "LabFit",
+    "single_pendulum_frf",
+    "lab_error",
+    "fit_single_pendulum",
+    "pendulum_constants",
+    "MODEL_ERROR_FLOOR",
+]
+
+_DEG_PP = analysis.COMTEST_PRTS_PEAK_TO_PEAK
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Target:
+    """A target FRF of the COM angle to the tilt, and how the model is averaged to match it.
+
+    Attributes
+    ----------
+    freq_hz : ndarray, shape (nbin,)
+    h : ndarray of complex, shape (nbin,)
+        COM angle per tilt [deg/deg].
+    label : str
+    predict : callable
+        ``predict(loop) -> h`` (nbin,): the closed loop's FRF at the target's bins.
+    frf : FRF or None
+        The estimate with its confidence limits, when the target is one.
+    """
+
+    freq_hz: np.ndarray
+    h: np.ndarray
+    label: str
+    predict: Callable[[prediction.ClosedLoop], np.ndarray]
+    frf: FRF | None = None
+
+
+def _comtest_predict(loop: prediction.ClosedLoop) -> np.ndarray:
+    """The loop's FRF averaged over COMTEST's bins with the PRTS's own power at each harmonic."""
+    f = comtest._PRTS_HARMONICS / comtest.PRTS_PERIOD_S
+    cycle = comtest.prts_stimulus()[: int(round(comtest.PRTS_PERIOD_S * comtest.COMTEST_SAMPLE_RATE_HZ))]
+    power = np.abs(np.fft.fft(cycle)[comtest._PRTS_HARMONICS]) ** 2
+    return prediction.predict_frf(loop, f, power, bins=COMTEST_PRTS_BINS)
+
+
+def _comtest_freq_hz() -> np.ndarray:
+    f = comtest._PRTS_HARMONICS / comtest.PRTS_PERIOD_S
+    return np.array([f[list(b)].mean() for b in COMTEST_PRTS_BINS])
+
+
+def reference_target() -> Target:
+    """COMTEST's reference human mean (eyes closed, 1 deg peak to peak), in deg/deg.
+
+    COMTEST's FRF is per normalized stimulus (1.00446 peak to peak); at 1 deg that is
+    ``H * 1.00446`` deg/deg (``docs/analysis.md``: the reference's units are an open question).
+    """
+    return Target(
+        _comtest_freq_hz(),
+        analysis.reference_human_frf() * _DEG_PP,
+        "COMTEST reference mean",
+        _comtest_predict,
+    )
+
+
+def comtest_file_target(path, *, amplitude_deg: float = 1.0, mode: str = "comtest") -> Target:
+    """The FRF of a COMTEST PRTS input file (``time,COM_x``), in deg/deg for a trial of ``amplitude_deg``."""
+    if not (math.isfinite(amplitude_deg) and amplitude_deg > 0):
+        raise ValueError(f"amplitude_deg: expected > 0, got {amplitude_deg!r}")
+    res = comtest.prts_indicators(comtest.read_comtest_csv(path), mode=mode)
+    return Target(res.freq_hz, res.h * _DEG_PP / amplitude_deg, str(path), _comtest_predict, res.frf)
+
+
+def run_target(trajectory: Trajectory, info: analysis.StimulusInfo, *, label: str = "run") -> Target:
+    """The COM-angle FRF of a simulated tilt run at its own bins, in deg/deg (rad/rad).
+
+    ``info`` is the run's tilt stimulus (:func:`posturob_mj.analysis.report.scenario_stimuli`).
+    """
+    est = analysis.trajectory_frf(trajectory, "com_angle", info=info)
+
+    def predict(loop):
+        return analysis.predicted_frf(trajectory, "com_angle", info=info, loop=loop)
+
+    return Target(est.freq_hz, est.h, label, predict, est)
+
+
+@dataclasses.dataclass(frozen=True)
+class Bound:
+    """A free parameter: its name (a key of ``make``'s values) and bounds."""
+
+    name: str
+    lo: float
+    hi: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.lo) and math.isfinite(self.hi) and self.lo < self.hi):
+            raise ValueError(f"{self.name}: expected finite bounds lo < hi, got {self.lo}, {self.hi}")
+
+
+@dataclasses.dataclass(frozen=True)
+class FitResult:
+    """A fit's outcome.
+
+    Attributes
+    ----------
+    names : tuple of str
+    values, ci_low, ci_high : ndarray, shape (p,)
+        Fitted values and their 95 % confidence intervals.
+    h : ndarray of complex, shape (nbin,)
+        The fitted model's FRF at the target's bins [deg/deg].
+    predicted_score : float
+        COMTEST's score of ``h`` at 1 deg (``h / 1.00446`` in COMTEST's units).
+    margins : posturob_mj.control.stability.Margins
+    cost : float
+        Half the residual sum of squares.
+    method : str
+    controller : Controller
+    """
+
+    names: tuple
+    values: np.ndarray
+    ci_low: np.ndarray
+    ci_high: np.ndarray
+    h: np.ndarray
+    predicted_score: float
+    margins: stability.Margins
+    cost: float
+    method: str
+    controller: Controller
+
+    def as_dict(self) -> dict:
+        """Plain data for ``fit.json``."""
+        m = self.margins
+        return {
+            "method": self.method,
+            "parameters": {
+                n: {"value": float(v), "ci95": [float(a), float(b)]}
+                for n, v, a, b in zip(self.names, self.values, self.ci_low, self.ci_high)
+            },
+            "predicted_score": self.predicted_score,
+            "cost": self.cost,
+            "margins": {
+                "stable": m.stable,
+                "delay_margin_s": m.delay_margin_s,
+                "phase_margin_deg": m.phase_margin_deg,
+                "gain_margin_lower": m.gain_margin_lower,
+                "gain_margin_upper": m.gain_margin_upper,
+            },
+            "fitted_frf": {"re": self.h.real.tolist(), "im": self.h.imag.tolist()},
+        }
+
+
+#: Floor of a bin's relative standard error [1]: the linear model agrees with noise-free runs to
+#: about 0.1 % (docs/analysis.md), so no bin is trusted better than that.
+MODEL_ERROR_FLOOR = 1e-3
+
+
+def _standard_errors(frf: FRF) -> np.ndarray:
+    """Standard error of each bin's complex FRF from its confidence limits on the gain, shape (nbin,)."""
+    z = stats.norm.ppf(0.5 + frf.confidence / 2.0)
+    sigma = (np.asarray(frf.gain_hi) - np.asarray(frf.gain_lo)) / (2.0 * z)
+    return np.maximum(np.nan_to_num(sigma, nan=0.0), MODEL_ERROR_FLOOR * np.abs(frf.h))
+
+
+def _score_factor() -> np.ndarray:
+    """``L`` with ``score(h) = ||L (x(h) - mean)||``, ``x = S [Re h, Im h]`` (comtest.prts_score)."""
+    s = np.concatenate([comtest._SCORE_WEIGHTS, comtest._SCORE_WEIGHTS])
+    M = s[:, None] * comtest._SCORE_INV_SIGMA * s[None, :]
+    w, V = np.linalg.eigh(0.5 * (M + M.T))
+    return (V * np.sqrt(np.clip(w, 0.0, None))).T
+
+
+def fit(
+    target: Target,
+    make: Callable[[Mapping[str, float]], Controller],
+    bounds: Sequence[Bound],
+    start: Mapping[str, float],
+    *,
+    params: Parameters = Parameters(),
+    method: str = "wls",
+    weights: np.ndarray | None = None,
+    dt: float = 1e-3,
+) -> FitResult:
+    """Fit the free parameters ``bounds`` of the controller ``make(values)`` to ``target``.
+
+    Parameters
+    ----------
+    target : Target
+    make : callable
+        Builds a controller from ``{name: value}`` (the free parameters; the others fixed inside).
+    bounds : sequence of Bound
+    start : mapping
+        Start values of the free parameters (clipped into the bounds).
+    method : {"wls", "score"}
+        See the module docstring; ``"score"`` needs a target at COMTEST's 11 bins.
+    weights : ndarray, shape (nbin,), optional
+        ``w_k`` of ``"wls"``; default the inverse standard errors of ``target.frf`` (or ``1/|target|``).
+    dt : float
+        The engine's step [s].
+    """
+    if method not in ("wls", "score"):
+        raise ValueError(f"method: expected 'wls' or 'score', got {method!r}")
+    names = tuple(b.name for b in bounds)
+    lo = np.array([b.lo for b in bounds])
+    hi = np.array([b.hi for b in bounds])
+    x0 = np.clip([float(start[n]) for n in names], lo, hi)
+    x0 = np.where(x0 <= lo, lo + 1e-6 * (hi - lo), np.where(x0 >= hi, hi - 1e-6 * (hi - lo), x0))
+    scale = np.maximum(np.abs(x0), 1e-3 * (hi - lo))
+    H = np.asarray(target.h, dtype=complex)
+    if method == "score":
+        if H.shape != (11,):
+            raise ValueError(f"method 'score': expected a target at COMTEST's 11 bins, got {H.shape[0]}")
+        L, mean = _score_factor(), comtest._SCORE_MEAN
+        w = np.concatenate([comtest._SCORE_WEIGHTS, comtest._SCORE_WEIGHTS])
+    absolute = False
+    if method == "wls":
+        if weights is not None:
+            wk = np.asarray(weights, dtype=float)
+        elif target.frf is not None:
+            wk, absolute = 1.0 / _standard_errors(target.frf), True
+        else:
+            wk = 1.0 / np.maximum(np.abs(H), 1e-12)
+
+    def model(z):
+        values = dict(zip(names, z * scale))
+        return target.predict(prediction.closed_loop(make(values), params, dt=dt))
+
+    def residual(z):
+        try:
+            h = model(z)
+        except (ValueError, np.linalg.LinAlgError):
+            return np.full(22 if method == "score" else 2 * H.size, 1e3)
+        if method == "score":
+            hc = h / _DEG_PP
+            return L @ (w * np.concatenate([hc.real, hc.imag]) - w * mean)
+        r = wk * (h - H)
+        return np.concatenate([r.real, r.imag])
+
+    res = optimize.least_squares(residual, x0 / scale, bounds=(lo / scale, hi / scale), x_scale="jac")
+    values = res.x * scale
+    dof = max(res.fun.size - len(names), 1)
+    s2 = 2.0 * res.cost / dof
+    if absolute:  # the weights are the estimate's own errors: scale up only if the misfit is larger
+        s2 = max(s2, 1.0)
+    J = res.jac / scale[None, :]
+    try:
+        cov = s2 * np.linalg.pinv(J.T @ J)
+        half = stats.t.ppf(0.975, dof) * np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    except np.linalg.LinAlgError:
+        half = np.full(len(names), math.inf)
+    ctrl = make(dict(zip(names, values)))
+    h = model(res.x)
+    margins = stability.analyze(ctrl, params, dt=dt)
+    return FitResult(
+        names,
+        values,
+        values - half,
+        values + half,
+        h,
+        comtest.prts_score(h / _DEG_PP) if h.shape == (11,) else math.nan,
+        margins,
+        float(res.cost),
+        method,
+        ctrl,
+    )
+
+
+# ---- the lab's single-pendulum model ----------------------------------------------------------------
+#: Start values of ``Model_SingelPendelCOMrot.m``: Ki, Kp, Kd, Wp, Td, Kpas, Bpas.
+LAB_START = {"Ki": 77.0, "Kp": 950.0, "Kd": 250.0, "Wp": 0.8, "Td": 0.15, "Kpas": 90.0, "Bpas": 60.0}
+_LAB_NAMES = tuple(LAB_START)
+
+
+def single_pendulum_frf(freq_hz, J: float, mgh: float, Ki, Kp, Kd, Wp, Td, Kpas, Bpas) -> np.ndarray:
+    """The lab model's COM/tilt FRF (module docstring), shape of ``freq_hz``.
+
+    ``J`` [kg m^2] and ``mgh`` [N m/rad] of the body about the ankle; gains in N m/rad units.
+    """
+    s = 2j * np.pi * np.asarray(freq_hz, dtype=float)
+    pid = (Kd * s * s + Kp * s + Ki) * np.exp(-s * Td)
+    passive = Kpas * s + Bpas * s * s
+    return (Wp * pid + passive) / (s * (J * s * s - mgh) + pid + passive)
+
+
+def lab_error(H: np.ndarray, h: np.ndarray) -> float:
+    """The lab's error: mean of ``|d|^2``, ``d = (H - h)/|H + h|``, all bins but the first and last."""
+    d = (H - h) / np.abs(H + h)
+    return float(np.mean(np.abs(d[1:-1]) ** 2))
+
+
+@dataclasses.dataclass(frozen=True)
+class LabFit:
+    """The lab fit's outcome: ``values`` (after the .m file's clipping), its error, evaluations."""
+
+    values: dict
+    error: float
+    raw: dict
+    n_evaluations: int
+    h: np.ndarray
+
+
+def pendulum_constants(params: Parameters = Parameters()) -> tuple[float, float]:
+    """``(J, mgh)`` of the robot as one rigid inverted pendulum about the ankle (hip locked, upright):
+    the ankle's inertia [kg m^2] and gravity stiffness [N m/rad] of leg and torso."""
+    c = analytic.coefficients(params)
+    J = float(analytic.mass_entries(c, 0.0, math.cos)[0])
+    ka = c.g2 * math.cos(c.phi2) + c.g2L + c.g3 * math.cos(c.phi3)
+    return J, float(ka)
+
+
+def fit_single_pendulum(
+    freq_hz, H, J: float, mgh: float, *, start: Mapping[str, float] = LAB_START, xatol=1e-4, fatol=1e-4
+) -> LabFit:
+    """Nelder-Mead on :func:`lab_error` from ``start`` (MATLAB's ``fminsearch`` defaults: tolerances
+    1e-4 on the simplex and the error, at most 200 per parameter iterations and evaluations), then
+    the .m file's clipping."""
+    f = np.asarray(freq_hz, dtype=float)
+    H = np.asarray(H, dtype=complex)
+    n = len(_LAB_NAMES)
+
+    def err(x):
+        return lab_error(H, single_pendulum_frf(f, J, mgh, *x))
+
+    x0 = np.array([start[k] for k in _LAB_NAMES], dtype=float)
+    res = optimize.minimize(
+        err,
+        x0,
+        method="Nelder-Mead",
+        options={"xatol": xatol, "fatol": fatol, "maxiter": 200 * n, "maxfev": 200 * n},
+    )
+    raw = dict(zip(_LAB_NAMES, (float(v) for v in res.x)))
+    v = dict(raw)
+    v["Wp"] = min(v["Wp"], 1.0)
+    v["Ki"] = max(v["Ki"], 0.0)
+    v["Td"] = max(v["Td"], 0.1)
+    h = single_pendulum_frf(f, J, mgh, *(v[k] for k in _LAB_NAMES))
+    return LabFit(v, lab_error(H, h), raw, int(res.nfev), h)

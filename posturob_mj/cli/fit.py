@@ -1,0 +1,403 @@
+"""``posturob-mj fit [TARGET]``: fit a controller's parameters to a target FRF, confirm in MuJoCo.
+
+``TARGET`` is ``reference`` (COMTEST's reference human mean, the default), a COMTEST PRTS input file
+(``time,COM_x``; ``--amplitude-deg`` says the trial's tilt), or a run folder (``trajectory.npz`` and
+``summary.json`` of a tilt run). The fit (:mod:`posturob_mj.analysis.fit`) works on the linearized
+closed loop: ``--method wls`` (weighted complex least squares), ``score`` (COMTEST's score itself) or
+``lab`` (the lab's single-pendulum model and error, ``Model_SingelPendelCOMrot.m``, mapped to an
+independent-channel controller). It prints the fitted values with 95 % confidence intervals, the
+stability margins and the predicted score, then runs the fitted controller in MuJoCo (contact foot,
+COMTEST's 1 deg PRTS) and prints the simulated score beside the predicted one (``--no-confirm``
+skips it).
+
+Writes into ``--out`` (default ``results/fit_<controller>/``): ``fitted.toml`` (an experiment file
+with the fitted controller), ``fit.json``, ``bode_fit.png`` (target and fit), ``replay.rrd`` (the
+confirming run) and ``fit.rrd`` (target and fitted FRFs, in the same rerun recording:
+``rerun replay.rrd fit.rrd``). Nothing is replaced without ``--force``; bad input is one line and exit
+code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import inspect
+import json
+import math
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+NAME = "fit"
+HELP = (
+    "fit a controller's parameters to a target FRF (COMTEST's reference human, a COMTEST file or a run) "
+    "on the linear closed loop; confirm in MuJoCo; write an experiment file"
+)
+
+#: Free parameters and bounds per controller type when ``--free`` is not given.
+DEFAULT_FREE = {
+    "independent_channel": {
+        "w_vest": (0.0, 1.0),
+        "kp.0": (-400.0, 1500.0),
+        "kd.0": (0.0, 1500.0),
+        "passive_stiffness.0": (0.0, 600.0),
+        "passive_damping.0": (0.0, 600.0),
+        "sensory_delay_s": (0.0, 0.3),
+    },
+    "dec": {
+        "kp.0": (-400.0, 1500.0),
+        "kd.0": (0.0, 1500.0),
+        "passive_stiffness.0": (0.0, 600.0),
+        "passive_damping.0": (0.0, 600.0),
+        "sensory_delay_s": (0.0, 0.3),
+    },
+    "joint_pd": {
+        "kp.0": (-500.0, 2000.0),
+        "kd.0": (0.0, 1000.0),
+        "passive_damping.0": (0.0, 600.0),
+        "sensory_delay_s": (0.0, 0.3),
+    },
+}
+OUTPUTS = ("fitted.toml", "fit.json", "bode_fit.png", "replay.rrd", "fit.rrd")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "target", nargs="?", default="reference", metavar="TARGET", help="reference, CSV or RESULTS"
+    )
+    parser.add_argument("--controller", default="dec", help="controller type (default dec)")
+    parser.add_argument(
+        "--method", choices=("wls", "score", "lab"), default="score", help="error (default score)"
+    )
+    parser.add_argument(
+        "--free", action="append", metavar="NAME=LO:HI", help="a free parameter and its bounds (repeatable)"
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="a fixed parameter of the controller (repeatable)",
+    )
+    parser.add_argument(
+        "--amplitude-deg", type=float, default=1.0, help="a COMTEST file's tilt, peak to peak"
+    )
+    parser.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder")
+    parser.add_argument(
+        "--no-confirm", action="store_true", help="do not run the fitted controller in MuJoCo"
+    )
+    parser.add_argument("--force", action="store_true", help="replace existing outputs")
+
+
+def _number(text: str, what: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise ValueError(f"{what}: expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{what}: expected a finite number, got {text!r}")
+    return v
+
+
+def _defaults(cls) -> dict:
+    return {
+        n: p.default
+        for n, p in inspect.signature(cls).parameters.items()
+        if not n.startswith("_") and p.default is not inspect.Parameter.empty
+    }
+
+
+def _assign(kwargs: dict, name: str, value: float, where: str) -> None:
+    """Set ``name`` (a field, or ``field.i`` of a pair) in ``kwargs``."""
+    field, _, index = name.partition(".")
+    if field not in kwargs:
+        raise ValueError(f"{where}: {name}: not a parameter of this controller ({', '.join(sorted(kwargs))})")
+    if index:
+        old = kwargs[field]
+        if not (isinstance(old, (tuple, list)) and index.isdigit() and int(index) < len(old)):
+            raise ValueError(f"{where}: {name}: {field} has no element {index}")
+        seq = list(old)
+        if isinstance(seq[int(index)], (tuple, list)):  # a 2x2 gain: the diagonal element
+            row = list(seq[int(index)])
+            row[int(index)] = value
+            seq[int(index)] = tuple(row)
+        else:
+            seq[int(index)] = value
+        kwargs[field] = tuple(seq)
+    else:
+        kwargs[field] = value
+
+
+def _round_delays(kwargs: dict, dt: float) -> dict:
+    out = dict(kwargs)
+    for k in ("sensory_delay_s", "motor_delay_s"):
+        if k in out:
+            out[k] = round(round(float(out[k]) / dt) * dt, 9)
+    return out
+
+
+def _plain(v):
+    if isinstance(v, (tuple, list)):
+        return [_plain(x) for x in v]
+    return float(v) if isinstance(v, float) else v
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, int):
+        return str(v)
+    return repr(float(v))
+
+
+def experiment_data(controller_type: str, kwargs: dict, name: str) -> dict:
+    """The experiment of the confirming run: COMTEST's 1 deg PRTS, MuJoCo, standing foot."""
+    return {
+        "name": name,
+        "description": f"fitted {controller_type} under COMTEST's 1 deg PRTS tilt (posturob-mj fit)",
+        "duration_s": 64.0,
+        "dt_s": 0.001,
+        "engine": "mujoco",
+        "foot": "contact",
+        "stimulus": {
+            "tilt": {"type": "prts", "preset": "comtest", "amplitude_deg": 1.0, "cycles": 3, "t0_s": 1.985}
+        },
+        "controller": {"type": controller_type, **{k: _plain(v) for k, v in kwargs.items()}},
+        "outputs": {"com_csv": True},
+    }
+
+
+def experiment_toml(data: dict) -> str:
+    """``data`` (scalars and one level of tables, ``stimulus.tilt`` nested) as TOML text."""
+    lines = ["# Written by posturob-mj fit."]
+    tables = []
+    for k, v in data.items():
+        if isinstance(v, dict):
+            tables.append((k, v))
+        else:
+            lines.append(f"{k} = {_toml_value(v)}")
+    for k, v in tables:
+        inner = [(kk, vv) for kk, vv in v.items() if isinstance(vv, dict)]
+        flat = [(kk, vv) for kk, vv in v.items() if not isinstance(vv, dict)]
+        if flat or not inner:
+            lines += ["", f"[{k}]"] + [f"{kk} = {_toml_value(vv)}" for kk, vv in flat]
+        for kk, vv in inner:
+            lines += ["", f"[{k}.{kk}]"] + [f"{a} = {_toml_value(b)}" for a, b in vv.items()]
+    return "\n".join(lines) + "\n"
+
+
+def _target(args):
+    from posturob_mj.analysis import fit
+    from posturob_mj.analysis import report as analysis
+    from posturob_mj.simulation.trajectory import Trajectory
+
+    if args.target == "reference":
+        return fit.reference_target()
+    path = Path(args.target)
+    if path.is_dir():
+        npz, summary = path / "trajectory.npz", path / "summary.json"
+        if not (npz.is_file() and summary.is_file()):
+            raise ValueError(f"{path}: expected a results folder with trajectory.npz and summary.json")
+        traj = Trajectory.load_npz(npz)
+        info = analysis.scenario_stimuli(traj, summary=json.loads(summary.read_text())).get("tilt")
+        if info is None:
+            raise ValueError(f"{path}: the run has no tilt stimulus")
+        return fit.run_target(traj, info, label=str(path))
+    if path.is_file():
+        return fit.comtest_file_target(path, amplitude_deg=args.amplitude_deg)
+    raise ValueError(f"{path}: no such COMTEST file or results folder (or 'reference')")
+
+
+def _lab(target, params):
+    """The lab's fit, mapped to an independent-channel controller (its kwargs)."""
+    from posturob_mj.analysis import fit
+
+    J, mgh = fit.pendulum_constants(params)
+    lab = fit.fit_single_pendulum(target.freq_hz, target.h, J, mgh)
+    v = lab.values
+    kw = {
+        "w_vest": min(max(1.0 - v["Wp"], 0.0), 1.0),
+        # The lab's PID holds gravity itself; this controller's internal model of gravity does that
+        # part, so its ankle stiffness is the lab's less the body's gravity stiffness (the hip keeps
+        # its own gains: the lab's model has no hip).
+        "kp": (v["Kp"] - mgh, 25.0),
+        "kd": (v["Kd"], 23.0),
+        "ki": ((v["Ki"], 0.0), (0.0, 0.0)),
+        "gravity_compensation": 1.0,
+        "passive_stiffness": (max(v["Kpas"], 0.0), 12.0),
+        "passive_damping": (max(v["Bpas"], 0.0), 20.0),
+        "sensory_delay_s": v["Td"],
+        "motor_delay_s": 0.0,
+    }
+    return lab, kw, (J, mgh)
+
+
+def run(args: argparse.Namespace) -> int:
+    from posturob_mj.analysis import comtest, fit, prediction
+    from posturob_mj.analysis import report as analysis
+    from posturob_mj.analysis.frf import FRF, plot_bode
+    from posturob_mj.control import stability
+    from posturob_mj.experiments.scenario import Scenario
+    from posturob_mj.experiments.schema import CONTROLLERS
+    from posturob_mj.io import atomic
+    from posturob_mj.physics.parameters import Parameters
+    from posturob_mj.replay import recording
+
+    kind = "independent_channel" if args.method == "lab" else args.controller
+    if kind not in CONTROLLERS:
+        raise ValueError(f"--controller: expected one of {', '.join(CONTROLLERS)}, got {args.controller!r}")
+    out = args.out if args.out is not None else Path("results") / f"fit_{kind}"
+    existing = [n for n in OUTPUTS if (out / n).exists()]
+    if existing and not args.force:
+        raise ValueError(f"{out}: {', '.join(existing)} exist; use --force to replace them")
+    cls = CONTROLLERS[kind].cls
+    base = _defaults(cls)
+    for item in args.set or ():
+        name, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--set {item}: expected NAME=VALUE")
+        _assign(base, name, _number(value, f"--set {name}"), "--set")
+    params, dt = Parameters(), 1e-3
+    target = _target(args)
+    print(f"target: {target.label} ({target.h.size} bins)")
+
+    if args.method == "lab":
+        lab, kwargs, (J, mgh) = _lab(target, params)
+        ctrl = cls(**_round_delays(kwargs, dt))
+        h_fit = target.predict(prediction.closed_loop(ctrl, params, dt=dt))
+        margins = stability.analyze(ctrl, params, dt=dt)
+        lab_score = (
+            comtest.prts_score(lab.h / analysis.COMTEST_PRTS_PEAK_TO_PEAK) if lab.h.size == 11 else math.nan
+        )
+        print(
+            f"lab single-pendulum fit (J {J:.2f} kg m^2, mgh {mgh:.1f} N m/rad; {lab.n_evaluations} "
+            f"evaluations): error {lab.error:.4g}, the pendulum's own score {lab_score:.3f}"
+        )
+        for k, v in lab.values.items():
+            print(f"  {k} = {v:.6g}")
+        report = {
+            "method": "lab",
+            "lab": {"values": lab.values, "error": lab.error, "raw": lab.raw, "score": lab_score},
+        }
+    else:
+        spec = DEFAULT_FREE.get(kind, {})
+        if args.free:
+            spec = {}
+            for item in args.free:
+                name, sep, rng = item.partition("=")
+                lo, sep2, hi = rng.partition(":")
+                if not (sep and sep2):
+                    raise ValueError(f"--free {item}: expected NAME=LO:HI")
+                spec[name] = (_number(lo, f"--free {name}"), _number(hi, f"--free {name}"))
+        if not spec:
+            raise ValueError(f"--free: give the free parameters of a {kind}")
+        bounds = [fit.Bound(n, lo, hi) for n, (lo, hi) in spec.items()]
+        start = {}
+        for b in bounds:
+            field, _, index = b.name.partition(".")
+            v = base[field]
+            while index and isinstance(v, (tuple, list)):
+                v = v[int(index)]
+            start[b.name] = float(v)
+
+        def make(values):
+            kw = dict(base)
+            for n, v in values.items():
+                _assign(kw, n, float(v), "--free")
+            return cls(**kw)
+
+        res = fit.fit(target, make, bounds, start, params=params, method=args.method, dt=dt)
+        kwargs = dict(base)
+        for n, v in zip(res.names, res.values):
+            _assign(kwargs, n, float(v), "--free")
+        ctrl = cls(**_round_delays(kwargs, dt))
+        h_fit, margins = res.h, res.margins
+        print(f"fit by {args.method} (95 % confidence intervals):")
+        for n, v, a, b in zip(res.names, res.values, res.ci_low, res.ci_high):
+            print(f"  {n} = {v:.6g}  [{a:.6g}, {b:.6g}]")
+        report = res.as_dict()
+    kwargs = _round_delays(kwargs, dt)
+    predicted = (
+        comtest.prts_score(h_fit / analysis.COMTEST_PRTS_PEAK_TO_PEAK) if h_fit.size == 11 else math.nan
+    )
+    print(
+        f"margins: {'stable' if margins.stable else 'UNSTABLE'}, "
+        f"delay margin {1e3 * margins.delay_margin_s:.0f} ms, "
+        f"phase margin {margins.phase_margin_deg:.0f} deg, gain margins "
+        f"{margins.gain_margin_lower:.2f} to {margins.gain_margin_upper:.2f}"
+    )
+    print(f"predicted COMTEST score at 1 deg: {predicted:.3f}")
+    report.update(
+        target=target.label,
+        controller={"type": kind, **{k: _plain(v) for k, v in kwargs.items()}},
+        predicted_score=predicted,
+        margins=dataclasses.asdict(margins),
+        fitted_frf={"re": h_fit.real.tolist(), "im": h_fit.imag.tolist()},
+        target_frf={"re": target.h.real.tolist(), "im": target.h.imag.tolist()},
+    )
+    data = experiment_data(kind, kwargs, f"fit_{kind}")
+    scen = Scenario.from_dict(data, where=str(out / "fitted.toml"))
+    sim_traj = None
+    if not args.no_confirm:
+        if not margins.stable:
+            print("simulated: not run (the fitted loop is unstable)")
+        else:
+            run_res = scen.run()
+            sim_traj = run_res.trajectory
+            events = sorted({e.kind for e in sim_traj.events})
+            with tempfile.TemporaryDirectory() as tmp:
+                csv = Path(tmp) / "com.csv"
+                csv.write_text(comtest.comtest_csv(sim_traj))
+                ind = analysis.prts_indicators(
+                    comtest.read_comtest_csv(csv), mode="comtest", amplitude_deg=1.0
+                )
+            report["simulated_score"] = ind.score
+            report["simulated_events"] = events
+            report["simulated_frf"] = {"re": ind.result.h.real.tolist(), "im": ind.result.h.imag.tolist()}
+            print(
+                f"simulated (MuJoCo, contact foot, 1 deg PRTS): score {ind.score:.3f} "
+                f"(predicted {predicted:.3f}); events: {', '.join(events) or 'none'}"
+            )
+    out.mkdir(parents=True, exist_ok=True)
+    written = [atomic.write_file(out / "fitted.toml", experiment_toml(data), overwrite=args.force)]
+    written.append(
+        atomic.write_file(
+            out / "fit.json", json.dumps(report, indent=1, default=_plain) + "\n", overwrite=args.force
+        )
+    )
+    f = np.asarray(target.freq_hz)
+    tf = target.frf
+    if tf is None:  # the reference mean: no confidence limits of its own
+        z = np.zeros(f.size)
+        g = np.abs(target.h)
+        ph = np.unwrap(np.angle(target.h))
+        tf = FRF(f, target.h, g, ph, z + 1.0, g, g, ph, ph, 0, np.ones(f.size, dtype=int), 0.95)
+    written.append(
+        plot_bode(
+            tf,
+            out / "bode_fit.png",
+            predicted=(f, h_fit),
+            overwrite=args.force,
+            predicted_label=f"fitted {kind} (linear model)",
+            title=f"COM angle / tilt: {target.label}; fit by {args.method}",
+        )
+    )
+    rec_id = None
+    if sim_traj is not None:
+        written.append(recording.record(sim_traj, out / "replay.rrd", overwrite=args.force))
+        rec_id = recording.recording_id_of(out / "replay.rrd")
+    written.append(
+        recording.record_frfs(
+            {"target": tf},
+            out / "fit.rrd",
+            predicted={"target": h_fit},
+            recording_id=rec_id,
+            overwrite=args.force,
+        )
+    )
+    print(f"wrote {out}/ ({', '.join(Path(p).name for p in written)})")
+    return 0

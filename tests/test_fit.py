@@ -1,0 +1,152 @@
+"""Tests of :mod:`posturob_mj.analysis.fit` and ``posturob-mj fit``: the lab's single-pendulum fit
+against its MATLAB algorithm run in Octave, recovery of known parameters from a simulated run, and the
+command line's files."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from posturob_mj.analysis import fit
+from posturob_mj.analysis import report as analysis
+from posturob_mj.cli import main
+from posturob_mj.control.controllers import IndependentChannel
+from posturob_mj.experiments import scenario
+
+OCTAVE_SCRIPT = Path(__file__).parent / "octave" / "lab_fit.m"
+TRUE_LAB = {"Ki": 60.0, "Kp": 1000.0, "Kd": 300.0, "Wp": 0.7, "Td": 0.17, "Kpas": 100.0, "Bpas": 50.0}
+
+
+def test_single_pendulum_frf_limits():
+    """With an integral gain the body follows the platform by Wp at low frequency; at high frequency
+    the passive damping over the inertia dominates (ratio Bpas s^2 / J s^3 -> 0)."""
+    J, mgh = fit.pendulum_constants()
+    h = fit.single_pendulum_frf(np.array([1e-6, 1e3]), J, mgh, **TRUE_LAB)
+    # 1e-6 Hz: the deviation is s times gain ratios such as Kp/Ki (17): about 1e-4 relative.
+    assert h[0] == pytest.approx(TRUE_LAB["Wp"], rel=1e-3)
+    assert abs(h[1]) < 1e-3
+
+
+def test_lab_error_is_the_mean_over_inner_bins():
+    H = np.array([1.0, 2.0, 1.0 + 1j, 3.0])
+    h = np.array([5.0, 1.0, 1.0 - 1j, -7.0])
+    d = (H - h) / np.abs(H + h)
+    assert fit.lab_error(H, h) == pytest.approx(np.mean(np.abs(d[1:3]) ** 2), rel=1e-15)
+
+
+def test_lab_fit_recovers_the_pendulum_it_was_made_from():
+    """Nelder-Mead from the .m file's start reaches the parameters of an FRF made by the model itself,
+    to the optimizer's tolerances (1e-4 on the simplex: 1e-5 relative here)."""
+    t = fit.reference_target()
+    J, mgh = fit.pendulum_constants()
+    H = fit.single_pendulum_frf(t.freq_hz, J, mgh, **TRUE_LAB)
+    res = fit.fit_single_pendulum(t.freq_hz, H, J, mgh)
+    for k, v in TRUE_LAB.items():
+        assert res.raw[k] == pytest.approx(v, rel=1e-5), k
+
+
+@pytest.mark.skipif(shutil.which("octave-cli") is None, reason="octave-cli is not installed")
+@pytest.mark.parametrize("which", ["pendulum", "reference"])
+def test_lab_fit_matches_matlabs_fminsearch_in_octave(tmp_path, which):
+    """The same start, error and FRF through tests/octave/lab_fit.m (the .m file's model and error,
+    minimized by a transcription of MATLAB's fminsearch) give the same parameters: the two run the
+    same Nelder-Mead steps, so they agree to rounding (1e-9 relative, far inside the optimizer's
+    1e-4), also on the reference humans' FRF, where 1400 evaluations end the search."""
+    t = fit.reference_target()
+    J, mgh = fit.pendulum_constants()
+    H = fit.single_pendulum_frf(t.freq_hz, J, mgh, **TRUE_LAB) if which == "pendulum" else t.h
+    path = tmp_path / "tf.txt"
+    np.savetxt(path, np.c_[t.freq_hz, H.real, H.imag], fmt="%.17g")
+    out = subprocess.run(
+        ["octave-cli", "--no-gui", "-q", str(OCTAVE_SCRIPT), str(path), repr(J), repr(mgh)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    ).stdout.split("\n")
+    octave = [float(v) for v in out[0].split()]
+    res = fit.fit_single_pendulum(t.freq_hz, H, J, mgh)
+    assert np.allclose(list(res.raw.values()), octave, rtol=1e-9, atol=0.0)
+    assert res.n_evaluations == int(out[1].split()[1])
+
+
+def _ic(values):
+    return IndependentChannel(w_vest=values["w_vest"], kp=(values["kp.0"], 25.0), kd=(values["kd.0"], 23.0))
+
+
+@pytest.mark.slow
+def test_fit_recovers_known_parameters_from_a_simulated_run():
+    """A noise-free analytic run of an independent-channel controller with known weight and gains
+    (1 deg PRTS, rigid foot); fitted by weighted least squares from the class defaults, each true
+    value lies within its 95 % confidence interval."""
+    true = {"w_vest": 0.3, "kp.0": 180.0, "kd.0": 300.0}
+    data = {
+        "name": "recover",
+        "duration_s": 44.0,
+        "engine": "analytic",
+        "stimulus": {
+            "tilt": {"type": "prts", "preset": "comtest", "amplitude_deg": 1.0, "cycles": 2, "t0_s": 1.985}
+        },
+        "controller": {
+            "type": "independent_channel",
+            "w_vest": 0.3,
+            "kp": [180.0, 25.0],
+            "kd": [300.0, 23.0],
+        },
+    }
+    scen = scenario.Scenario.from_dict(data, where="recover")
+    traj = scen.run().trajectory
+    target = fit.run_target(traj, analysis.stimulus_info(scen.disturbance.tilt, "tilt"))
+    bounds = [fit.Bound("w_vest", 0.0, 1.0), fit.Bound("kp.0", 0.0, 1000.0), fit.Bound("kd.0", 0.0, 1000.0)]
+    res = fit.fit(target, _ic, bounds, {"w_vest": 0.5, "kp.0": 130.0, "kd.0": 360.0}, method="wls")
+    for name, lo, hi in zip(res.names, res.ci_low, res.ci_high):
+        assert lo <= true[name] <= hi, (name, lo, hi)
+    # And the intervals are informative: narrower than 10 % of each value.
+    assert np.all(res.ci_high - res.ci_low < 0.1 * np.array([true[n] for n in res.names]))
+
+
+@pytest.mark.slow
+def test_cli_writes_the_fit_and_keeps_it(tmp_path, capsys):
+    """``fit --no-confirm`` writes the experiment file (which reads back as an experiment), fit.json,
+    the Bode plot and the FRF recording; a second call without --force exits 2 and changes nothing."""
+    out = tmp_path / "fit"
+    args = [
+        "fit",
+        "--controller",
+        "independent_channel",
+        "--free",
+        "w_vest=0:1",
+        "--no-confirm",
+        "--out",
+        str(out),
+    ]
+    assert main(args) == 0
+    for name in ("fitted.toml", "fit.json", "bode_fit.png", "fit.rrd"):
+        assert (out / name).is_file(), name
+    s = scenario.Scenario.from_toml(out / "fitted.toml")
+    w = json.loads((out / "fit.json").read_text())["parameters"]["w_vest"]["value"]
+    assert s.controller.build().w_vest == pytest.approx(w, abs=1e-12)
+    assert math.isfinite(json.loads((out / "fit.json").read_text())["predicted_score"])
+    before = (out / "fitted.toml").read_bytes()
+    capsys.readouterr()
+    assert main(args) == 2
+    assert "--force" in capsys.readouterr().err
+    assert (out / "fitted.toml").read_bytes() == before
+
+
+def test_cli_refuses_bad_input(tmp_path, capsys):
+    assert main(["fit", "--controller", "nonesuch", "--out", str(tmp_path / "x")]) == 2
+    assert main(["fit", str(tmp_path / "missing.csv"), "--out", str(tmp_path / "x")]) == 2
+    assert (
+        main(["fit", "--free", "w_vest", "--controller", "independent_channel", "--out", str(tmp_path / "x")])
+        == 2
+    )
+    err = capsys.readouterr().err
+    assert "--controller" in err and "missing.csv" in err and "--free" in err
+    assert not (tmp_path / "x").exists()
