@@ -69,6 +69,7 @@ __all__ = [
     "fit_single_pendulum",
     "pendulum_constants",
     "MODEL_ERROR_FLOOR",
+    "STABILITY_FLOOR",
 ]
 
 _DEG_PP = analysis.COMTEST_PRTS_PEAK_TO_PEAK
@@ -211,6 +212,14 @@ class FitResult:
         }
 
 
+#: The fitted loop's poles must lie left of ``-STABILITY_FLOOR`` [1/s] (a slowest mode of 50 s at most).
+STABILITY_FLOOR = 0.02
+#: Weight of the stability penalty against residuals of order 1 [s].
+_PENALTY = 100.0
+#: Padé sections of the stability check [s]: coarser than the margins' (10 ms), exact enough below
+#: 5 Hz and 30 times faster.
+_PADE_SECTION_S = 0.05
+
 #: Floor of a bin's relative standard error [1]: the linear model agrees with noise-free runs to
 #: about 0.1 % (docs/analysis.md), so no bin is trusted better than that.
 MODEL_ERROR_FLOOR = 1e-3
@@ -241,6 +250,7 @@ def fit(
     method: str = "wls",
     weights: np.ndarray | None = None,
     dt: float = 1e-3,
+    min_delay_margin_s: float = 0.0,
 ) -> FitResult:
     """Fit the free parameters ``bounds`` of the controller ``make(values)`` to ``target``.
 
@@ -258,6 +268,10 @@ def fit(
         ``w_k`` of ``"wls"``; default the inverse standard errors of ``target.frf`` (or ``1/|target|``).
     dt : float
         The engine's step [s].
+    min_delay_margin_s : float
+        The loop must stay stable with this much more delay [s] (its delay margin at least this):
+        a penalty on the closed-loop poles' largest real part (Padé, :data:`STABILITY_FLOOR`) keeps the
+        search among stable controllers, where the predicted FRF means something.
     """
     if method not in ("wls", "score"):
         raise ValueError(f"method: expected 'wls' or 'score', got {method!r}")
@@ -282,24 +296,39 @@ def fit(
         else:
             wk = 1.0 / np.maximum(np.abs(H), 1e-12)
 
+    plant = stability.plant(params)
+
     def model(z):
         values = dict(zip(names, z * scale))
         return target.predict(prediction.closed_loop(make(values), params, dt=dt))
 
+    def instability(z) -> float:
+        """How far the loop with ``min_delay_margin_s`` more delay is from stable [1/s], >= 0."""
+        form = make(dict(zip(names, z * scale))).linear_form(params)
+        poles = stability.closed_loop_poles(
+            form, plant, dt=dt, extra_delay_s=min_delay_margin_s, section_s=_PADE_SECTION_S
+        )
+        return max(0.0, float(poles[0].real) + STABILITY_FLOOR)
+
+    n_res = 22 if method == "score" else 2 * H.size
+
     def residual(z):
         try:
             h = model(z)
+            penalty = _PENALTY * instability(z)
         except (ValueError, np.linalg.LinAlgError):
-            return np.full(22 if method == "score" else 2 * H.size, 1e3)
+            return np.full(n_res + 1, 1e3)
         if method == "score":
             hc = h / _DEG_PP
-            return L @ (w * np.concatenate([hc.real, hc.imag]) - w * mean)
-        r = wk * (h - H)
-        return np.concatenate([r.real, r.imag])
+            r = L @ (w * np.concatenate([hc.real, hc.imag]) - w * mean)
+        else:
+            r = wk * (h - H)
+            r = np.concatenate([r.real, r.imag])
+        return np.append(r, penalty)
 
     res = optimize.least_squares(residual, x0 / scale, bounds=(lo / scale, hi / scale), x_scale="jac")
     values = res.x * scale
-    dof = max(res.fun.size - len(names), 1)
+    dof = max(res.fun.size - 1 - len(names), 1)
     s2 = 2.0 * res.cost / dof
     if absolute:  # the weights are the estimate's own errors: scale up only if the misfit is larger
         s2 = max(s2, 1.0)

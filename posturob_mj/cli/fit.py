@@ -39,21 +39,23 @@ HELP = (
 DEFAULT_FREE = {
     "independent_channel": {
         "w_vest": (0.0, 1.0),
-        "kp.0": (-400.0, 1500.0),
+        "gravity_compensation": (0.0, 1.0),
+        "kp.0": (0.0, 1500.0),
         "kd.0": (0.0, 1500.0),
         "passive_stiffness.0": (0.0, 600.0),
         "passive_damping.0": (0.0, 600.0),
         "sensory_delay_s": (0.0, 0.3),
     },
     "dec": {
-        "kp.0": (-400.0, 1500.0),
+        "gravity_compensation": (0.0, 1.0),
+        "kp.0": (0.0, 1500.0),
         "kd.0": (0.0, 1500.0),
         "passive_stiffness.0": (0.0, 600.0),
         "passive_damping.0": (0.0, 600.0),
         "sensory_delay_s": (0.0, 0.3),
     },
     "joint_pd": {
-        "kp.0": (-500.0, 2000.0),
+        "kp.0": (0.0, 2000.0),
         "kd.0": (0.0, 1000.0),
         "passive_damping.0": (0.0, 600.0),
         "sensory_delay_s": (0.0, 0.3),
@@ -81,6 +83,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--amplitude-deg", type=float, default=1.0, help="a COMTEST file's tilt, peak to peak"
+    )
+    parser.add_argument(
+        "--min-delay-margin-ms",
+        type=float,
+        default=30.0,
+        help="the fitted loop must tolerate this much more delay (default 30 ms)",
     )
     parser.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder")
     parser.add_argument(
@@ -310,7 +318,16 @@ def run(args: argparse.Namespace) -> int:
                 _assign(kw, n, float(v), "--free")
             return cls(**kw)
 
-        res = fit.fit(target, make, bounds, start, params=params, method=args.method, dt=dt)
+        res = fit.fit(
+            target,
+            make,
+            bounds,
+            start,
+            params=params,
+            method=args.method,
+            dt=dt,
+            min_delay_margin_s=args.min_delay_margin_ms * 1e-3,
+        )
         kwargs = dict(base)
         for n, v in zip(res.names, res.values):
             _assign(kwargs, n, float(v), "--free")
