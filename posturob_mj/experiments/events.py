@@ -36,7 +36,7 @@ import math
 
 import numpy as np
 
-from posturob_mj.simulation.trajectory import SIGNALS, Event, Trajectory
+from posturob_mj.simulation.trajectory import Event, Trajectory
 
 __all__ = ["EventRules", "detect", "apply", "truncate", "MAX_EVENTS_PER_KIND"]
 
@@ -221,9 +221,8 @@ def truncate(traj: Trajectory, end_s: float) -> Trajectory:
     k = max(2, min(k, len(traj)))
     if k == len(traj):
         return traj
-    cut = {g: np.asarray(getattr(traj, g))[:k] for g in SIGNALS}
     kept = tuple(e for e in traj.events if e.time <= traj.time[k - 1])
-    return dataclasses.replace(traj, **cut, events=kept)
+    return dataclasses.replace(traj.rows(slice(None, k)), events=kept)
 
 
 def apply(traj: Trajectory, rules: EventRules = EventRules()) -> Trajectory:

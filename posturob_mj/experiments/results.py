@@ -263,9 +263,9 @@ def check_target(
 def _decimated(traj: Trajectory, k: int) -> Trajectory:
     if k == 1:
         return traj
-    cut = {g: np.asarray(getattr(traj, g))[::k] for g in SIGNALS}
     return dataclasses.replace(
-        traj, **cut, meta={**traj.meta, "dt": traj.dt * k, "decimation": k, "simulation_dt": traj.dt}
+        traj.rows(slice(None, None, k)),
+        meta={**traj.meta, "dt": traj.dt * k, "decimation": k, "simulation_dt": traj.dt},
     )
 
 

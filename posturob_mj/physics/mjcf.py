@@ -62,7 +62,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from posturob_mj.physics import robot as robot_model
 from posturob_mj.physics.parameters import Parameters
+from posturob_mj.physics.robot import Robot
 
 __all__ = [
     "FOOT_MODES",
@@ -75,6 +77,7 @@ __all__ = [
     "SITE_NAMES",
     "GEOM_NAMES",
     "PAIR_NAMES",
+    "BODY_PAIR_NAMES",
     "PLATFORM_DRIVE_HZ",
     "PLATFORM_KP",
     "PLATFORM_KV",
@@ -113,6 +116,8 @@ SITE_NAMES = ("toe", "heel", "ankle_site", "sole", "imu", "push")
 GEOM_NAMES = ("platform_top", "foot_box", "toe_contact", "heel_contact", "leg_cylinder", "torso_cylinder")
 #: Contact pairs (contact mode only).
 PAIR_NAMES = ("toe_platform", "heel_platform")
+#: Body contacts of a robot with stops (:class:`~posturob_mj.physics.robot.Stops`), both foot modes.
+BODY_PAIR_NAMES = ("leg_platform", "torso_platform", "leg_floor", "torso_floor", "foot_floor")
 
 #: Bandwidth of the platform drive [Hz]: a critically damped second-order servo.
 PLATFORM_DRIVE_HZ = 1.0
@@ -279,7 +284,99 @@ def _make_rigid(spec: mujoco.MjSpec) -> None:
         spec.delete(_require(spec.pair(name), "pair", name))
 
 
-def build_spec(params: Parameters | None = None, *, foot: str = "rigid") -> mujoco.MjSpec:
+def _add_muscles(spec: mujoco.MjSpec, p: Parameters, muscles: robot_model.Muscles) -> None:
+    """Two antagonistic muscles per joint: spatial tendons between sites, pressure-driven actuators.
+
+    The geometry, force law and pressure dynamics are those of :mod:`posturob_mj.physics.robot`: each
+    muscle runs from a bracket ``(s D, 0)`` on the proximal body (at the joint's height) to ``(s D, Lm)`` on
+    the distal body. Its actuator's activation is the pressure [Pa], a first-order lag of the command
+    (``dyntype="filter"``, time constant ``tau_v``), and its force along the tendon is Tondu and Lopez's
+    tension linearized in the length, negative (pulling): ``gaintype="affine"``,
+    ``gain = -A (c0 - c1 Lm) - A c1 L``, limited to ``[-inf, 0]`` (a muscle cannot push).
+    """
+    joints = (("foot", "leg", p.Dla, 0.0), ("leg", "torso", p.Dta, p.L2))
+    for i, name in enumerate(robot_model.MUSCLE_NAMES):
+        j = i // 2
+        proximal, distal, D, z0 = joints[j]
+        side = 1.0 if name.endswith("front") else -1.0
+        Lm = muscles.length_m[j]
+        spec.body(proximal).add_site(
+            name=f"{name}_origin",
+            pos=[side * D, 0.0, z0],
+            size=[0.008, 0, 0],
+            group=4,
+            rgba=[0.9, 0.5, 0.1, 1],
+        )
+        spec.body(distal).add_site(
+            name=f"{name}_insertion",
+            pos=[side * D, 0.0, Lm],
+            size=[0.008, 0, 0],
+            group=4,
+            rgba=[0.9, 0.5, 0.1, 1],
+        )
+        tendon = spec.add_tendon(name=name, width=0.012, rgba=[0.9, 0.5, 0.1, 1])
+        tendon.wrap_site(f"{name}_origin")
+        tendon.wrap_site(f"{name}_insertion")
+        c0, c1 = muscles.coefficients(j)
+        A = muscles.area_m2
+        gain = np.zeros(10)
+        gain[:2] = [-A * (c0 - c1 * Lm), -A * c1]
+        dyn = np.zeros(10)
+        dyn[0] = muscles.time_constant_s
+        spec.add_actuator(
+            name=f"{name}_muscle",
+            trntype=mujoco.mjtTrn.mjTRN_TENDON,
+            target=name,
+            dyntype=mujoco.mjtDyn.mjDYN_FILTER,
+            dynprm=dyn,
+            gaintype=mujoco.mjtGain.mjGAIN_AFFINE,
+            gainprm=gain,
+            biastype=mujoco.mjtBias.mjBIAS_NONE,
+            ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
+            ctrlrange=[0.0, muscles.pressure_max_Pa],
+            forcelimited=mujoco.mjtLimited.mjLIMITED_TRUE,
+            forcerange=[-1e12, 0.0],
+        )
+
+
+def _add_friction(spec: mujoco.MjSpec, friction: robot_model.Friction) -> None:
+    """Viscous damping and Coulomb friction (``frictionloss``) at the ankle and the hip."""
+    for name, b, F in zip(("ankle", "hip"), friction.damping_Nms, friction.coulomb_Nm):
+        joint = _require(spec.joint(name), "joint", name)
+        damping = np.zeros(len(joint.damping))
+        damping[0] = b
+        joint.damping = damping
+        joint.frictionloss = F
+
+
+def _add_stops(spec: mujoco.MjSpec, p: Parameters, stops: robot_model.Stops) -> None:
+    """Joint ranges, a longer platform, a floor, and the leg, torso and foot colliding with both."""
+    for name, (lo, hi) in zip(("ankle", "hip"), stops.ranges_rad):
+        joint = _require(spec.joint(name), "joint", name)
+        joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+        joint.range = [lo, hi]
+    top = _require(spec.geom("platform_top"), "geom", "platform_top")
+    top.size = [max(float(top.size[0]), stops.platform_half_length_m), float(top.size[1]), float(top.size[2])]
+    spec.worldbody.add_geom(
+        name="floor",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[0.0, 0.0, 0.05],
+        pos=[0.0, 0.0, -(p.L1 + stops.floor_depth_m)],
+        contype=0,
+        conaffinity=0,
+        rgba=[0.8, 0.8, 0.8, 1],
+    )
+    for name, g1, g2 in zip(
+        BODY_PAIR_NAMES,
+        ("platform_top", "platform_top", "floor", "floor", "floor"),
+        ("leg_cylinder", "torso_cylinder", "leg_cylinder", "torso_cylinder", "foot_box"),
+    ):
+        spec.add_pair(name=name, geomname1=g1, geomname2=g2, condim=3, friction=[1, 1, 0.005, 0.0001, 0.0001])
+
+
+def build_spec(
+    params: Parameters | None = None, *, foot: str = "rigid", robot: Robot | None = None
+) -> mujoco.MjSpec:
     """Load ``models/posturob2.xml`` and write ``params`` and the foot mode into it.
 
     Parameters
@@ -289,6 +386,10 @@ def build_spec(params: Parameters | None = None, *, foot: str = "rigid") -> mujo
     foot : {"rigid", "contact"}
         ``"rigid"``: foot welded to the platform (the analytic model). ``"contact"``: foot on three joints,
         standing on the platform through two contact spheres.
+    robot : Robot, optional
+        The parts of the robot as built to add (:mod:`posturob_mj.physics.robot`): muscle tendons and
+        actuators, joint friction, joint stops and body contacts. ``None`` or ``Robot()``: the ideal robot,
+        the XML's model unchanged.
 
     Returns
     -------
@@ -312,12 +413,21 @@ def build_spec(params: Parameters | None = None, *, foot: str = "rigid") -> mujo
     _write_parameters(spec, params)
     if foot == "rigid":
         _make_rigid(spec)
+    if robot is not None:
+        if robot.muscles is not None:
+            _add_muscles(spec, params, robot.muscles)
+        if robot.friction.active:
+            _add_friction(spec, robot.friction)
+        if robot.stops is not None:
+            _add_stops(spec, params, robot.stops)
     return spec
 
 
-def build_model(params: Parameters | None = None, *, foot: str = "rigid") -> mujoco.MjModel:
+def build_model(
+    params: Parameters | None = None, *, foot: str = "rigid", robot: Robot | None = None
+) -> mujoco.MjModel:
     """Compiled :func:`build_spec` (same arguments)."""
-    return build_spec(params, foot=foot).compile()
+    return build_spec(params, foot=foot, robot=robot).compile()
 
 
 # ---- names to indices ---------------------------------------------------------------------------------

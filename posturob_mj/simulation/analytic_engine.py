@@ -18,6 +18,7 @@ and the outputs computed from both.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 
@@ -25,7 +26,10 @@ import numpy as np
 
 from posturob_mj.control.controllers import Controller, SampledLoop
 from posturob_mj.physics import analytic
+from posturob_mj.physics import robot as robot_model
 from posturob_mj.physics.parameters import Parameters
+from posturob_mj.physics.robot import Robot
+from posturob_mj.simulation.sensors import SensorRun
 from posturob_mj.simulation.trajectory import DIVERGED_RAD, DivergenceError, Trajectory
 from posturob_mj.stimuli.disturbance import Disturbance
 
@@ -56,6 +60,7 @@ def simulate(
     platform: Callable | None = None,
     meta: dict | None = None,
     progress: Callable[[float], None] | None = None,
+    robot: Robot | None = None,
 ) -> Trajectory:
     """Run the analytic model and return its :class:`~posturob_mj.simulation.trajectory.Trajectory`.
 
@@ -84,6 +89,9 @@ def simulate(
         Extra metadata for the record.
     progress : callable, optional
         Told the fraction done (0 to 1) every 1 % of the run.
+    robot : Robot, optional
+        The robot as built (:mod:`posturob_mj.physics.robot`): muscles, friction, stops, sensors; default
+        the ideal robot. See :func:`_simulate_robot`.
 
     Returns
     -------
@@ -115,6 +123,26 @@ def simulate(
         np.zeros((n + 1, 2)) if torques is None else np.asarray(torques(t_mid), dtype=float).reshape(n + 1, 2)
     ).tolist()
 
+    if robot is not None and not robot.ideal:
+        if variant != "physics":
+            raise ValueError("variant: the robot as built runs on the physics variant only")
+        return _simulate_robot(
+            params,
+            robot,
+            controller,
+            n=n,
+            dt=dt,
+            x0=x0,
+            t=t,
+            plat=plat,
+            plat_mid=plat_mid,
+            plat_end=plat_end,
+            command=command,
+            Fe=Fe,
+            ff=ff,
+            meta=meta,
+            progress=progress,
+        )
     c = analytic.coefficients(params)
     seed = variant == "seed"
     plat_list, plat_mid_list, Fe_list = plat.tolist(), plat_mid.tolist(), Fe.tolist()
@@ -174,6 +202,182 @@ def simulate(
     U = np.concatenate([TAU, plat[:, 2:6], Fe[:, None]], 1)
     Y = analytic.outputs(params, X, U, variant=variant)
     return _record(params, t, X, U, Y, plat, command, dt, variant, meta)
+
+
+def _simulate_robot(
+    params, robot, controller, *, n, dt, x0, t, plat, plat_mid, plat_end, command, Fe, ff, meta, progress
+) -> Trajectory:
+    """The analytic model of the robot as built: the same RK4 steps and input timing as :func:`simulate`.
+
+    * Muscles: the state grows by the four pressures, integrated by the same RK4 steps with the valves'
+      first-order lag; the torque command of each step (controller plus open-loop pattern) is turned into
+      pressure commands by :func:`posturob_mj.physics.robot.allocate` and held over the step, and the
+      joint torques are the muscles' at every stage (:func:`posturob_mj.physics.robot.muscle_torques`).
+      The record's torques ``Tl, Tt`` are the muscles' at each sample, as MuJoCo's ``jointactfrc``.
+    * Friction: :func:`posturob_mj.physics.robot.friction_torques` at every stage.
+    * Sensors: the controller sees the :class:`~posturob_mj.simulation.sensors.SensorRun` reading of
+      each sample; the record keeps the true outputs and adds the measured ones.
+    * Stops: the run ends at the first sample beyond a joint's range, or with the leg's or torso's axis
+      (hip, head) below the platform's top; ``meta["stopped"]`` says when and which, since the model
+      no longer holds there.
+
+    A controller runs sampled (like the lab's 1 kHz loop) whenever muscles or sensors are on, since its
+    command must pass through the valves or its input through the sensors; otherwise a ``continuous``
+    one is evaluated at every stage, as for the ideal robot.
+    """
+    c = analytic.coefficients(params)
+    mus, fr = robot.muscles, robot.friction
+    levers = (params.Dla, params.Dta)
+    friction_on = fr.active
+    sensed = robot.sensors.active
+    continuous = controller is not None and bool(controller.continuous) and mus is None and not sensed
+    law = controller.continuous_torques if continuous else None
+    plat_list, plat_mid_list, Fe_list = plat.tolist(), plat_mid.tolist(), Fe.tolist()
+    sin, cos = math.sin, math.cos
+
+    X = np.empty((n + 1, 4))
+    TAU = np.empty((n + 1, 2))
+    TAU_JOINT = np.empty((n + 1, 2))  # actuator plus friction: what the outputs' equations see
+    X[0] = x0
+    loop = sensors = None
+    first = tuple(ff[0])
+    if controller is not None:
+        controller.reset(params, dt)
+        if not continuous:
+            hold = analytic.gravity_terms(params, plat[0, 3] + x0[0], plat[0, 3] + x0[0] + x0[1])
+            y_init = analytic.outputs(params, x0, _u(hold, plat[0], 0.0))
+            if sensed:
+                sensors = SensorRun(robot.sensors, n + 1, dt, y_init)
+                y_init = sensors.initial
+            loop = SampledLoop(controller, n + 1, dt, y_init, plat[0, 3])
+            first = (loop.first[0] + ff[0][0], loop.first[1] + ff[0][1])
+    P = None
+    PRESS = PCMD = None
+    if mus is not None:
+        P = robot_model.allocate(mus, levers, first).tolist()
+        PRESS = np.empty((n + 1, 4))
+        PCMD = np.empty((n + 1, 4))
+        inv_tv = 1.0 / mus.time_constant_s
+
+    def joint_torques(xs, p_or_tau):
+        if mus is not None:
+            t0, t1 = robot_model.muscle_torques(mus, levers, xs[0], xs[1], p_or_tau)
+        else:
+            t0, t1 = p_or_tau
+        if friction_on:
+            f0, f1 = robot_model.friction_torques(fr, xs[2], xs[3])
+            return t0 + f0, t1 + f1
+        return t0, t1
+
+    def deriv(xs, pl, fe, held, ffk, pcmd):
+        if mus is not None:
+            tau = joint_torques(xs, xs[4:])
+        elif law is not None:
+            t_law = law(xs[:4], pl[3])
+            tau = joint_torques(xs, (t_law[0] + ffk[0], t_law[1] + ffk[1]))
+        else:
+            tau = joint_torques(xs, held)
+        a = analytic.joint_accelerations(
+            c, xs[0], xs[1], xs[2], xs[3], tau[0], tau[1], pl[2], pl[3], pl[4], pl[5], fe, sin=sin, cos=cos
+        )
+        out = [xs[2], xs[3], float(a[0]), float(a[1])]
+        if mus is not None:
+            out.extend((pc - pi) * inv_tv for pc, pi in zip(pcmd, xs[4:]))
+        return out
+
+    xk = list(map(float, x0)) + (P if P is not None else [])
+    stopped = None
+    ranges = robot.stops.ranges_rad if robot.stops is not None else None
+    report = max(1, n // 100)
+    last = n
+    for k in range(n + 1):
+        if progress is not None and k % report == 0:
+            progress(k / n)
+        pl0, plm, pl1 = plat_list[k], plat_mid_list[k], plat_end[k]
+        if law is not None:
+            t_law = law(tuple(xk[:4]), pl0[3])
+            cmd = (t_law[0] + ff[k][0], t_law[1] + ff[k][1])
+        elif loop is not None:
+            t_loop = loop.torque(k)
+            cmd = (t_loop[0] + ff[k][0], t_loop[1] + ff[k][1])
+        else:
+            cmd = tuple(ff[k])
+        pcmd = None
+        if mus is not None:
+            pcmd = robot_model.allocate(mus, levers, cmd).tolist()
+            PCMD[k] = pcmd
+            PRESS[k] = xk[4:]
+            TAU[k] = robot_model.muscle_torques(mus, levers, xk[0], xk[1], xk[4:])
+        else:
+            TAU[k] = cmd
+        TAU_JOINT[k] = joint_torques(xk, xk[4:] if mus is not None else cmd)
+        if loop is not None:
+            u7 = (TAU_JOINT[k, 0], TAU_JOINT[k, 1], pl0[2], pl0[3], pl0[4], pl0[5], Fe_list[k])
+            y = analytic.outputs_scalar(params, xk[:4], u7)
+            loop.observe(k, sensors.measure(k, y) if sensors is not None else y, pl0[3])
+        if k == n:
+            break
+        h, fe = dt, Fe_list[k]
+        k1 = deriv(xk, pl0, fe, cmd, ff[k], pcmd)
+        k2 = deriv([a + 0.5 * h * b for a, b in zip(xk, k1)], plm, fe, cmd, ff[k], pcmd)
+        k3 = deriv([a + 0.5 * h * b for a, b in zip(xk, k2)], plm, fe, cmd, ff[k], pcmd)
+        k4 = deriv([a + h * b for a, b in zip(xk, k3)], pl1, fe, cmd, ff[k], pcmd)
+        xn = [a + h / 6.0 * (p + 2.0 * q + 2.0 * r + s) for a, p, q, r, s in zip(xk, k1, k2, k3, k4)]
+        if not (all(map(math.isfinite, xn)) and abs(xn[0]) < DIVERGED_RAD and abs(xn[1]) < DIVERGED_RAD):
+            raise DivergenceError((k + 1) * dt, f"state {xn[:4]}")
+        X[k + 1] = xn[:4]
+        xk = xn
+        if ranges is not None:
+            stopped = _first_stop(params, ranges, xn[0], xn[1])
+            if stopped is not None:
+                last = k + 1
+                stopped = {"time_s": last * dt, "what": stopped}
+                break
+    m = last + 1
+    if stopped is not None:
+        # the last sample's inputs: those of the state where the model stopped holding
+        if mus is not None:
+            PRESS[last] = xk[4:]
+            PCMD[last] = PCMD[last - 1]
+            TAU[last] = robot_model.muscle_torques(mus, levers, xk[0], xk[1], xk[4:])
+        else:
+            TAU[last] = TAU[last - 1]
+        TAU_JOINT[last] = joint_torques(xk, xk[4:] if mus is not None else TAU[last])
+    X, TAU, TAU_JOINT, t = X[:m], TAU[:m], TAU_JOINT[:m], t[:m]
+    plat, command, Fe = plat[:m], command[:m], Fe[:m]
+    U = np.concatenate([TAU, plat[:, 2:6], Fe[:, None]], 1)
+    Y = analytic.outputs(params, X, np.concatenate([TAU_JOINT, plat[:, 2:6], Fe[:, None]], 1))
+    extra = {}
+    if mus is not None:
+        extra["pressure"] = PRESS[:m]
+        extra["pressure_command"] = PCMD[:m]
+    if robot.sensors.active:
+        if sensors is None:  # no controller read them: the same readings, after the run
+            sensors = SensorRun(robot.sensors, m, dt, Y[0])
+            for k in range(m):
+                sensors.measure(k, Y[k])
+        extra["measured"] = sensors.measured[:m]
+    info = {"robot": robot.name}
+    if stopped is not None:
+        info["stopped"] = stopped
+    traj = _record(params, t, X, U, Y, plat, command, dt, "physics", {**info, **(meta or {})})
+    return dataclasses.replace(traj, extra=extra)
+
+
+def _first_stop(params, ranges, th2, th3) -> str | None:
+    """Which joint stop or body contact the posture ``(th2, th3)`` (platform frame) reaches, if any.
+
+    Body contact: the hip or the torso's head (``Lv`` above the hip) below the platform's top, ``L1``
+    below the ankle axis, in the platform's frame (the foot is welded to the platform).
+    """
+    for name, q, (lo, hi) in (("ankle", th2, ranges[0]), ("hip", th3, ranges[1])):
+        if q <= lo or q >= hi:
+            return f"{name} stop at {math.degrees(q):.2f} deg (range {math.degrees(lo):g} to {math.degrees(hi):g})"
+    z_hip = params.L2 * math.cos(th2)
+    z_head = z_hip + params.Lv * math.cos(th2 + th3)
+    if z_hip <= -params.L1 or z_head <= -params.L1:
+        return "body contact with the platform"
+    return None
 
 
 def _rk4_step(qdd, law, x, tau, ff, pl0, plm, pl1, fe, h):

@@ -44,6 +44,7 @@ checked on the real model by ``tests/test_mujoco_sim.py``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from collections.abc import Callable
@@ -54,8 +55,11 @@ from mujoco import rollout
 
 from posturob_mj.control.controllers import Controller, JointPD, SampledLoop, ZeroTorque
 from posturob_mj.physics import analytic
+from posturob_mj.physics import robot as robot_model
 from posturob_mj.physics.mjcf import ModelIndex, build_spec, platform_ctrl
 from posturob_mj.physics.parameters import Parameters
+from posturob_mj.physics.robot import Robot
+from posturob_mj.simulation.sensors import SensorRun
 from posturob_mj.simulation.trajectory import DIVERGED_RAD, DivergenceError, Trajectory
 from posturob_mj.stimuli.disturbance import Disturbance
 
@@ -84,9 +88,11 @@ def build(
     inside: JointPD | None = None,
     integrator: str = "RK4",
     dt: float | None = None,
+    robot: Robot | None = None,
 ) -> tuple[mujoco.MjModel, ModelIndex]:
-    """Compile the run's model: ``posturob2.xml`` with ``params``, the integrator, and optionally
-    the joint PD ``inside`` realized by the actuators' gains and MuJoCo's gravity compensation.
+    """Compile the run's model: ``posturob2.xml`` with ``params``, the integrator, the parts of the
+    robot as built that ``robot`` has (:func:`posturob_mj.physics.mjcf.build_spec`), and optionally the
+    joint PD ``inside`` realized by the actuators' gains and MuJoCo's gravity compensation.
 
     Returns
     -------
@@ -94,7 +100,9 @@ def build(
     """
     if foot not in FOOT_MODES:
         raise ValueError(f"foot: expected one of {FOOT_MODES}, got {foot!r}")
-    spec = build_spec(params, foot=foot)
+    if inside is not None and robot is not None and (robot.muscles is not None or robot.sensors.active):
+        raise ValueError("inside: a robot with muscles or sensor models runs its controller sampled")
+    spec = build_spec(params, foot=foot, robot=robot)
     # What the record needs beyond the model's own sensors: the whole body's centre of mass (the foot's
     # subtree) and the torque each actuated joint receives (the actuator's force plus, when the joint PD
     # runs inside MuJoCo, its gravity compensation).
@@ -150,11 +158,20 @@ class Engine:
         inside: JointPD | None = None,
         integrator: str = "RK4",
         dt: float | None = None,
+        robot: Robot | None = None,
     ):
         self.params = params
         self.foot = foot
         self.inside = inside
-        self.model, self.ix = build(params, foot=foot, inside=inside, integrator=integrator, dt=dt)
+        self.robot = robot if robot is not None else Robot()
+        self.model, self.ix = build(
+            params,
+            foot=foot,
+            inside=inside,
+            integrator=integrator,
+            dt=dt,
+            robot=None if self.robot.ideal else robot,
+        )
         self.data = mujoco.MjData(self.model)
         self.dt = float(self.model.opt.timestep)
         ix, m = self.ix, self.model
@@ -171,6 +188,16 @@ class Engine:
         self._pq = (ix.qpos["platform_x"], ix.qpos["platform_tilt"])
         self._pv = (ix.qvel["platform_x"], ix.qvel["platform_tilt"])
         self._sensor = {n: m.sensor(n).adr[0] for n in ("com", "ankle_torque_applied", "hip_torque_applied")}
+        self._muscles = self.robot.muscles
+        self._mact = (
+            [
+                mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{n}_muscle")
+                for n in robot_model.MUSCLE_NAMES
+            ]
+            if self._muscles is not None
+            else []
+        )
+        self._levers = (params.Dla, params.Dta)
 
     # ---- the sensor map --------------------------------------------------------------------------
     def outputs_from_sensordata(self, sd: np.ndarray, theta1) -> np.ndarray:
@@ -283,7 +310,8 @@ class Engine:
         if self.foot == "contact":
             self.settle()
 
-        loop = None
+        loop = sensors = None
+        sensed = self.robot.sensors.active
         if controller is not None:
             controller.reset(self.params, dt)
             if not isinstance(controller, ZeroTorque):
@@ -295,7 +323,11 @@ class Engine:
                 d.ctrl[self._act[2]], d.ctrl[self._act[3]] = drive[0]
                 mujoco.mj_forward(m, d)
                 y_init = self.outputs_from_sensordata(np.array(d.sensordata)[None], th1)[0]
+                if sensed:
+                    sensors = SensorRun(self.robot.sensors, n + 1, dt, y_init)
+                    y_init = sensors.initial
                 loop = SampledLoop(controller, n + 1, dt, y_init, command[0, 3])
+                d.ctrl[self._act[0]], d.ctrl[self._act[1]] = 0.0, 0.0
 
         a0, a1, ax_, at_ = self._act
         ctrl = np.zeros((n + 1, m.nu))
@@ -303,11 +335,19 @@ class Engine:
         if self.inside is not None:
             ctrl[:, [a0, a1]] = self.inside.q_ref
         elif loop is None:
-            ctrl[:, [a0, a1]] = ff
+            if self._muscles is not None:
+                ctrl[:, self._mact] = robot_model.allocate(self._muscles, self._levers, ff)
+            else:
+                ctrl[:, [a0, a1]] = ff
+        if self._muscles is not None:
+            # the valves start at the pressures of the first torque command, settled
+            first = loop.first + ff[0] if loop is not None else ff[0]
+            d.act[:] = robot_model.allocate(self._muscles, self._levers, first)
+            mujoco.mj_forward(m, d)
         if loop is None and not np.any(Fe):
-            QPOS, QVEL, SD = self._rollout(ctrl, ff if self.inside is not None else None, progress)
+            QPOS, QVEL, SD, ACT = self._rollout(ctrl, ff if self.inside is not None else None, progress)
         else:
-            QPOS, QVEL, SD = self._loop(ctrl, ff, Fe, loop, progress)
+            QPOS, QVEL, SD, ACT = self._loop(ctrl, ff, Fe, loop, progress, sensors)
         bad = ~np.isfinite(QPOS).all(1) | (np.abs(QPOS[:, ix.qpos["ankle"]]) > DIVERGED_RAD)
         if bad.any():
             raise DivergenceError(np.argmax(bad) * dt, "MuJoCo state not finite or out of range")
@@ -328,7 +368,20 @@ class Engine:
         if self.inside is not None:
             TAU = TAU + ff  # the open-loop pattern went in as applied joint forces
         COM = SD[:, self._sensor["com"] : self._sensor["com"] + 3]
-        return self._record(t, QPOS, QVEL, SD, TAU, COM, command, Fe, dt, meta)
+        traj = self._record(t, QPOS, QVEL, SD, TAU, COM, command, Fe, dt, meta)
+        if self.robot.ideal:
+            return traj
+        extra = {}
+        if self._muscles is not None:
+            extra["pressure"] = ACT[:, [int(m.actuator_actadr[i]) for i in self._mact]]
+            extra["pressure_command"] = ctrl[:, self._mact]
+        if sensed:
+            if sensors is None:  # no controller read them: the same readings, after the run
+                sensors = SensorRun(self.robot.sensors, n + 1, dt, traj.outputs[0])
+                for k in range(n + 1):
+                    sensors.measure(k, traj.outputs[k])
+            extra["measured"] = sensors.measured
+        return dataclasses.replace(traj, extra=extra, meta={**traj.meta, "robot": self.robot.name})
 
     #: Steps per call of MuJoCo's rollout: the progress callback is told between calls.
     ROLLOUT_CHUNK = 5000
@@ -343,7 +396,7 @@ class Engine:
         spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
         x = np.empty(mujoco.mj_stateSize(m, spec))
         mujoco.mj_getState(m, d, x, spec)
-        q0, v0 = d.qpos.copy(), d.qvel.copy()  # rollout uses ``d`` as its scratch data
+        q0, v0, act0 = d.qpos.copy(), d.qvel.copy(), d.act.copy()  # rollout uses ``d`` as its scratch data
         n = len(ctrl) - 1
         cspec = mujoco.mjtState.mjSTATE_CTRL
         control = ctrl[:n]
@@ -373,21 +426,29 @@ class Engine:
         # sensordata row k was computed at the start of step k.
         QPOS = np.concatenate([q0[None], state[:, 1 : 1 + m.nq]])
         QVEL = np.concatenate([v0[None], state[:, 1 + m.nq : 1 + m.nq + m.nv]])
+        a = 1 + m.nq + m.nv
+        ACT = np.concatenate([act0[None], state[:, a : a + m.na]])
         mujoco.mj_setState(m, d, x, spec)
         d.ctrl[:] = ctrl[n]
         if qfrc is not None:
             d.qfrc_applied[list(self._dof)] = qfrc[n]
         mujoco.mj_forward(m, d)
         SD = np.concatenate(sensors + [d.sensordata[None]])
-        return QPOS, QVEL, SD
+        return QPOS, QVEL, SD, ACT
 
-    def _loop(self, ctrl, ff, Fe, loop, progress):
-        """Step by step from Python: a sampled controller, or a push (whose arm follows the torso)."""
+    def _loop(self, ctrl, ff, Fe, loop, progress, sensors=None):
+        """Step by step from Python: a sampled controller, or a push (whose arm follows the torso).
+
+        With muscles, the torque command of each step goes through
+        :func:`posturob_mj.physics.robot.allocate` into the valves' commands (``ctrl``, which it fills);
+        with sensor models the controller sees their reading."""
         m, d, ix = self.model, self.data, self.ix
         n = len(ctrl) - 1
         QPOS = np.empty((n + 1, m.nq))
         QVEL = np.empty((n + 1, m.nv))
         SD = np.empty((n + 1, m.nsensordata))
+        ACT = np.empty((n + 1, m.na))
+        mus, mact, levers = self._muscles, self._mact, self._levers
         a0, a1 = self._act[:2]
         dof = list(self._dof)
         tilt = self._pq[1]
@@ -395,12 +456,17 @@ class Engine:
         for k in range(n + 1):
             QPOS[k] = d.qpos
             QVEL[k] = d.qvel
+            ACT[k] = d.act
             d.ctrl[:] = ctrl[k]
             if self.inside is not None:
                 d.qfrc_applied[dof] = ff[k]
             elif loop is not None:
                 tau = loop.torque(k)
-                d.ctrl[a0], d.ctrl[a1] = tau[0] + ff[k, 0], tau[1] + ff[k, 1]
+                if mus is not None:
+                    ctrl[k, mact] = robot_model.allocate(mus, levers, tau + ff[k])
+                    d.ctrl[mact] = ctrl[k, mact]
+                else:
+                    d.ctrl[a0], d.ctrl[a1] = tau[0] + ff[k, 0], tau[1] + ff[k, 1]
             if Fe[k] != 0.0 or (k and Fe[k - 1] != 0.0):
                 self._apply_push(Fe[k])
             if k < n:
@@ -409,12 +475,13 @@ class Engine:
                 mujoco.mj_forward(m, d)
             SD[k] = d.sensordata
             if loop is not None:
-                loop.observe(k, self.outputs_from_sensordata(SD[k : k + 1], QPOS[k, tilt])[0], QPOS[k, tilt])
+                y = self.outputs_from_sensordata(SD[k : k + 1], QPOS[k, tilt])[0]
+                loop.observe(k, sensors.measure(k, y) if sensors is not None else y, QPOS[k, tilt])
             if not math.isfinite(d.qpos[ix.qpos["ankle"]]) or abs(d.qpos[ix.qpos["ankle"]]) > DIVERGED_RAD:
                 raise DivergenceError((k + 1) * self.dt, "MuJoCo state not finite or out of range")
             if progress is not None and k % report == 0:
                 progress(k / n)
-        return QPOS, QVEL, SD
+        return QPOS, QVEL, SD, ACT
 
     def _apply_push(self, Fe: float) -> None:
         """Fe [N] along world x at the push site, as a force and moment at the torso's centre of mass."""
@@ -510,6 +577,7 @@ def simulate(
     inside: bool | None = None,
     meta: dict | None = None,
     progress: Callable[[float], None] | None = None,
+    robot: Robot | None = None,
 ) -> Trajectory:
     """Run MuJoCo and return the trajectory record.
 
@@ -536,18 +604,22 @@ def simulate(
         Run ``controller`` (a :class:`JointPD` without delays) inside MuJoCo: the actuators' gains and
         MuJoCo's gravity compensation, evaluated at every integrator stage with no Python call per step.
         Default: whenever the controller can, so that a continuous controller means the same in both
-        engines (the analytic engine evaluates it at every stage too).
+        engines (the analytic engine evaluates it at every stage too); never with muscles or sensor
+        models, whose controller runs sampled.
+    robot : Robot, optional
+        The robot as built (:mod:`posturob_mj.physics.robot`); default the ideal robot.
     """
+    sampled = robot is not None and (robot.muscles is not None or robot.sensors.active)
     if inside is None:
-        inside = isinstance(controller, JointPD) and controller.continuous
+        inside = isinstance(controller, JointPD) and controller.continuous and not sampled
     if inside:
         if not isinstance(controller, JointPD) or not controller.continuous:
             raise ValueError("inside: only a JointPD without delays can run inside MuJoCo")
-        engine = Engine(params, foot=foot, inside=controller, integrator=integrator, dt=dt)
+        engine = Engine(params, foot=foot, inside=controller, integrator=integrator, dt=dt, robot=robot)
         return engine.run(
             disturbance, duration_s=duration_s, x0=x0, torques=torques, meta=meta, progress=progress
         )
-    engine = Engine(params, foot=foot, integrator=integrator, dt=dt)
+    engine = Engine(params, foot=foot, integrator=integrator, dt=dt, robot=robot)
     return engine.run(
         disturbance, controller, duration_s=duration_s, x0=x0, torques=torques, meta=meta, progress=progress
     )

@@ -21,6 +21,7 @@ import numpy as np
 from posturob_mj.io.atomic import write_file
 from posturob_mj.physics.analytic import INPUT_NAMES, OUTPUT_NAMES, OUTPUT_UNITS, STATE_NAMES
 from posturob_mj.physics.parameters import Parameters
+from posturob_mj.physics.robot import MUSCLE_NAMES
 
 __all__ = [
     "Trajectory",
@@ -28,6 +29,7 @@ __all__ = [
     "DivergenceError",
     "DIVERGED_RAD",
     "SIGNALS",
+    "EXTRA_SIGNALS",
     "PLATFORM_NAMES",
     "EVENT_KINDS",
 ]
@@ -55,6 +57,14 @@ SIGNALS: dict[str, tuple[tuple[str, ...], tuple[str, ...], str]] = {
     "cop": (("cop",), ("m",), "centre of pressure along the sole, forward of the ankle"),
     "contact": (("toe", "heel"), ("bool", "bool"), "toe and heel touching the platform"),
     "foot": (FOOT_NAMES, FOOT_UNITS, "foot pose relative to the platform (zero in rigid mode)"),
+}
+
+#: Arrays of the robot as built (:mod:`posturob_mj.physics.robot`), present only when it is simulated:
+#: name -> (column names, units, description). Kept in ``Trajectory.extra``.
+EXTRA_SIGNALS: dict[str, tuple[tuple[str, ...], tuple[str, ...], str]] = {
+    "pressure": (MUSCLE_NAMES, ("Pa",) * 4, "muscle pressures (gauge)"),
+    "pressure_command": (MUSCLE_NAMES, ("Pa",) * 4, "valve pressure commands (gauge)"),
+    "measured": (OUTPUT_NAMES, OUTPUT_UNITS, "the 10 outputs as the robot's sensors read them"),
 }
 
 #: A joint angle beyond this [rad] means the simulation has diverged (a fall is detected long before).
@@ -131,6 +141,8 @@ class Trajectory:
     events : tuple of Event
     meta : dict
         ``engine`` ("analytic" or "mujoco"), ``foot_mode``, ``dt``, ``variant``, scenario name, ...
+    extra : dict
+        Arrays of :data:`EXTRA_SIGNALS` that the run has (the robot as built), each of shape (n, ncols).
     """
 
     time: np.ndarray
@@ -146,6 +158,7 @@ class Trajectory:
     params: Parameters = dataclasses.field(default_factory=Parameters)
     events: tuple[Event, ...] = ()
     meta: dict = dataclasses.field(default_factory=dict)
+    extra: dict = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n = np.shape(self.time)[0]
@@ -154,6 +167,19 @@ class Trajectory:
             expect = (n,) if len(cols) == 1 else (n, len(cols))
             if arr.shape != expect:
                 raise ValueError(f"{name}: expected shape {expect}, got {arr.shape}")
+        for name, arr in self.extra.items():
+            if name not in EXTRA_SIGNALS:
+                raise ValueError(f"extra: expected names of {tuple(EXTRA_SIGNALS)}, got {name!r}")
+            expect = (n, len(EXTRA_SIGNALS[name][0]))
+            if np.shape(arr) != expect:
+                raise ValueError(f"extra[{name!r}]: expected shape {expect}, got {np.shape(arr)}")
+
+    def rows(self, index) -> Trajectory:
+        """The record at the samples ``index`` (a slice or an index array) of every array, events kept."""
+        cut = {g: np.asarray(getattr(self, g))[index] for g in SIGNALS}
+        return dataclasses.replace(
+            self, **cut, extra={k: np.asarray(v)[index] for k, v in self.extra.items()}
+        )
 
     # ---- access by name --------------------------------------------------------------------------
     def __len__(self) -> int:
@@ -233,6 +259,11 @@ class Trajectory:
                 key = f"{group}/{c}"
                 out[key] = arr[:, i]
                 units[key] = u
+        for group, arr in self.extra.items():
+            cols, unit, _ = EXTRA_SIGNALS[group]
+            for i, (c, u) in enumerate(zip(cols, unit)):
+                out[f"{group}/{c}"] = np.asarray(arr)[:, i]
+                units[f"{group}/{c}"] = u
         header = {
             "units": units,
             "params": self.params.to_dict(),
@@ -270,7 +301,13 @@ class Trajectory:
                 for group, (cols, _, _) in SIGNALS.items():
                     arrs = [z[f"{group}/{c}"] for c in cols]
                     kw[group] = arrs[0] if len(cols) == 1 else np.stack(arrs, -1)
+                extra = {
+                    group: np.stack([z[f"{group}/{c}"] for c in cols], -1)
+                    for group, (cols, _, _) in EXTRA_SIGNALS.items()
+                    if f"{group}/{cols[0]}" in z.files
+                }
             return cls(
+                extra=extra,
                 params=Parameters.from_dict(header["params"]),
                 events=tuple(Event(**e) for e in header["events"]),
                 meta=dict(header["meta"]),
