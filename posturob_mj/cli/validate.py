@@ -25,6 +25,11 @@ def add_arguments(parser) -> None:
     parser.add_argument(
         "--no-seed", action="store_true", help="skip the document's S-function (variant='seed') comparison"
     )
+    parser.add_argument(
+        "--no-robot",
+        action="store_true",
+        help="skip the robot as built (viscous damping, muscles, Coulomb friction; rigid foot)",
+    )
 
 
 def run(args) -> int:
@@ -43,6 +48,7 @@ def run(args) -> int:
         scenarios=chosen,
         modes=modes,
         seed=not args.no_seed,
+        robot=not args.no_robot,
         progress=lambda s: print(f"running {s} ...", file=sys.stderr, flush=True),
     )
     failed = [c for c in checks if c.passed is False]

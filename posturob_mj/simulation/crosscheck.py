@@ -75,6 +75,7 @@ def analytic_run_of(
     torques=None,
     variant: str = "physics",
     x0=None,
+    robot=None,
 ) -> Trajectory:
     """The analytic model driven exactly as a MuJoCo ``run`` was: same step, initial state, controller
     and inputs, and the platform motion that MuJoCo realized."""
@@ -88,4 +89,5 @@ def analytic_run_of(
         torques=torques,
         variant=variant,
         platform=platform_from_samples(run.time, run.platform, disturbance.platform),
+        robot=robot,
     )

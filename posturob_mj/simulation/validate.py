@@ -32,6 +32,7 @@ import numpy as np
 from posturob_mj.control.controllers import JointPD
 from posturob_mj.physics import analytic
 from posturob_mj.physics.parameters import Parameters
+from posturob_mj.physics.robot import PRESETS, Friction, Robot
 from posturob_mj.simulation.crosscheck import ChannelError, analytic_run_of, compare
 from posturob_mj.simulation.mujoco_engine import simulate as mujoco_simulate
 from posturob_mj.stimuli.disturbance import Disturbance
@@ -44,6 +45,9 @@ __all__ = [
     "CONTACT_TOLERANCE",
     "Check",
     "run_scenario",
+    "ROBOT_CASES",
+    "coulomb_tolerance",
+    "run_robot_case",
     "validate",
     "format_table",
 ]
@@ -135,7 +139,8 @@ class Check:
     """The result of one output channel of one scenario in one mode."""
 
     scenario: str
-    mode: str  # "rigid", "contact", or "seed" (the document's S-function against MuJoCo rigid)
+    mode: str  # "rigid", "contact", "seed" (the document's S-function against MuJoCo rigid), or a
+    # case of ROBOT_CASES
     error: ChannelError
     measure: str  # "max" or "rms_rel"
     tolerance: float | None
@@ -179,20 +184,95 @@ def run_scenario(
     return checks
 
 
+#: The robot as built, one part at a time (:mod:`posturob_mj.physics.robot`), cross-checked with the
+#: rigid foot on the ``combined`` scenario: ``mode -> Robot``. Viscous damping and the muscles (their
+#: geometry, force law, pressure dynamics and allocation) are smooth laws that both engines integrate
+#: alike: :data:`RIGID_TOLERANCE`. Coulomb friction is a sticking constraint in MuJoCo and a regularized
+#: law in the analytic model: :func:`coulomb_tolerance`.
+ROBOT_CASES: dict[str, Robot] = {
+    "viscous": Robot(
+        friction=Friction(damping_Nms=PRESETS["posturob2"].friction.damping_Nms), name="viscous"
+    ),
+    "muscles": Robot(muscles=PRESETS["posturob2"].muscles, name="muscles"),
+    "coulomb": Robot(friction=Friction(coulomb_Nm=PRESETS["posturob2"].friction.coulomb_Nm), name="coulomb"),
+}
+
+
+def coulomb_tolerance(
+    params: Parameters, friction: Friction, controller: JointPD
+) -> dict[str, tuple[str, float]]:
+    r"""Largest errors that Coulomb friction's two laws may cause, per output.
+
+    MuJoCo's ``frictionloss`` sticks a joint while the other torques on it stay below ``Fc``; the
+    analytic model's :math:`F_c \tanh(\dot q / v_c)` lets it creep instead. Where a joint rests, the two
+    may therefore stop anywhere in the deadband in which the joint PD's torque ``kp dq`` is below ``Fc``:
+    the angles may differ by ``Fc / kp`` and the rates, which relax through the PD's damping, by
+    ``Fc / kd``. The friction torques themselves may differ by up to ``2 Fc`` at each joint; the
+    accelerometer and the foot's forces respond to that at once: the bound is their response
+    (:func:`posturob_mj.physics.analytic.outputs`, upright at rest) to torques ``2 Fc`` off at both joints,
+    the worst of the four sign combinations (``ay``, whose response is of second order upright, gets
+    ``ax``'s).
+    """
+    Fa, Fh = friction.coulomb_Nm
+    kp, kd = controller.kp, controller.kd
+    th = max(Fa / kp[0], Fh / kp[1])
+    rate = max(Fa / kd[0], Fh / kd[1])
+    hold = analytic.gravity_terms(params, 0.0, 0.0)
+    y0 = analytic.outputs(params, np.zeros(4), [hold[0], hold[1], 0, 0, 0, 0, 0])
+    worst = np.zeros(10)
+    for sa in (-1.0, 1.0):
+        for sh in (-1.0, 1.0):
+            u = [hold[0] + 2.0 * sa * Fa, hold[1] + 2.0 * sh * Fh, 0, 0, 0, 0, 0]
+            worst = np.maximum(worst, np.abs(analytic.outputs(params, np.zeros(4), u) - y0))
+    at = dict(zip(analytic.OUTPUT_NAMES, worst.tolist()))
+    return {
+        "theta2": ("max", th),
+        "theta3": ("max", th),
+        "theta2_dot": ("max", rate),
+        "theta3_dot": ("max", rate),
+        "omega": ("max", rate),
+        "ax": ("max", at["ax"]),
+        "ay": ("max", at["ax"]),
+        "Fs": ("max", at["Fs"]),
+        "Ff": ("max", at["Ff"]),
+        "Fb": ("max", at["Fb"]),
+    }
+
+
+def run_robot_case(mode: str, params: Parameters = Parameters(), *, duration_s: float = 10.0) -> list[Check]:
+    """Cross-check one part of the robot as built (:data:`ROBOT_CASES`) on ``combined``, rigid foot."""
+    sc = next(s for s in SCENARIOS if s.name == "combined")
+    robot = ROBOT_CASES[mode]
+    ctrl = JointPD()
+    run = mujoco_simulate(
+        params, sc.disturbance, ctrl, duration_s=duration_s, foot="rigid", torques=sc.torques, robot=robot
+    )
+    ref = analytic_run_of(run, sc.disturbance, ctrl, torques=sc.torques, robot=robot)
+    errs = compare(ref, run)
+    tol = coulomb_tolerance(params, robot.friction, ctrl) if mode == "coulomb" else RIGID_TOLERANCE
+    return [Check(sc.name, mode, errs[name], *tol[name]) for name in analytic.OUTPUT_NAMES]
+
+
 def validate(
     params: Parameters = Parameters(),
     *,
     scenarios=SCENARIOS,
     modes=("rigid", "contact"),
     seed: bool = True,
+    robot: bool = True,
     progress: Callable[[str], None] | None = None,
 ) -> list[Check]:
-    """Run every scenario; returns all :class:`Check` rows."""
+    """Run every scenario, and with ``robot`` every case of :data:`ROBOT_CASES`; all :class:`Check` rows."""
     checks: list[Check] = []
     for sc in scenarios:
         if progress is not None:
             progress(sc.name)
         checks += run_scenario(sc, params, modes=modes, seed=seed)
+    if robot:
+        for mode in ROBOT_CASES:
+            if progress is not None:
+                progress(f"robot as built: {mode}")
+            checks += run_robot_case(mode, params)
     return checks
 
 
@@ -207,6 +287,9 @@ def format_table(checks: list[Check]) -> str:
                 "rigid": "MuJoCo rigid foot vs analytic",
                 "contact": "MuJoCo contact foot vs analytic",
                 "seed": "document's S-function vs MuJoCo rigid (informational)",
+                "viscous": "robot as built, viscous joint damping: MuJoCo rigid foot vs analytic",
+                "muscles": "robot as built, pneumatic muscles: MuJoCo rigid foot vs analytic",
+                "coulomb": "robot as built, Coulomb joint friction: MuJoCo rigid foot vs analytic",
             }[c.mode]
             lines += [
                 "",

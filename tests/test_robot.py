@@ -1,0 +1,256 @@
+"""The robot as built: muscle geometry and force law in MuJoCo and in Python, friction, stops, sensors."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from posturob_mj.control.controllers import JointPD, ZeroTorque
+from posturob_mj.physics import mjcf
+from posturob_mj.physics import robot as rb
+from posturob_mj.physics.parameters import Parameters
+from posturob_mj.simulation import analytic_engine, mujoco_engine
+from posturob_mj.simulation.crosscheck import analytic_run_of, compare
+from posturob_mj.simulation.sensors import SensorRun
+from posturob_mj.simulation.trajectory import Trajectory
+from posturob_mj.simulation.validate import ROBOT_CASES, run_robot_case
+from posturob_mj.stimuli.disturbance import Disturbance
+from posturob_mj.stimuli.waveforms import Sine
+
+P2 = rb.PRESETS["posturob2"]
+TILT = Disturbance(tilt=Sine(amplitude=math.radians(1.0), freq_hz=0.5, fade_s=0.5))
+
+
+@pytest.fixture(scope="module")
+def muscle_model():
+    """The rigid-foot model with the posturob2 muscles, compiled, with its data."""
+    m = mjcf.build_model(foot="rigid", robot=rb.Robot(muscles=P2.muscles))
+    return m, mujoco.MjData(m)
+
+
+@pytest.mark.parametrize("q", [-0.4, -0.05, 0.0, 0.1, 0.5], ids=lambda q: f"q={q}")
+def test_mujoco_tendons_have_the_shared_geometry_and_force_law(muscle_model, q):
+    m, d = muscle_model
+    p = Parameters()
+    mujoco.mj_resetData(m, d)
+    ix = mjcf.ModelIndex.from_model(m)
+    d.qpos[ix.qpos["ankle"]], d.qpos[ix.qpos["hip"]] = q, -q
+    pressures = np.array([1e5, 3e5, 5e5, 2e5])
+    d.act[:] = pressures
+    mujoco.mj_forward(m, d)
+    for i, name in enumerate(rb.MUSCLE_NAMES):
+        j = i // 2
+        D = (p.Dla, p.Dta)[j]
+        side = 1.0 if name.endswith("front") else -1.0
+        L, dL = rb.muscle_length(D, P2.muscles.length_m[j], side, q if j == 0 else -q)
+        t = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, name)
+        a = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{name}_muscle")
+        # 1e-12 m: the same closed-form geometry, rounding only
+        assert d.ten_length[t] == pytest.approx(L, abs=1e-12)
+        if i == 0:  # MuJoCo's length at q + h: its derivative is the shared dL/dq (central, h = 1e-6)
+            qa = ix.qpos["ankle"]
+            d.qpos[qa] = q + 1e-6
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_tendon(m, d)
+            up = d.ten_length[t]
+            d.qpos[qa] = q - 1e-6
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_tendon(m, d)
+            assert (up - d.ten_length[t]) / 2e-6 == pytest.approx(dL, abs=1e-8)  # 1e-8: h^2 and rounding
+            d.qpos[qa] = q
+            mujoco.mj_forward(m, d)
+        # the actuator pulls with the shared tension (force negative along the tendon); 1e-9 relative
+        T = rb.muscle_tension(P2.muscles, j, pressures[i], L)
+        assert -d.actuator_force[a] == pytest.approx(T, rel=1e-9)
+    # the joint torques of the four muscles: MuJoCo's qfrc_actuator equals the shared function's
+    tl, tt = rb.muscle_torques(P2.muscles, (p.Dla, p.Dta), q, -q, pressures)
+    assert d.qfrc_actuator[ix.qvel["ankle"]] == pytest.approx(tl, rel=1e-9, abs=1e-9)
+    assert d.qfrc_actuator[ix.qvel["hip"]] == pytest.approx(tt, rel=1e-9, abs=1e-9)
+
+
+def test_moment_arm_upright_is_the_lever_and_co_contraction_stiffens():
+    p, mus = Parameters(), P2.muscles
+    for side in (1.0, -1.0):
+        L, dL = rb.muscle_length(p.Dla, mus.length_m[0], side, 0.0)
+        assert L == pytest.approx(mus.length_m[0]) and dL == pytest.approx(-side * p.Dla)
+    # allocation: upright, at steady pressures, the torque is the command (until a pressure saturates)
+    for tau in ([30.0, -10.0], [-60.0, 20.0], [0.0, 0.0]):
+        Pcmd = rb.allocate(mus, (p.Dla, p.Dta), tau)
+        assert np.all((0 <= Pcmd) & (Pcmd <= mus.pressure_max_Pa))
+        got = rb.muscle_torques(mus, (p.Dla, p.Dta), 0.0, 0.0, Pcmd)
+        assert got == pytest.approx(tau, abs=1e-9)  # exact by construction, rounding only
+    # saturation: no command gets more than the front muscle at full pressure and the back one empty
+    Pcmd = rb.allocate(mus, (p.Dla, p.Dta), [1e4, -1e4])
+    assert Pcmd.tolist() == [mus.pressure_max_Pa, 0.0, 0.0, mus.pressure_max_Pa]
+    # co-contraction stiffens the joint: a restoring torque for a deflection at equal pressures
+    P = [mus.cocontraction_Pa] * 4
+    tl, _ = rb.muscle_torques(mus, (p.Dla, p.Dta), 0.01, 0.0, P)
+    c0, c1 = mus.coefficients(0)
+    k = mus.area_m2 * c1 * p.Dla**2 * 2 * mus.cocontraction_Pa
+    assert tl == pytest.approx(-k * 0.01, rel=0.01)  # 1 %: the moment arm's change over 0.01 rad
+
+
+@pytest.mark.parametrize("mode", [pytest.param("viscous", marks=pytest.mark.slow), "muscles"])
+def test_rigid_foot_engines_agree_with_damping_and_muscles(mode):
+    # 2 s of the combined scenario (the validate rows run 10 s): the same laws in both engines, so the
+    # angles agree to integration accuracy; 1e-6 rad as the ideal robot's rigid cross-check.
+    checks = run_robot_case(mode, duration_s=2.0)
+    assert all(c.passed for c in checks), [(c.error.name, c.value) for c in checks if not c.passed]
+    assert max(c.value for c in checks if c.error.name in ("theta2", "theta3")) < 1e-6
+
+
+def test_pressures_lag_their_commands_and_are_recorded():
+    robot = rb.Robot(muscles=P2.muscles)
+    run = mujoco_engine.simulate(
+        disturbance=TILT, controller=JointPD(), duration_s=1.0, foot="rigid", robot=robot
+    )
+    ref = analytic_run_of(run, TILT, JointPD(), robot=robot)
+    P, Pc = run.extra["pressure"], run.extra["pressure_command"]
+    assert P.shape == Pc.shape == (len(run), 4)
+    assert np.all(P >= 0) and np.all(P <= P2.muscles.pressure_max_Pa)
+    # the first-order lag: dP/dt = (Pcmd - P) / tau_v, checked on MuJoCo's samples (forward difference;
+    # RK4 over 1 ms with tau_v = 40 ms: the difference quotient matches to ~dt / (2 tau_v) = 1.3 %)
+    rate = np.diff(P, axis=0) / run.dt
+    expected = (Pc[:-1] - P[:-1]) / P2.muscles.time_constant_s
+    big = np.abs(expected) > 1e3
+    assert np.allclose(rate[big], expected[big], rtol=0.03)
+    # 1 Pa out of 2e5: both engines integrate the same pressure dynamics
+    assert np.abs(ref.extra["pressure"] - P).max() < 1.0
+
+
+def test_record_with_pressures_round_trips(tmp_path):
+    robot = rb.Robot(muscles=P2.muscles, sensors=P2.sensors)
+    run = analytic_engine.simulate(disturbance=TILT, controller=JointPD(), duration_s=0.2, robot=robot)
+    back = Trajectory.load_npz(run.save_npz(tmp_path / "t.npz"))
+    assert set(back.extra) == {"pressure", "pressure_command", "measured"}
+    for k, v in run.extra.items():
+        assert np.array_equal(back.extra[k], v)
+    assert np.array_equal(run.rows(slice(None, 5)).extra["measured"], run.extra["measured"][:5])
+
+
+def test_coulomb_friction_holds_a_joint_in_both_engines():
+    # Friction of 5 N m at the ankle against an open-loop torque of 2 N m (no ankle PD, the hip's PD
+    # holds the torso, gravity compensated): static friction larger than the torque keeps the ankle
+    # from turning in MuJoCo (it sticks) and in the analytic model (it creeps at
+    # v_c atanh(2/5) = 4.2e-4 rad/s, under 1e-3 rad/s).
+    robot = rb.Robot(friction=rb.Friction(coulomb_Nm=(5.0, 5.0)))
+    pd = JointPD(kp=(0.0, 400.0), kd=(0.0, 60.0))
+    run = mujoco_engine.simulate(
+        controller=pd,
+        duration_s=0.5,
+        foot="rigid",
+        robot=robot,
+        torques=lambda t: np.stack([0 * t + 2.0, 0 * t], -1),
+    )
+    ana = analytic_engine.simulate(
+        controller=pd, duration_s=0.5, robot=robot, torques=lambda t: np.stack([0 * t + 2.0, 0 * t], -1)
+    )
+    # sticks: MuJoCo's soft friction constraint creeps at ~7e-5 rad/s under this load; 1e-4 rad in 0.5 s
+    assert np.abs(run.state[:, 0]).max() < 1e-4
+    assert np.abs(ana.state[:, 0]).max() < 1e-3 * 0.5  # creeps at < v_c for 0.5 s
+    free = mujoco_engine.simulate(
+        controller=pd, duration_s=0.5, foot="rigid", torques=lambda t: np.stack([0 * t + 2.0, 0 * t], -1)
+    )
+    assert np.abs(free.state[:, 0]).max() > 1e-3  # without friction the same torque turns the ankle
+
+
+def test_analytic_engine_stops_at_the_first_stop_and_says_so():
+    robot = rb.Robot(stops=P2.stops)
+    tr = analytic_engine.simulate(controller=ZeroTorque(), duration_s=3.0, x0=(0.01, 0, 0, 0), robot=robot)
+    assert tr.time[-1] < 3.0 and "stop at" in tr.meta["stopped"]["what"]
+    assert tr.meta["stopped"]["time_s"] == pytest.approx(tr.time[-1])
+    lo, hi = zip(*P2.stops.ranges_rad)
+    q = tr.state[:-1, :2]
+    assert np.all((q > np.array(lo)) & (q < np.array(hi)))  # every sample but the last inside the range
+
+
+@pytest.mark.slow
+def test_a_fall_ends_lying_on_the_platform():
+    # passive fall, contact foot, with stops and body contacts: the centre of mass ends above the
+    # platform's top (the ideal robot's falls through it), joints within their ranges plus the soft
+    # limits' give (0.1 rad).
+    robot = dataclasses.replace(P2, muscles=None, sensors=rb.Sensors())
+    tr = mujoco_engine.simulate(
+        controller=ZeroTorque(), duration_s=4.0, foot="contact", x0=(0.05, 0, 0, 0), robot=robot
+    )
+    p = Parameters()
+    assert tr.com[-1, 1] > -p.L1  # above the platform's top surface
+    assert np.abs(tr.state[-500:, 2:]).max() < 1e-2  # at rest
+    for j, (lo, hi) in enumerate(P2.stops.ranges_rad):
+        assert lo - 0.1 < tr.state[:, j].min() and tr.state[:, j].max() < hi + 0.1
+
+
+def test_sensor_model_is_seeded_and_does_what_it_says():
+    ch = rb.SensorChannel(noise_std=0.1, bias=0.5, quantization=0.25, bandwidth_hz=10.0, rate_hz=100.0)
+    s = rb.Sensors(channels={"theta2": ch}, seed=3)
+    n, dt = 2000, 1e-3
+    y = np.zeros((n, 10))
+    y[:, 0] = 1.0
+    runs = [SensorRun(s, n, dt, np.zeros(10)) for _ in range(2)]
+    out = [np.array([r.measure(k, y[k]) for k in range(n)]) for r in runs]
+    assert np.array_equal(out[0], out[1])  # same seed, same readings
+    m = out[0][:, 0]
+    assert np.allclose(m / 0.25, np.round(m / 0.25))  # quantized
+    assert np.all(m[1:10] == m[0])  # held between samples: 100 Hz at 1 kHz
+    assert m[-1000:].mean() == pytest.approx(1.5, abs=0.02)  # steady value + bias; 0.02: noise/sqrt(100)
+    assert np.array_equal(out[0][:, 1:], y[:, 1:])  # channels without a model pass exactly
+    other = SensorRun(dataclasses.replace(s, seed=4), n, dt, np.zeros(10))
+    assert not np.array_equal([other.measure(k, y[k])[0] for k in range(n)], m)
+
+
+def test_controller_sees_the_measured_signal():
+    # A potentiometer bias of 0.01 rad at the ankle: the joint PD acts on the biased angle, so the robot
+    # leans away from upright (the unbiased one stays there), the same in both engines (1e-6 rad, the
+    # rigid cross-check's tolerance), and the record keeps true and measured angles 0.01 apart.
+    bias = rb.Sensors(channels={"theta2": rb.SensorChannel(bias=0.01)})
+    robot = rb.Robot(sensors=bias)
+    mj = mujoco_engine.simulate(controller=JointPD(), duration_s=2.0, foot="rigid", robot=robot)
+    an = analytic_engine.simulate(controller=JointPD(), duration_s=2.0, robot=robot)
+    assert np.abs(mj.state[:, :2] - an.state[:, :2]).max() < 1e-6
+    for tr in (mj, an):
+        assert tr.state[-1, 0] < -0.005
+        assert np.allclose(tr.extra["measured"][:, 0], tr.state[:, 0] + 0.01, rtol=0, atol=1e-12)
+    assert abs(mujoco_engine.simulate(controller=JointPD(), duration_s=2.0, foot="rigid").state[-1, 0]) < 1e-6
+
+
+def test_robot_table_errors_name_the_key():
+    assert rb.robot_from_dict({}) == rb.Robot()
+    assert rb.robot_from_dict({"preset": "posturob2"}) == P2
+    r = rb.robot_from_dict({"preset": "posturob2", "muscles": {"cocontraction_Pa": 1e5}, "stops": False})
+    assert r.muscles.cocontraction_Pa == 1e5 and r.stops is None
+    for bad, match in (
+        ({"preset": "x"}, r"robot\.preset"),
+        ({"muscles": {"radius": 1}}, r"robot\.muscles\.radius"),
+        ({"friction": {"damping_Nms": [-1, 0]}}, r"robot\.friction\.damping_Nms"),
+        ({"sensors": {"theta2": {"noise": 1}}}, r"robot\.sensors\.theta2\.noise"),
+        ({"sensors": {"Fs": {}}}, r"robot\.sensors\.Fs"),
+        ({"colour": 1}, r"robot\.colour"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            rb.robot_from_dict(bad)
+
+
+def test_every_assumed_number_is_in_the_preset():
+    # ASSUMED is the one place: every entry reaches the posturob2 preset with its value
+    for key, (value, unit, source) in rb.ASSUMED.items():
+        part, field = key.split(".")
+        assert unit and source
+        if part == "sensors":
+            continue
+        got = getattr(getattr(P2, part), field)
+        assert got == (tuple(value) if isinstance(value, tuple) else value), key
+    assert set(ROBOT_CASES) == {"viscous", "muscles", "coulomb"}
+
+
+def test_ideal_robot_changes_nothing():
+    a = mujoco_engine.simulate(disturbance=TILT, controller=JointPD(), duration_s=0.3, foot="contact")
+    b = mujoco_engine.simulate(
+        disturbance=TILT, controller=JointPD(), duration_s=0.3, foot="contact", robot=rb.Robot()
+    )
+    assert np.array_equal(a.state, b.state) and not b.extra
+    e = compare(a, b)
+    assert all(v.max_abs == 0 for v in e.values())
