@@ -97,6 +97,7 @@ from posturob_mj.experiments.schema import (
     OutputSpec,
 )
 from posturob_mj.physics.parameters import Parameters
+from posturob_mj.physics.robot import Robot
 from posturob_mj.simulation import analytic_engine as analytic_sim
 from posturob_mj.simulation import crosscheck
 from posturob_mj.simulation import mujoco_engine as mujoco_sim
@@ -167,6 +168,9 @@ class Scenario:
     controller : ControllerSpec
     events : posturob_mj.experiments.events.EventRules
     outputs : OutputSpec
+    robot : Robot
+        The robot simulated (``[robot]``, :func:`posturob_mj.physics.robot.robot_from_dict`); default the
+        document's ideal robot.
     source : str
         Where the scenario came from (a file name), for messages.
     data : Mapping
@@ -189,6 +193,7 @@ class Scenario:
     controller: ControllerSpec
     events: events.EventRules
     outputs: OutputSpec
+    robot: Robot = Robot()
     source: str = "scenario"
     data: Mapping = dataclasses.field(default_factory=lambda: MappingProxyType({}), compare=False, repr=False)
     base_dir: Path = dataclasses.field(default=Path("."), compare=False, repr=False)
@@ -235,6 +240,7 @@ class Scenario:
             controller=v["controller"],
             events=v["events"],
             outputs=v["outputs"],
+            robot=v["robot"],
             source=where,
             data=_freeze(data),
             base_dir=Path(base_dir),
@@ -361,6 +367,7 @@ class Scenario:
             platform=platform,
             meta=self._meta(),
             progress=progress,
+            robot=self.robot,
         )
 
     def _mujoco(
@@ -370,13 +377,15 @@ class Scenario:
         build: Callable[[], Controller] | None = None,
     ) -> Trajectory:
         controller = (build or self.controller.build)()
-        inside = isinstance(controller, JointPD) and controller.continuous
+        sampled = self.robot.muscles is not None or self.robot.sensors.active
+        inside = isinstance(controller, JointPD) and controller.continuous and not sampled
         engine = mujoco_sim.Engine(
             self.params,
             foot=self.foot,
             inside=controller if inside else None,
             integrator=self.integrator,
             dt=self.dt_s,
+            robot=self.robot,
         )
         # MuJoCo's warnings (a bad state it resets) fail the run inside the engine: DivergenceError.
         return engine.run(

@@ -52,6 +52,7 @@ from posturob_mj.control.controllers import Controller, IndependentChannel, Join
 from posturob_mj.control.dec import DEC
 from posturob_mj.experiments import events
 from posturob_mj.physics import analytic
+from posturob_mj.physics import robot as robot_model
 from posturob_mj.physics.parameters import FIELD_UNITS, Parameters
 from posturob_mj.simulation import mujoco_engine
 from posturob_mj.stimuli import waveforms as stimuli
@@ -1518,6 +1519,83 @@ def _parameters_rows() -> list[str]:
     return rows
 
 
+# ---- the robot ----------------------------------------------------------------------------------------
+def _read_robot(data: Any, ctx: Context) -> robot_model.Robot:
+    return robot_model.robot_from_dict({} if data is None else data, f"{ctx.where}: robot")
+
+
+_ROBOT_PARTS = {
+    "muscles": robot_model.Muscles,
+    "friction": robot_model.Friction,
+    "stops": robot_model.Stops,
+}
+
+
+def _json_of(value: Any) -> dict:
+    if isinstance(value, tuple):
+        return {"type": "array", "items": {"type": "number"}, "minItems": len(value), "maxItems": len(value)}
+    return {"type": "number"}
+
+
+def _robot_json() -> dict:
+    props: dict[str, Any] = {
+        "preset": {
+            "enum": sorted(robot_model.PRESETS),
+            "default": "ideal",
+            "description": "ideal: the document's robot; posturob2: the robot as built",
+        }
+    }
+    for part, cls in _ROBOT_PARTS.items():
+        fields = {f.name: _json_of(getattr(cls(), f.name)) for f in dataclasses.fields(cls)}
+        props[part] = {
+            "anyOf": [
+                {"type": "object", "properties": fields, "additionalProperties": False},
+                {"const": False},
+            ],
+            "description": f"numbers of the preset's {part} to replace, or false to turn them off",
+        }
+    channel = {
+        "type": "object",
+        "properties": {
+            f.name: {"type": "number", "minimum": 0} for f in dataclasses.fields(robot_model.SensorChannel)
+        },
+        "additionalProperties": False,
+    }
+    channel["properties"]["bias"] = {"type": "number"}
+    props["sensors"] = {
+        "type": "object",
+        "properties": {
+            "seed": {"type": "integer", "minimum": 0},
+            "enabled": {"type": "boolean"},
+            **{name: channel for name in robot_model.SENSOR_CHANNELS},
+        },
+        "additionalProperties": False,
+        "description": "the noise seed, enabled = false, and per channel its model",
+    }
+    return {
+        "type": "object",
+        "properties": props,
+        "additionalProperties": False,
+        "description": "The robot: the document's ideal one, or the robot as built (docs/robot.md)",
+    }
+
+
+def _robot_rows() -> list[str]:
+    parts = "; ".join(
+        f"`{part}` ({', '.join(f'`{f.name}`' for f in dataclasses.fields(cls))})"
+        for part, cls in _ROBOT_PARTS.items()
+    )
+    channel = ", ".join(f"`{f.name}`" for f in dataclasses.fields(robot_model.SensorChannel))
+    return [
+        '`preset = "ideal"` (default: ideal torques, no friction, stops or sensor models, every earlier result) '
+        'or `"posturob2"` (the robot as built: pneumatic muscle pairs, joint friction, joint stops and body '
+        "contacts, sensor models; posturob_mj.physics.robot). Sub-tables replace numbers of the preset, or "
+        f"turn a part off with `false`: {parts}. `[robot.sensors]`: `seed`, `enabled = false`, and per "
+        f"channel ({', '.join(f'`{c}`' for c in robot_model.SENSOR_CHANNELS)}) a table of {channel}. "
+        "Every assumed number of the preset, with its source: docs/robot.md."
+    ]
+
+
 # ---- the top level ----------------------------------------------------------------------------------
 TOP_DEFAULT_VARIANT = "physics"
 
@@ -1678,6 +1756,7 @@ SECTIONS: Mapping[str, Section] = MappingProxyType(
             _parameters_rows,
             "Fields of posturob_mj.physics.parameters.Parameters (SI) [the document's values]",
         ),
+        "robot": Section(_read_robot, _robot_json, _robot_rows, "The robot [the document's ideal robot]"),
         "initial": _table_section(_INITIAL, "initial"),
         "stimulus": Section(
             _read_stimulus,
