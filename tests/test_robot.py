@@ -254,3 +254,16 @@ def test_ideal_robot_changes_nothing():
     assert np.array_equal(a.state, b.state) and not b.extra
     e = compare(a, b)
     assert all(v.max_abs == 0 for v in e.values())
+
+
+def test_experiment_file_robot_section():
+    from posturob_mj.experiments.scenario import Scenario, shipped
+
+    base = {"duration_s": 0.1}
+    assert Scenario.from_dict(base).robot == rb.Robot()
+    assert Scenario.from_toml(shipped()["robot_as_built_posturob2"]).robot == P2
+    assert Scenario.from_toml(shipped()["robot_as_built_ideal"]).robot == rb.Robot()
+    with pytest.raises(ValueError, match=r"^x\.toml: robot\.muscles\.time_constant_s: expected a positive"):
+        Scenario.from_dict(
+            {**base, "robot": {"preset": "posturob2", "muscles": {"time_constant_s": 0}}}, where="x.toml"
+        )
