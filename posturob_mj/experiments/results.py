@@ -47,7 +47,7 @@ from posturob_mj.analysis import comtest
 from posturob_mj.experiments.events import MAX_EVENTS_PER_KIND
 from posturob_mj.experiments.scenario import RunResult
 from posturob_mj.io.atomic import staging_folder, write_file
-from posturob_mj.simulation.trajectory import EVENT_KINDS, SIGNALS, Trajectory
+from posturob_mj.simulation.trajectory import EVENT_KINDS, Trajectory
 
 __all__ = [
     "RESULT_FILES",

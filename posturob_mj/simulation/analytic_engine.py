@@ -372,7 +372,8 @@ def _first_stop(params, ranges, th2, th3) -> str | None:
     """
     for name, q, (lo, hi) in (("ankle", th2, ranges[0]), ("hip", th3, ranges[1])):
         if q <= lo or q >= hi:
-            return f"{name} stop at {math.degrees(q):.2f} deg (range {math.degrees(lo):g} to {math.degrees(hi):g})"
+            span = f"range {math.degrees(lo):g} to {math.degrees(hi):g}"
+            return f"{name} stop at {math.degrees(q):.2f} deg ({span})"
     z_hip = params.L2 * math.cos(th2)
     z_head = z_hip + params.Lv * math.cos(th2 + th3)
     if z_hip <= -params.L1 or z_head <= -params.L1:
