@@ -1586,14 +1586,16 @@ def _robot_rows() -> list[str]:
         for part, cls in _ROBOT_PARTS.items()
     )
     channel = ", ".join(f"`{f.name}`" for f in dataclasses.fields(robot_model.SensorChannel))
-    return [
+    channels = ", ".join(f"`{c}`" for c in robot_model.SENSOR_CHANNELS)
+    text = (
         '`preset = "ideal"` (default: ideal torques, no friction, stops or sensor models; every earlier '
-        'result) or `"posturob2"` (the robot as built: pneumatic muscle pairs, joint friction, '
-        "joint stops and body contacts, sensor models; posturob_mj.physics.robot). Sub-tables replace numbers of the preset, or "
-        f"turn a part off with `false`: {parts}. `[robot.sensors]`: `seed`, `enabled = false`, and per "
-        f"channel ({', '.join(f'`{c}`' for c in robot_model.SENSOR_CHANNELS)}) a table of {channel}. "
-        "Every assumed number of the preset, with its source: docs/robot.md."
-    ]
+        'result) or `"posturob2"` (the robot as built: pneumatic muscle pairs, joint friction, joint '
+        "stops and body contacts, sensor models; posturob_mj.physics.robot). Sub-tables replace numbers "
+        f"of the preset, or turn a part off with `false`: {parts}. `[robot.sensors]`: `seed`, "
+        f"`enabled = false`, and per channel ({channels}) a table of {channel}. Every assumed number of "
+        "the preset, with its source: docs/robot.md."
+    )
+    return [text]
 
 
 # ---- the top level ----------------------------------------------------------------------------------
