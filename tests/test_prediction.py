@@ -3,9 +3,9 @@ model.
 
 At a small stimulus (0.5 deg peak to peak) the simulated FRF and the prediction must agree: the robot
 is then linear to second order in the stimulus. The controllers cover the three ways a law is
-linearized and delayed: a continuous joint PD (no delay, evaluated at every integrator stage), a
-sampled joint PD with sensory and motor delays (finite differences of ``torques()``), and the
-stateful independent-channel controller with a passive path (its ``linear_form()``).
+delayed: a continuous joint PD (no delay, evaluated at every integrator stage), a sampled joint PD
+with sensory and motor delays, and the stateful independent-channel controller with a passive path.
+Each enters through its declared ``linear_form()``.
 """
 
 from __future__ import annotations
@@ -18,7 +18,8 @@ import pytest
 
 from posturob_mj.analysis import prediction
 from posturob_mj.analysis import report as analysis
-from posturob_mj.control import controllers
+from posturob_mj.control import controllers, linear_form, stability
+from posturob_mj.control import loop as control_loop
 from posturob_mj.control.controllers import Controller
 from posturob_mj.physics import analytic
 from posturob_mj.physics.parameters import Parameters
@@ -103,12 +104,8 @@ def test_delays_are_needed(runs, prts):
     """
     c, traj = runs("joint_pd_delayed")
     loop = prediction.closed_loop(c, PARAMS, dt=DT)
-    no_delay = dataclasses.replace(
-        loop,
-        controller=dataclasses.replace(
-            loop.controller, sensory_delay_s=0.0, motor_delay_s=0.0, sampled=False
-        ),
-    )
+    form = dataclasses.replace(loop.loop.form, sensory_delay_s=0.0, motor_delay_s=0.0)
+    no_delay = dataclasses.replace(loop, loop=dataclasses.replace(loop.loop, form=form, dt=0.0))
     info = analysis.stimulus_info(prts)
     est = analysis.trajectory_frf(traj, "com_angle", info=info, bins=None, skip_cycles=SKIP)
     wrong = analysis.predicted_frf(traj, "com_angle", info=info, bins=None, skip_cycles=SKIP, loop=no_delay)
@@ -117,51 +114,65 @@ def test_delays_are_needed(runs, prts):
 
 def test_delayed_loop_is_stable():
     """The delayed PD of these tests is stable (else its 'steady state' would not exist)."""
-    from posturob_mj.control import stability
-
     c = CONTROLLERS["joint_pd_delayed"]()
-    poles = stability.closed_loop_poles(c.linear_form(PARAMS), stability.plant(PARAMS), dt=DT)
+    poles = stability.closed_loop_poles(c.linear_form(PARAMS), control_loop.plant(PARAMS), dt=DT)
     assert poles[0].real < -0.5  # slowest mode decays within ~2 s
 
 
 @pytest.mark.parametrize("name", list(CONTROLLERS), ids=list(CONTROLLERS))
-def test_linearization_method(name):
-    """Memoryless laws are linearized by finite differences, the stateful one by its linear form."""
-    lin = prediction.linearize_controller(CONTROLLERS[name](), PARAMS, dt=DT)
-    expected = "linear_form" if name == "independent_channel" else "finite_differences"
-    assert lin.method == expected
-    assert lin.sampled == (name != "joint_pd_continuous")
+def test_the_loop_is_the_declared_linear_form(name):
+    """The prediction closes the loop with the controller's own linear form, sampled at the engine's step
+    unless the law is continuous; statefulness is declared, never probed."""
+    c = CONTROLLERS[name]()
+    loop = prediction.closed_loop(c, PARAMS, dt=DT).loop
+    np.testing.assert_array_equal(loop.form.D, c.linear_form(PARAMS).D)
+    assert loop.dt == (0.0 if name == "joint_pd_continuous" else DT)
+    assert c.stateful == (name == "independent_channel")
 
 
-def test_joint_pd_finite_differences_match_its_law():
-    """Central differences of JointPD equal its closed-form linearization, tilt column included.
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: controllers.JointPD(gravity_compensation=0.7, sensory_delay_s=0.01),
+        controllers.JointPD.delayed,
+    ],
+    ids=["joint_pd", "joint_pd_delayed"],
+)
+def test_joint_pd_finite_differences_match_its_law(make):
+    """Central differences of a stateless JointPD equal its closed-form linear form, tilt column and
+    passive path included.
 
     ``T = -Kp q - Kd qdot + gamma G(theta1 + theta2, theta1 + theta2 + theta3)``, so
-    ``dT/dq = -(Kp + gamma Kg)`` (its ``linear_form``) and ``dT/dtheta1 = gamma [-(ka + kb), -kb]``
-    (``G`` depends on the absolute angles). Central differences with a 1e-6 step are exact to ~1e-7
-    N m/rad for these gains of order 1e3, hence rtol 1e-8 and atol 1e-6.
+    ``dT/dq = -(Kp + gamma Kg)`` and ``dT/dtheta1 = gamma [-(ka + kb), -kb]`` (``G`` depends on the
+    absolute angles). Central differences with a 1e-6 step are exact to ~1e-7 N m/rad for these gains
+    of order 1e3, hence rtol 1e-8 and atol 1e-6.
     """
-    c = controllers.JointPD(gravity_compensation=0.7, sensory_delay_s=0.01)
-    lin = prediction.linearize_controller(c, PARAMS, dt=DT)
+    c = make()
+    diff = linear_form.differentiate(c, PARAMS, dt=DT)
     form = c.linear_form(PARAMS)
-    np.testing.assert_allclose(lin.D[:, :10], form.D, rtol=1e-8, atol=1e-6)
+    np.testing.assert_allclose(diff.D, form.D, rtol=1e-8, atol=1e-6)
+    np.testing.assert_allclose(diff.D_passive, form.D_passive, rtol=1e-8, atol=1e-6)
     co = analytic.coefficients(PARAMS)
     ka = co.g2 * math.cos(co.phi2) + co.g2L
     kb = co.g3 * math.cos(co.phi3)
-    np.testing.assert_allclose(lin.D[:, 10], 0.7 * np.array([-(ka + kb), -kb]), rtol=1e-8, atol=1e-6)
-    assert lin.sensory_delay_s == 0.01 and lin.sampled
+    gc = c.gravity_compensation
+    np.testing.assert_allclose(form.D[:, 10], gc * np.array([-(ka + kb), -kb]), rtol=1e-12)
+    assert diff.delay_s == c.sensory_delay_s + c.motor_delay_s
 
 
-def test_passive_path_is_linearized():
-    """The independent channel's passive stiffness and damping appear, undelayed, in ``D_passive``."""
+def test_passive_path_is_in_the_loop():
+    """The independent channel's passive stiffness and damping enter the loop's undelayed path."""
     c = controllers.IndependentChannel(sensory_delay_s=0.02, motor_delay_s=0.01)
-    lin = prediction.linearize_controller(c, PARAMS, dt=DT)
-    np.testing.assert_allclose(lin.D_passive[:, :4], c.linear_form(PARAMS).D_passive[:, :4], atol=1e-6)
-    assert np.any(lin.D_passive != 0)
+    loop = prediction.closed_loop(c, PARAMS, dt=DT).loop
+    assert loop.form.has_passive
+    _, passive = loop.law(np.array([0.0]))
+    np.testing.assert_allclose(passive[0], c.linear_form(PARAMS).D_passive, rtol=1e-15)
 
 
 class _Filter(Controller):
     """A stateful law without a linear form: a first-order low-pass of theta2 (for the error path)."""
+
+    stateful = True
 
     def reset(self, params, dt):
         super().reset(params, dt)
@@ -175,15 +186,13 @@ class _Filter(Controller):
 def test_stateful_controller_without_linear_form_is_refused():
     """A controller with state and no linear form cannot be predicted: one clear ValueError."""
     with pytest.raises(ValueError, match="keeps state between calls and has no linear_form"):
-        prediction.linearize_controller(_Filter(), PARAMS, dt=DT)
+        prediction.closed_loop(_Filter(), PARAMS, dt=DT)
 
 
 def test_finite_differences_refused_for_stateful_controller():
-    """Forcing finite differences on a stateful law is an error, not a silently wrong model."""
+    """Central differences of a stateful law are an error, not a silently wrong model."""
     with pytest.raises(ValueError, match="keeps state between calls"):
-        prediction.linearize_controller(
-            controllers.IndependentChannel(), PARAMS, dt=DT, method="finite_differences"
-        )
+        linear_form.differentiate(controllers.IndependentChannel(), PARAMS, dt=DT)
 
 
 @pytest.mark.parametrize(

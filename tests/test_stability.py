@@ -5,16 +5,23 @@ ratio against the Padé closed loop and against the exact sampled loop, and then
 analytic model: every default controller keeps the robot upright under a tilt sine, a COMTEST PRTS and
 a push, and a controller given more delay than its margin falls, as predicted.
 
-The default margins (1 ms step; the sampled loop adds 1.5 ms to the controllers' own delays):
+The default margins (1 ms step; the sampled loop adds 1.5 ms of phase delay to the controllers' own):
 
 ====================  =========  ============  =========  =========  ==============
 controller            delay      delay margin  crossover  phase      gain margins
                       [ms]       [ms]          [rad/s]    margin     (lower, upper)
 ====================  =========  ============  =========  =========  ==============
-JointPD()             0 + 1.5    24            55.7       23.7 deg   (0.46, 18.4)
+JointPD()             0 + 1.5    24            55.7       23.7 deg   (0.46, 17.6)
 JointPD.delayed()     150 + 1.5  73            6.4        11.7 deg   (0.86, 3.40)
-IndependentChannel()  150 + 1.5  126           2.5        19.6 deg   (0.78, 3.11)
+IndependentChannel()  150 + 1.5  125           2.5        19.5 deg   (0.78, 3.12)
 ====================  =========  ============  =========  =========  ==============
+
+They are those of the sampled loop the engines run (:mod:`posturob_mj.control.loop`), checked against
+the eigenvalues of its exact recursion below. A former model (the hold and the sample as 1.5 ms of
+pure delay, the controller's states in continuous time, the sensors' torque feedthrough delayed with
+the hold) gave 126 ms and 19.6 deg for the independent channel (it misses the half-sample lag of the
+Euler-integrated filter) and 18.4 and 3.11 for the upper gain margins (Padé closed loop, blind to the
+sampling near the Nyquist frequency, where the stiff joint PD's gain margin is).
 
 ``JointPD()`` runs continuously by default (inside MuJoCo); its margin here is that of the same gains
 run as a sampled controller.
@@ -28,8 +35,10 @@ import math
 import numpy as np
 import pytest
 
-from posturob_mj.control import stability
-from posturob_mj.control.controllers import IndependentChannel, JointPD, LinearForm, ZeroTorque
+from posturob_mj.control import loop, stability
+from posturob_mj.control.controllers import IndependentChannel, JointPD, ZeroTorque
+from posturob_mj.control.linear_form import LinearForm
+from posturob_mj.physics.linear import LinearModel
 from posturob_mj.physics.parameters import Parameters
 from posturob_mj.simulation import analytic_engine as analytic_sim
 from posturob_mj.simulation import mujoco_engine as mujoco_sim
@@ -49,9 +58,9 @@ DELAYED = ("joint_pd_delayed", "independent_channel")
 
 
 @pytest.fixture(scope="module")
-def plant() -> stability.Plant:
+def plant() -> LinearModel:
     """The upright linearization of the document's parameters."""
-    return stability.plant(PARAMS)
+    return loop.plant(PARAMS)
 
 
 @pytest.fixture(scope="module")
@@ -127,26 +136,30 @@ def test_default_margins_are_positive(margins, name):
 
 
 @pytest.mark.parametrize("name", list(CONTROLLERS), ids=list(CONTROLLERS))
-def test_delay_margin_agrees_with_the_closed_loop(plant, margins, name):
-    """The delay margin is where the closed loop loses stability: 3 ms less delay is stable and 3 ms more
-    unstable, both in the Padé closed loop and in the exact sampled loop (integer samples).
-
-    3 ms covers the continuous model's approximations of the sampled loop (the hold as half a sample of
-    delay, the Euler-integrated filter) with a factor of 3; observed within 1 ms.
+def test_delay_margin_is_that_of_the_sampled_loop(plant, margins, name):
+    """The delay margin is where the sampled loop's recursion loses stability: with whole samples of
+    extra delay, its spectral radius crosses 1 between the two samples around the margin, at the
+    margin to 0.05 ms (linear interpolation of the radius over one sample: the radius is smooth in
+    the delay, its second difference over a sample is < 1e-7 of the first here). The Padé closed loop
+    agrees to 3 ms either side (its hold is half a sample of pure delay, its states continuous;
+    observed within 1 ms).
     """
     form = CONTROLLERS[name]().linear_form(PARAMS)
     dm = margins[name].delay_margin_s
-    below, above = dm - 0.003, dm + 0.003
-    assert stability.closed_loop_poles(form, plant, dt=DT, extra_delay_s=below)[0].real < 0
-    assert stability.closed_loop_poles(form, plant, dt=DT, extra_delay_s=above)[0].real > 0
-    z_below = stability.sampled_closed_loop_poles(form, plant, DT, extra_samples=math.floor(below / DT))
-    z_above = stability.sampled_closed_loop_poles(form, plant, DT, extra_samples=math.ceil(above / DT))
-    assert abs(z_below[0]) < 1.0 < abs(z_above[0])
+    n = math.floor(dm / DT)
+    r0, r1 = (
+        abs(stability.sampled_closed_loop_poles(form, plant, DT, extra_samples=k)[0]) for k in (n, n + 1)
+    )
+    assert r0 < 1.0 < r1
+    crossing_s = (n + (1.0 - r0) / (r1 - r0)) * DT
+    assert abs(crossing_s - dm) < 0.05e-3
+    assert stability.closed_loop_poles(form, plant, dt=DT, extra_delay_s=dm - 0.003)[0].real < 0
+    assert stability.closed_loop_poles(form, plant, dt=DT, extra_delay_s=dm + 0.003)[0].real > 0
 
 
 def test_gain_margins_bound_the_stable_gains(plant, margins):
-    """Just inside the gain range the closed loop is stable, just outside it is not (1 % either side,
-    ten times the bisection's resolution)."""
+    """The Padé closed loop agrees with the independent channel's gain range to 1 % (its hold is half a
+    sample of pure delay, its filter continuous: observed 0.6 % at the upper margin)."""
     form = IndependentChannel().linear_form(PARAMS)
     m = margins["independent_channel"]
     for k, stable in (
@@ -156,6 +169,23 @@ def test_gain_margins_bound_the_stable_gains(plant, margins):
         (m.gain_margin_upper * 1.01, False),
     ):
         assert (stability.closed_loop_poles(form, plant, dt=DT, gain=k)[0].real < 0) == stable, k
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", DELAYED + ("joint_pd",), ids=DELAYED + ("joint_pd",))
+def test_gain_margins_bound_the_stable_gains_of_the_sampled_loop(plant, margins, name):
+    """Just inside the gain range the sampled loop's recursion is stable, just outside it is not
+    (1e-4 either side: the crossings are refined to 1e-12 in frequency; the radius moves by ~1e-5 per
+    1e-4 of gain at the delayed controllers' upper margin, observed)."""
+    form = CONTROLLERS[name]().linear_form(PARAMS)
+    m = margins[name]
+    for k, stable in (
+        (m.gain_margin_lower * 1.0001, True),
+        (m.gain_margin_lower / 1.0001, False),
+        (m.gain_margin_upper / 1.0001, True),
+        (m.gain_margin_upper * 1.0001, False),
+    ):
+        assert (abs(stability.sampled_closed_loop_poles(form, plant, DT, gain=k)[0]) < 1.0) == stable, k
 
 
 # ---- the nonlinear robot ---------------------------------------------------------------------------
@@ -238,10 +268,10 @@ def test_a_hand_made_linear_form_goes_through_the_analysis(plant):
     """A static LinearForm written by hand (no gravity compensation: ankle stiffness 800 N m/rad =
     1.3 m g h, a stiff hip, 10 ms of motor delay): stable, and its delay margin (13 ms, at 46 rad/s,
     where the stiff hip crosses over) is confirmed by the exact sampled loop, 2 ms either side."""
-    D = np.zeros((2, 10))
+    D = np.zeros((2, 11))
     D[:, 0:2] = -np.array([[800.0, 118.0], [118.0, 1200.0]])
     D[:, 2:4] = -np.array([[250.0, 0.0], [0.0, 40.0]])
-    form = LinearForm(np.zeros((0, 0)), np.zeros((0, 10)), np.zeros((2, 0)), D, 0.0, 0.010)
+    form = LinearForm.static(D, 0.0, 0.010)
     m = stability.margins(form, plant, dt=DT)
     assert m.stable and 0.005 < m.delay_margin_s < 0.05
     n = round(m.delay_margin_s / DT)

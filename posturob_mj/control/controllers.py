@@ -26,8 +26,10 @@ The controllers
   complementary filter), through a PD(+I) "neural controller", a lumped delay and an internal model of
   gravity; it never reads the platform's encoder.
 
-Each exposes its linearization about the upright posture as a :class:`LinearForm` (:meth:`linear_form`),
-which :mod:`posturob_mj.control.stability` turns into closed-loop poles and stability margins.
+Each exposes its linearization about the upright posture as a
+:class:`~posturob_mj.control.linear_form.LinearForm` (:meth:`Controller.linear_form`), which
+:mod:`posturob_mj.control.stability` turns into closed-loop poles and stability margins and
+:mod:`posturob_mj.analysis.prediction` into FRFs, both through :mod:`posturob_mj.control.loop`.
 
 Delays
 ------
@@ -55,8 +57,8 @@ import math
 
 import numpy as np
 
+from posturob_mj.control.linear_form import MEASUREMENT_NAMES, LinearForm, differentiate
 from posturob_mj.physics import analytic
-from posturob_mj.physics.linear import freeze_arrays
 from posturob_mj.physics.parameters import Parameters
 
 __all__ = [
@@ -65,7 +67,6 @@ __all__ = [
     "JointPD",
     "IndependentChannel",
     "SampledLoop",
-    "LinearForm",
     "HUMAN_SENSORY_DELAY_S",
     "HUMAN_MOTOR_DELAY_S",
     "INTRINSIC_STIFFNESS",
@@ -81,96 +82,11 @@ HUMAN_MOTOR_DELAY_S = 0.050
 INTRINSIC_STIFFNESS = (60.0, 12.0)
 #: Default intrinsic (undelayed) joint damping, ankle and hip [N m s/rad]: 13 % and 17 % of those
 #: stiffnesses times 1 s. Without it the searches found no stable diagonal gains with 150 ms of delay;
-#: with it the default delay margins are 73 and 126 ms (tests/test_stability.py).
+#: with it the default delay margins are 73 and 125 ms (tests/test_stability.py).
 INTRINSIC_DAMPING = (80.0, 20.0)
 
-_N_OUT = len(analytic.OUTPUT_NAMES)
-_Y = {name: i for i, name in enumerate(analytic.OUTPUT_NAMES)}
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class LinearForm:
-    r"""A controller linearized about the upright posture: an LTI system from ``y`` to ``[Tl, Tt]``.
-
-    .. math::
-
-        \dot\xi(t) = A\,\xi(t) + B\,\tilde y(t - \tau_s), \qquad
-        T(t) = C\,\xi(t - \tau_m) + D\,\tilde y(t - \tau_s - \tau_m) + D_p\,\tilde y(t)
-
-    in deviations :math:`\tilde y` from the upright operating point
-    (:func:`posturob_mj.physics.linear.upright_equilibrium`), whose holding torque the controller is assumed
-    to
-    supply. ``nc`` may be 0 (a static law). :math:`D_p` is the passive path of
-    :meth:`Controller.passive_torques`, which bypasses the delays (zero for most controllers). In
-    transfer-function form, :math:`T = (K(s)\,e^{-s(\tau_s + \tau_m)} + D_p)\,\tilde y`, with
-    :math:`K(s) = C(sI - A)^{-1}B + D`.
-
-    Parameters
-    ----------
-    A : ndarray, shape (nc, nc)
-    B : ndarray, shape (nc, 10)
-    C : ndarray, shape (2, nc)
-    D : ndarray, shape (2, 10)
-        Columns in the order of :data:`posturob_mj.physics.analytic.OUTPUT_NAMES`; units N m per output unit.
-    sensory_delay_s, motor_delay_s : float
-        The controller's own delays [s] (without the sampled loop's one-sample transport delay).
-    D_passive : ndarray, shape (2, 10), optional
-        The undelayed path :math:`D_p`; zeros if omitted.
-
-    Notes
-    -----
-    The sampled controllers of this module integrate their states by forward Euler at the sample
-    rate, :math:`\xi_{k+1} = \xi_k + \Delta t\,(A\xi_k + B\tilde y_k)`, :math:`T_k = C\xi_k + D\tilde y_k`;
-    :func:`posturob_mj.control.stability.sampled_closed_loop_poles` uses exactly this.
-    """
-
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-    sensory_delay_s: float = 0.0
-    motor_delay_s: float = 0.0
-    D_passive: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        if self.D_passive is None:
-            object.__setattr__(self, "D_passive", np.zeros((2, _N_OUT)))
-        nc = np.shape(self.A)[0] if np.ndim(self.A) == 2 else -1
-        shapes = {"A": (nc, nc), "B": (nc, _N_OUT), "C": (2, nc), "D": (2, _N_OUT), "D_passive": (2, _N_OUT)}
-        freeze_arrays(self, shapes)
-        for name in ("sensory_delay_s", "motor_delay_s"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0.0):
-                raise ValueError(f"{name}: expected >= 0 s, got {v!r}")
-            object.__setattr__(self, name, float(v))
-
-    @property
-    def n_states(self) -> int:
-        """Number of controller states ``nc``."""
-        return self.A.shape[0]
-
-    @property
-    def delay_s(self) -> float:
-        """The controller's lumped delay, sensory plus motor [s]."""
-        return self.sensory_delay_s + self.motor_delay_s
-
-    @property
-    def has_passive(self) -> bool:
-        """True if the undelayed path :attr:`D_passive` is not zero."""
-        return bool(np.any(self.D_passive != 0.0))
-
-    def transfer(self, s) -> np.ndarray:
-        """Transfer matrix :math:`K(s) = C (sI - A)^{-1} B + D` (delays and passive path excluded),
-        shape (..., 2, 10)."""
-        s = np.asarray(s, dtype=complex)
-        K = np.broadcast_to(self.D.astype(complex), s.shape + (2, _N_OUT)).copy()
-        if self.n_states:
-            eye = np.eye(self.n_states)
-            X = np.linalg.solve(
-                s[..., None, None] * eye - self.A, np.broadcast_to(self.B, s.shape + self.B.shape)
-            )
-            K += self.C @ X
-        return K
+_N_IN = len(MEASUREMENT_NAMES)
+_Y = {name: i for i, name in enumerate(MEASUREMENT_NAMES)}
 
 
 class Controller(abc.ABC):
@@ -180,6 +96,9 @@ class Controller(abc.ABC):
     motor_delay_s: float = 0.0
     #: True if :meth:`continuous_torques` is the whole law (no delays, state feedback only).
     continuous: bool = False
+    #: Declared: True if the law keeps state between calls (a filter, an integral). A stateless law's
+    #: torques are a function of its arguments alone, so it can be linearized by central differences.
+    stateful: bool = False
 
     def reset(self, params: Parameters, dt: float) -> None:
         """Called once before a run with the robot's parameters and the step [s]."""
@@ -219,8 +138,20 @@ class Controller(abc.ABC):
         return None
 
     def linear_form(self, params: Parameters) -> LinearForm:
-        """The law linearized about the upright posture (see :class:`LinearForm`)."""
-        raise TypeError(f"{type(self).__name__} has no linear form")
+        """The law linearized about the upright posture
+        (:class:`~posturob_mj.control.linear_form.LinearForm`).
+
+        By default, for a stateless law, by central differences
+        (:func:`~posturob_mj.control.linear_form.differentiate`); a stateful law must give its own.
+
+        Raises
+        ------
+        TypeError
+            If the law is stateful and gives no linear form.
+        """
+        if self.stateful:
+            raise TypeError(f"{type(self).__name__} keeps state between calls and has no linear_form()")
+        return differentiate(self, params)
 
     def delay_samples(self, dt: float) -> tuple[int, int]:
         """The sensory and motor delays as whole numbers of samples of ``dt``."""
@@ -277,7 +208,7 @@ class ZeroTorque(Controller):
         return np.zeros(x.shape[:-1] + (2,))
 
     def linear_form(self, params: Parameters) -> LinearForm:
-        return LinearForm(np.zeros((0, 0)), np.zeros((0, _N_OUT)), np.zeros((2, 0)), np.zeros((2, _N_OUT)))
+        return LinearForm.static(np.zeros((2, _N_IN)))
 
 
 @dataclasses.dataclass
@@ -415,17 +346,17 @@ class JointPD(Controller):
         return np.stack(np.broadcast_arrays(tl, tt), -1)
 
     def linear_form(self, params: Parameters) -> LinearForm:
-        r"""Static: :math:`T = -(K_p + \gamma K_g)\,q - K_d\,\dot q` delayed, plus the passive part (the
-        tilt's term, an input, dropped)."""
+        r"""Static: :math:`T = -(K_p + \gamma K_g)\,q - K_d\,\dot q - \gamma K_g [1, 1]^T \theta_1`
+        delayed, plus the passive part (the gravity model reads the absolute angles
+        :math:`\theta_1 + \theta_2`, :math:`\theta_1 + \theta_2 + \theta_3`)."""
         ka, kb = _gravity_stiffness(params)
         Kg = np.array([[ka + kb, kb], [kb, kb]])  # -dG/dq, q = (theta2, theta3)
-        D = np.zeros((2, _N_OUT))
-        D[:, 0:2] = -(np.diag(self.kp) + self.gravity_compensation * Kg)
+        gc = self.gravity_compensation
+        D = np.zeros((2, _N_IN))
+        D[:, 0:2] = -(np.diag(self.kp) + gc * Kg)
         D[:, 2:4] = -np.diag(self.kd)
-        return LinearForm(
-            np.zeros((0, 0)),
-            np.zeros((0, _N_OUT)),
-            np.zeros((2, 0)),
+        D[:, _Y["theta1"]] = -gc * Kg[:, 0]  # dG/dtheta1 = dG/dtheta2
+        return LinearForm.static(
             D,
             self.sensory_delay_s,
             self.motor_delay_s,
@@ -444,8 +375,8 @@ def _passive(stiffness, damping, y) -> np.ndarray:
 
 
 def _passive_matrix(stiffness, damping) -> np.ndarray:
-    """The passive law as a (2, 10) matrix on ``y``."""
-    Dp = np.zeros((2, _N_OUT))
+    """The passive law as a (2, 11) matrix on the measurements (no encoder column)."""
+    Dp = np.zeros((2, _N_IN))
     Dp[0, _Y["theta2"]], Dp[1, _Y["theta3"]] = -stiffness[0], -stiffness[1]
     Dp[0, _Y["theta2_dot"]], Dp[1, _Y["theta3_dot"]] = -damping[0], -damping[1]
     return Dp
@@ -522,17 +453,18 @@ class IndependentChannel(Controller):
 
     Notes
     -----
-    The defaults (margins in ``tests/test_stability.py``: 126 ms of delay margin) are a diagonal PD,
+    The defaults (margins in ``tests/test_stability.py``: 125 ms of delay margin) are a diagonal PD,
     ankle on the sway and hip on the torso, with 1.21 ``m g h`` of delayed ankle stiffness (gravity
     model plus ``kp``; ``m g h`` = 608 N m/rad) as in Peterka's fits, and the undelayed intrinsic
     damping: without it a search finds no stable diagonal gains with 150 ms of delay, and full gain
     matrices reach only ~10-20 ms of delay margin. Cross gains help: a retuned set in which the hip
-    also damps the body's sway rate (``kd[1][0]`` = 71 N m s/rad, the "hip strategy") reaches 157 ms.
+    also damps the body's sway rate (``kd[1][0]`` = 71 N m s/rad, the "hip strategy") reaches over 150 ms.
 
     State: the filter's :math:`\beta_v` and the integrals of :math:`e`, reset by :meth:`reset`. At the
     first call of a run :math:`\beta_v` starts at the accelerometer's tilt (a robot standing still before
     the run: :class:`SampledLoop` sees to it that the pre-run accelerometer reads so). The states are
-    integrated by forward Euler over the time between calls, as :class:`LinearForm` says.
+    integrated by forward Euler over the time between calls, as
+    :class:`~posturob_mj.control.linear_form.LinearForm` says.
     """
 
     w_vest: float = 0.5
@@ -545,6 +477,9 @@ class IndependentChannel(Controller):
     filter_tc_s: float = 2.0
     sensory_delay_s: float = HUMAN_SENSORY_DELAY_S
     motor_delay_s: float = HUMAN_MOTOR_DELAY_S
+
+    #: The filter's estimate and the integrals are kept between calls.
+    stateful = True
 
     def __post_init__(self) -> None:
         if not (isinstance(self.w_vest, (int, float)) and 0.0 <= self.w_vest <= 1.0):
@@ -648,17 +583,17 @@ class IndependentChannel(Controller):
         integrals = [j for j in range(2) if np.any(ki[:, j] != 0.0)]
         nc = 1 + len(integrals)
         # Every signal is a pair of rows (on the controller states, on y).
-        zero = (np.zeros(nc), np.zeros(_N_OUT))
+        zero = (np.zeros(nc), np.zeros(_N_IN))
 
         def y_(name):
-            v = np.zeros(_N_OUT)
+            v = np.zeros(_N_IN)
             v[_Y[name]] = 1.0
             return np.zeros(nc), v
 
         def mix(*terms):
             return (sum((w * t[0] for t, w in terms), zero[0]), sum((w * t[1] for t, w in terms), zero[1]))
 
-        beta_v = (np.eye(nc)[0], np.zeros(_N_OUT))
+        beta_v = (np.eye(nc)[0], np.zeros(_N_IN))
         alpha_v = mix((beta_v, 1.0), (y_("theta3"), -1.0))
         alpha = mix((y_("theta2"), wp), (alpha_v, wv))
         beta = mix((y_("theta2"), wp), (y_("theta3"), wp), (beta_v, wv))
@@ -666,7 +601,7 @@ class IndependentChannel(Controller):
         beta_d = mix((y_("theta2_dot"), wp), (y_("theta3_dot"), wp), (y_("omega"), wv))
         e = (mix((alpha, a), (beta, b)), beta)
         ed = (mix((alpha_d, a), (beta_d, b)), beta_d)
-        zs = {j: (np.eye(nc)[1 + i], np.zeros(_N_OUT)) for i, j in enumerate(integrals)}
+        zs = {j: (np.eye(nc)[1 + i], np.zeros(_N_IN)) for i, j in enumerate(integrals)}
         # Linearized gravity model: G1 = -(ka alpha_v + kb beta_v), G2 = -kb beta_v (+ the holding
         # torque, which is the operating point's); atan2(-ax, ay) = -ax / g at (0, g).
         gc = self.gravity_compensation
@@ -678,7 +613,7 @@ class IndependentChannel(Controller):
             terms += [(ed[j], -self.kd[i][j]) for j in range(2)]
             terms += [(zs[j], -self.ki[i][j]) for j in integrals]
             rows.append(mix(*terms))
-        A, B = np.zeros((nc, nc)), np.zeros((nc, _N_OUT))
+        A, B = np.zeros((nc, nc)), np.zeros((nc, _N_IN))
         tilt = mix((y_("ax"), -1.0 / params.g))
         A[0], B[0] = mix(
             (y_("omega"), 1.0), (tilt, 1.0 / self.filter_tc_s), (beta_v, -1.0 / self.filter_tc_s)
@@ -743,7 +678,7 @@ class SampledLoop:
         self.controller = controller
         self.n_sensory, self.n_motor = controller.delay_samples(dt)
         self.dt = dt
-        self.y = np.empty((n_steps, 10))
+        self.y = np.empty((n_steps, len(analytic.OUTPUT_NAMES)))
         self.theta1 = np.empty(n_steps)
         self.commands = np.empty((n_steps, 2))
         self.y_init = np.array(y_init, dtype=float)

@@ -1,26 +1,30 @@
 r"""Stability of the linearized closed loop with its delays: poles and margins at the actuators.
 
-The plant is the upright linearization :func:`posturob_mj.physics.linear.corrected`, from the torques
-``T = [Tl, Tt]`` to the 10 outputs ``y`` (:math:`P(s) = C(sI-A)^{-1}B + D`); the controller is its
-:class:`~posturob_mj.control.controllers.LinearForm`: a delayed part :math:`K(s)` and an undelayed (passive)
-part :math:`D_p`. Broken at the actuators, the loop's return ratio is
+The loop is that of :mod:`posturob_mj.control.loop`: the upright plant
+(:func:`posturob_mj.control.loop.plant`) and the controller's
+:class:`~posturob_mj.control.linear_form.LinearForm`, a delayed part :math:`K` and an undelayed (passive)
+part :math:`D_p`, run by the sampled loop (``dt=0`` treats the controller as continuous). Broken at the
+actuators, its return ratio on the torque samples is
 
 .. math::
 
-    L(s) = L_n(s) + L_p(s), \qquad
-    L_n(s) = -K(s)\,P(s)\,e^{-s(\tau + \tau_0)}, \qquad L_p(s) = -D_p\,P(s)\,e^{-s\tau_0},
+    L = L_n + L_p, \qquad
+    L_n = -z^{-1} e^{-s\tau}\,K(\sigma)\,P_s, \qquad L_p = -z^{-1}\,D_p\,P_s,
 
-with :math:`\tau = \tau_s + \tau_m` the controller's delay and :math:`\tau_0 = \tfrac32\Delta t` that of
-the sampled loop (:class:`~posturob_mj.control.controllers.SampledLoop` adds one sample of transport delay
-and a
-zero-order hold, which is half a sample of delay to first order; ``dt=0`` treats the controller as
-continuous). The closed loop's characteristic equation is :math:`\det(I + L(s)) = 0`;
-:func:`sampled_closed_loop_poles` is its exact discrete-time counterpart.
+with :math:`z = e^{s\Delta t}`, :math:`\tau = \tau_s + \tau_m`, :math:`\sigma` the Euler-integrated
+states' frequency and :math:`P_s` the plant driven through the zero-order hold and sampled
+(:class:`posturob_mj.control.loop.Loop`). The closed loop's characteristic equation is
+:math:`\det(I + L) = 0`; :func:`sampled_closed_loop_poles` gives its roots exactly (z-plane), and the
+margins below are taken from :math:`L` on the frequency axis, so that they are those of the loop the
+engines run (``tests/test_stability.py`` checks them against those roots).
 
 What is computed
 ----------------
-* :func:`closed_loop_poles` -- the characteristic roots, the delays replaced by cascades of Padé
-  sections (default [3/3] per 10 ms: phase error < 1e-6 rad below 50 rad/s, 1e-4 rad at 100 rad/s).
+* :func:`closed_loop_poles` -- the characteristic roots of a rational approximation: the delays,
+  :math:`\tau + \Delta t` on the delayed path and :math:`\Delta t` on the passive one, and the hold
+  taken by its phase, half a sample of delay (its gain :math:`\operatorname{sinc}(\omega\Delta t/2)`
+  is > 0.9998 below 60 rad/s at 1 ms), replaced by cascades of Padé sections (default [3/3] per 10
+  ms: phase error < 1e-6 rad below 50 rad/s, 1e-4 rad at 100 rad/s), the states in continuous time.
 * :func:`sampled_closed_loop_poles` -- the eigenvalues (z-plane) of the exact sampled loop: the plant
   discretized with a zero-order hold, the delays as shift registers, the controller's states by forward
   Euler, as the controllers integrate them.
@@ -30,9 +34,12 @@ What is computed
   eigenvalue :math:`\mu` of :math:`M` has :math:`\mu e^{-j\omega\Delta} = -1`, so at a frequency where
   :math:`|\mu| = 1` the extra delay :math:`((\arg\mu - \pi) \bmod 2\pi)/\omega` puts a root on the axis.
   Without a passive path :math:`M = L`.
-* :func:`margins` -- that, the **phase margin** of :math:`L` (a common phase shift of both torques) and
-  the **gain margins** (the range of a common gain on both torques that keeps the loop stable; the
-  plant is unstable, so there is a lower limit too), found on the Padé closed loop.
+* :func:`phase_margin` -- the smallest common phase shift of both torques that puts a root on the axis,
+  from the unit-circle crossings of the eigenvalues of :math:`L`.
+* :func:`gain_margins` -- the range of a common gain on both torques that keeps the loop stable (the
+  plant is unstable, so there is a lower limit too), from the negative-real-axis crossings of the
+  eigenvalues of :math:`L` up to the Nyquist frequency.
+* :func:`margins` -- all of them, with the nominal stability from the Padé closed loop.
 
 Notes
 -----
@@ -47,18 +54,17 @@ import dataclasses
 import math
 
 import numpy as np
-import scipy.linalg
 import scipy.optimize
 import scipy.signal
 
-from posturob_mj.control.controllers import Controller, LinearForm
-from posturob_mj.physics import linear
+from posturob_mj.control.controllers import Controller
+from posturob_mj.control.linear_form import N_OUTPUTS, LinearForm
+from posturob_mj.control.loop import Loop, plant, sample_phase_delay_s, zero_order_hold
+from posturob_mj.physics.linear import LinearModel
 from posturob_mj.physics.parameters import Parameters
 
 __all__ = [
-    "Plant",
     "Margins",
-    "plant",
     "loop_delay_s",
     "pade",
     "return_ratio",
@@ -71,34 +77,6 @@ __all__ = [
     "margins",
     "analyze",
 ]
-
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class Plant:
-    """Linear plant from ``[Tl, Tt]`` to the 10 outputs: ``x' = A x + B T``, ``y = C x + D T``.
-
-    Shapes ``A`` (4, 4), ``B`` (4, 2), ``C`` (10, 4), ``D`` (10, 2); deviations from upright.
-    """
-
-    A: np.ndarray
-    B: np.ndarray
-    C: np.ndarray
-    D: np.ndarray
-
-    def transfer(self, s) -> np.ndarray:
-        """:math:`P(s)`, shape (..., 10, 2)."""
-        s = np.asarray(s, dtype=complex)
-        X = np.linalg.solve(
-            s[..., None, None] * np.eye(4) - self.A, np.broadcast_to(self.B, s.shape + self.B.shape)
-        )
-        return self.C @ X + self.D
-
-
-def plant(params: Parameters = Parameters()) -> Plant:
-    """The upright linearization :func:`posturob_mj.physics.linear.corrected` of ``params`` as a
-    :class:`Plant`."""
-    ss = linear.corrected(params).state_space("T")
-    return Plant(np.array(ss.A), np.array(ss.B), np.array(ss.C), np.array(ss.D))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -145,15 +123,9 @@ class Margins:
         return 20.0 * math.log10(self.gain_margin_lower) if self.gain_margin_lower > 0 else -math.inf
 
 
-def _check_dt(dt: float) -> float:
-    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt >= 0.0):
-        raise ValueError(f"dt: expected a sample time >= 0 s, got {dt!r}")
-    return float(dt)
-
-
 def loop_delay_s(form: LinearForm, dt: float) -> float:
-    """Delay of the delayed path, :math:`\\tau_s + \\tau_m + 1.5\\,dt` [s] (``dt = 0``: continuous)."""
-    return form.delay_s + 1.5 * _check_dt(dt)
+    """Phase delay of the delayed path, :math:`\\tau_s + \\tau_m + 1.5\\,dt` [s] (``dt = 0``: continuous)."""
+    return form.delay_s + sample_phase_delay_s(dt)
 
 
 def pade(delay_s: float, *, section_s: float = 0.01, order: int = 3):
@@ -196,31 +168,32 @@ def pade(delay_s: float, *, section_s: float = 0.01, order: int = 3):
     return A, B, C, D
 
 
-def _ratios(form: LinearForm, plant_: Plant, omega, dt: float, extra_delay_s: float):
-    """``(L_n, L_p)`` at ``j omega``, shapes (n, 2, 2)."""
-    w = np.atleast_1d(np.asarray(omega, dtype=float))
-    s = 1j * w
-    P = plant_.transfer(s)
-    t0 = 1.5 * _check_dt(dt)
-    Ln = -(form.transfer(s) @ P) * np.exp(-s * (form.delay_s + t0 + extra_delay_s))[:, None, None]
-    Lp = -(form.D_passive @ P) * np.exp(-s * t0)[:, None, None]
-    return Ln, Lp
+def _ratio_of(loop: Loop, *, extra_delay_s: float = 0.0, passive_closed: bool = False):
+    """``omega -> L(j omega)`` (n, 2, 2) of ``loop``; with ``passive_closed``, :math:`(I + L_p)^{-1} L_n`."""
+
+    def ratio(omega):
+        s = 1j * np.atleast_1d(np.asarray(omega, dtype=float))
+        Ln, Lp = loop.return_ratios(s, extra_delay_s=extra_delay_s)
+        if passive_closed:
+            return np.linalg.solve(np.eye(2) + Lp, Ln) if loop.form.has_passive else Ln
+        return Ln + Lp
+
+    return ratio
 
 
 def return_ratio(
-    form: LinearForm, plant_: Plant, omega, *, dt: float = 1e-3, extra_delay_s: float = 0.0
+    form: LinearForm, plant_: LinearModel, omega, *, dt: float = 1e-3, extra_delay_s: float = 0.0
 ) -> np.ndarray:
     r"""Return ratio at the actuators :math:`L(j\omega) = L_n + L_p`, shape (n, 2, 2), ``omega`` (n,) [rad/s].
 
     ``extra_delay_s`` is added to the delayed path.
     """
-    Ln, Lp = _ratios(form, plant_, omega, dt, extra_delay_s)
-    return Ln + Lp
+    return _ratio_of(Loop(form, plant_, dt), extra_delay_s=extra_delay_s)(omega)
 
 
 def closed_loop_matrix(
     form: LinearForm,
-    plant_: Plant,
+    plant_: LinearModel,
     *,
     dt: float = 1e-3,
     extra_delay_s: float = 0.0,
@@ -230,38 +203,43 @@ def closed_loop_matrix(
 ) -> np.ndarray:
     r"""State matrix of the closed loop, each delay replaced by a Padé cascade (:func:`pade`).
 
-    State ``[x (4), xi (nc), delayed-path states, passive-path states]``; the torques applied are
-    ``gain * (delay(K y) + delay_0(D_p y))``, and ``y = C x + D T`` with the applied ``T``.
+    State ``[x (4), xi (nc), delayed-path states, passive-path states, hold states]``; the torque
+    samples are ``T = gain * (delay(K y) + delay_0(D_p y))``, with the delays ``tau + dt`` and ``dt``,
+    ``y = C x + D T``, and the plant is driven by ``T`` through the hold, taken as half a sample of
+    delay (its phase; the module docstring).
     """
-    t0 = 1.5 * _check_dt(dt)
+    if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt >= 0.0):
+        raise ValueError(f"dt: expected a sample time >= 0 s, got {dt!r}")
     two = np.eye(2)
     blocks = []
-    for tau in (form.delay_s + t0 + extra_delay_s, t0):
+    for tau in (form.delay_s + dt + extra_delay_s, dt, dt / 2):
         blocks.append([np.kron(two, m) for m in pade(tau, section_s=section_s, order=order)])
-    (A1, B1, C1, E1), (A0, B0, C0, E0) = blocks
+    (A1, B1, C1, E1), (A0, B0, C0, E0), (Ah, Bh, Ch, Eh) = blocks
     if not form.has_passive:
         A0, B0, C0, E0 = np.zeros((0, 0)), np.zeros((0, 2)), np.zeros((2, 0)), np.zeros((2, 2))
     Ap, Bp, Cp, Dp = plant_.A, plant_.B, plant_.C, plant_.D
-    nc, n1, n0 = form.n_states, A1.shape[0], A0.shape[0]
-    n = 4 + nc + n1 + n0
+    Bk, Dk, Dpas = form.B[:, :N_OUTPUTS], form.D[:, :N_OUTPUTS], form.D_passive[:, :N_OUTPUTS]
+    nc, n1, n0, nh = form.n_states, A1.shape[0], A0.shape[0], Ah.shape[0]
+    n = 4 + nc + n1 + n0 + nh
     eye = np.eye(n)
     X, XI = eye[:4], eye[4 : 4 + nc]
-    Z1, Z0 = eye[4 + nc : 4 + nc + n1], eye[4 + nc + n1 :]
+    Z1, Z0, ZH = np.split(eye[4 + nc :], [n1, n1 + n0])
     # T = g (C1 z1 + E1 (Ck xi + Dk y) + C0 z0 + E0 Dp_ y), y = Cp x + Dp T: solved for T.
-    F = E1 @ form.D + E0 @ form.D_passive
+    F = E1 @ Dk + E0 @ Dpas
     T = gain * np.linalg.solve(np.eye(2) - gain * F @ Dp, C1 @ Z1 + E1 @ form.C @ XI + C0 @ Z0 + F @ Cp @ X)
     Y = Cp @ X + Dp @ T
     return np.vstack(
         [
-            Ap @ X + Bp @ T,
-            form.A @ XI + form.B @ Y,
-            A1 @ Z1 + B1 @ (form.C @ XI + form.D @ Y),
-            A0 @ Z0 + B0 @ (form.D_passive @ Y),
+            Ap @ X + Bp @ (Ch @ ZH + Eh @ T),
+            form.A @ XI + Bk @ Y,
+            A1 @ Z1 + B1 @ (form.C @ XI + Dk @ Y),
+            A0 @ Z0 + B0 @ (Dpas @ Y),
+            Ah @ ZH + Bh @ T,
         ]
     )
 
 
-def closed_loop_poles(form: LinearForm, plant_: Plant, **kwargs) -> np.ndarray:
+def closed_loop_poles(form: LinearForm, plant_: LinearModel, **kwargs) -> np.ndarray:
     """Characteristic roots of the closed loop (Padé), sorted by decreasing real part [1/s].
 
     Keywords as :func:`closed_loop_matrix`.
@@ -271,10 +249,10 @@ def closed_loop_poles(form: LinearForm, plant_: Plant, **kwargs) -> np.ndarray:
 
 
 def sampled_closed_loop_poles(
-    form: LinearForm, plant_: Plant, dt: float, *, extra_samples: int = 0, gain: float = 1.0
+    form: LinearForm, plant_: LinearModel, dt: float, *, extra_samples: int = 0, gain: float = 1.0
 ) -> np.ndarray:
-    r"""Eigenvalues of the exact sampled loop of :class:`~posturob_mj.control.controllers.SampledLoop`
-    (z-plane).
+    r"""Eigenvalues (z-plane) of the exact sampled loop of
+    :class:`~posturob_mj.control.controllers.SampledLoop`.
 
     Plant :math:`x_{k+1} = \Phi x_k + \Gamma T_k` (zero-order hold over the step), :math:`y_k = C x_k + D
     T_k`; the command computed at step ``k`` from :math:`y_{k-1-n_s}` is applied at step ``k + n_m``,
@@ -293,8 +271,7 @@ def sampled_closed_loop_poles(
     if not dt > 0.0:
         raise ValueError(f"dt: expected a sample time > 0 s, got {dt!r}")
     N = 1 + round(form.sensory_delay_s / dt) + round(form.motor_delay_s / dt) + int(extra_samples)
-    M = scipy.linalg.expm(np.block([[plant_.A, plant_.B], [np.zeros((2, 6))]]) * dt)
-    Phi, Gam = M[:4, :4], M[:4, 4:]
+    Phi, Gam = zero_order_hold(plant_.A, plant_.B, dt)
     nc = form.n_states
     # State [x (4), xi (nc), c_{k-1} ... c_{k-N} (2N), p_k = D_p y_{k-1} (2)].
     n = 4 + nc + 2 * N + 2
@@ -305,10 +282,10 @@ def sampled_closed_loop_poles(
     F = np.vstack(
         [
             Phi @ X + Gam @ T,
-            XI + dt * (form.A @ XI + form.B @ Y),
-            form.C @ XI + form.D @ Y,  # becomes c_{k-1}
+            XI + dt * (form.A @ XI + form.B[:, :N_OUTPUTS] @ Y),
+            form.C @ XI + form.D[:, :N_OUTPUTS] @ Y,  # becomes c_{k-1}
             eye[4 + nc : n - 4],  # the register shifts by one
-            form.D_passive @ Y,
+            form.D_passive[:, :N_OUTPUTS] @ Y,
         ]
     )
     ev = np.linalg.eigvals(F)
@@ -357,7 +334,7 @@ def _unit_crossings(ratio, w_min, w_max, n_grid):
 
 def delay_margin(
     form: LinearForm,
-    plant_: Plant,
+    plant_: LinearModel,
     *,
     dt: float = 1e-3,
     w_min: float = 1e-2,
@@ -369,9 +346,9 @@ def delay_margin(
     Parameters
     ----------
     form : LinearForm
-    plant_ : Plant
+    plant_ : posturob_mj.physics.linear.LinearModel
     dt : float
-        Sample time of the loop [s] (adds 1.5 dt of delay; 0 for a continuous controller).
+        Sample time of the loop [s] (0 for a continuous controller).
     w_min, w_max : float
         Frequency range searched for crossovers [rad/s]. The loops here cross over between 1 and 60
         rad/s.
@@ -385,10 +362,7 @@ def delay_margin(
         ``(inf, nan)`` if no eigenvalue crosses the unit circle.
     """
 
-    def ratio(w):
-        Ln, Lp = _ratios(form, plant_, w, dt, 0.0)
-        return np.linalg.solve(np.eye(2) + Lp, Ln) if form.has_passive else Ln
-
+    ratio = _ratio_of(Loop(form, plant_, dt), passive_closed=True)
     best = (math.inf, math.nan)
     for wc, lag in _unit_crossings(ratio, w_min, w_max, n_grid):
         if lag / wc < best[0]:
@@ -398,7 +372,7 @@ def delay_margin(
 
 def phase_margin(
     form: LinearForm,
-    plant_: Plant,
+    plant_: LinearModel,
     *,
     dt: float = 1e-3,
     w_min: float = 1e-2,
@@ -411,56 +385,70 @@ def phase_margin(
     if there are none. Arguments as :func:`delay_margin`.
     """
     pm = math.inf
-    for _, lag in _unit_crossings(lambda w: return_ratio(form, plant_, w, dt=dt), w_min, w_max, n_grid):
+    for _, lag in _unit_crossings(_ratio_of(Loop(form, plant_, dt)), w_min, w_max, n_grid):
         pm = min(pm, math.degrees(min(lag, 2 * math.pi - lag)))
     return pm
 
 
 def gain_margins(
-    form: LinearForm, plant_: Plant, *, dt: float = 1e-3, k_far: float = 100.0
+    form: LinearForm, plant_: LinearModel, *, dt: float = 1e-3, w_min: float = 1e-2, n_grid: int = 20000
 ) -> tuple[float, float]:
-    """The range ``(lower, upper)`` of a common gain on both torques that keeps the loop stable.
+    r"""The range ``(lower, upper)`` of a common gain :math:`k` on both torques that keeps the loop stable.
 
-    Found on the Padé closed loop, stepping the gain from 1 outwards by factors of 1.02 and bisecting
-    the first change to instability; ``(0, inf)`` where none is found up to ``k_far`` (down to
-    ``1 / k_far``), ``(nan, nan)`` if the nominal loop is unstable.
+    :math:`\det(I + k L) = 0` on the frequency axis iff an eigenvalue :math:`\lambda` of :math:`L(j\omega)`
+    is :math:`-1/k`: the gains at which a root crosses are :math:`1/|\lambda|` where an eigenvalue locus
+    crosses the negative real axis, searched from 0 (``w_min`` and :math:`\omega = 0` where the loop
+    is finite there) to the Nyquist frequency :math:`\pi/\Delta t` (1e4 rad/s for ``dt = 0``) and refined
+    by Brent's method. ``(0, inf)`` where there is none below (above) 1, ``(nan, nan)`` if the nominal
+    loop is unstable.
     """
-    return (
-        _gain_limit(form, plant_, dt, up=False, k_far=k_far),
-        _gain_limit(form, plant_, dt, up=True, k_far=k_far),
-    )
+    if closed_loop_poles(form, plant_, dt=dt)[0].real >= 0.0:
+        return math.nan, math.nan
+    w_max = math.pi / dt * (1.0 - 1e-9) if dt > 0 else 1e4
+    ratio = _ratio_of(Loop(form, plant_, dt))
+
+    def branch(w, b):
+        """Eigenvalue ``b`` of L(j w) in order of magnitude (continuous in w), shape (n,)."""
+        lam = _eig2(ratio(w))
+        return np.take_along_axis(lam, np.argsort(np.abs(lam), axis=-1), -1)[:, b]
+
+    w = np.geomspace(w_min, w_max, n_grid)
+    gains = []
+    for b in (0, 1):
+        lam = branch(w, b)
+        # sign changes of the imaginary part on the negative real side only
+        cross = (
+            (np.sign(lam.imag[:-1]) * np.sign(lam.imag[1:]) < 0) & (lam.real[:-1] < 0) & (lam.real[1:] < 0)
+        )
+        for i in np.nonzero(cross)[0]:
+            wc = scipy.optimize.brentq(
+                lambda w_, b=b: float(branch(w_, b)[0].imag), w[i], w[i + 1], xtol=1e-12, rtol=1e-12
+            )
+            gains += [1.0 / abs(v) for v in _eig2(ratio(wc))[0] if _negative_real(v)]
+    for w_end in [0.0] + ([w_max] if dt > 0 else []):
+        try:
+            gains += [1.0 / abs(v) for v in _eig2(ratio(w_end))[0] if _negative_real(v)]
+        except np.linalg.LinAlgError:  # an integrator: the loop is infinite at w = 0
+            pass
+    lower = max((k for k in gains if k < 1.0), default=0.0)
+    upper = min((k for k in gains if k > 1.0), default=math.inf)
+    return float(lower), float(upper)
 
 
-def _gain_limit(form, plant_, dt, *, up: bool, k_far: float) -> float:
-    """First gain, going from 1 outwards (geometric steps of 2 %, then bisection), that destabilizes."""
-
-    def unstable(k):
-        return closed_loop_poles(form, plant_, dt=dt, gain=k, section_s=0.02)[0].real >= 0.0
-
-    if unstable(1.0):
-        return math.nan
-    ratio = 1.02 if up else 1 / 1.02
-    k_prev, k = 1.0, ratio
-    while (k < k_far) if up else (k > 1 / k_far):
-        if unstable(k):
-            lo, hi = k_prev, k
-            for _ in range(30):
-                mid = math.sqrt(lo * hi)
-                lo, hi = (lo, mid) if unstable(mid) else (mid, hi)
-            return hi
-        k_prev, k = k, k * ratio
-    return math.inf if up else 0.0
+def _negative_real(lam: complex) -> bool:
+    """``lam`` is on the negative real axis, to the rounding of a refined crossing."""
+    return bool(np.isfinite(lam) and lam.real < 0.0 and abs(lam.imag) <= 1e-6 * abs(lam))
 
 
-def margins(form: LinearForm, plant_: Plant, *, dt: float = 1e-3) -> Margins:
+def margins(form: LinearForm, plant_: LinearModel, *, dt: float = 1e-3) -> Margins:
     """Stability, delay, phase and gain margins of the loop broken at the actuators (module docstring).
 
     Parameters
     ----------
     form : LinearForm
-    plant_ : Plant
+    plant_ : posturob_mj.physics.linear.LinearModel
     dt : float
-        Sample time of the loop [s] (adds 1.5 dt of delay; 0 for a continuous controller).
+        Sample time of the loop [s] (0 for a continuous controller).
 
     Returns
     -------
@@ -482,5 +470,5 @@ def margins(form: LinearForm, plant_: Plant, *, dt: float = 1e-3) -> Margins:
 
 
 def analyze(controller: Controller, params: Parameters = Parameters(), *, dt: float = 1e-3) -> Margins:
-    """:func:`margins` of ``controller.linear_form(params)`` on :func:`plant` ``(params)``."""
+    """:func:`margins` of ``controller.linear_form(params)`` on :func:`posturob_mj.control.loop.plant`."""
     return margins(controller.linear_form(params), plant(params), dt=dt)
