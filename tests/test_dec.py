@@ -57,11 +57,12 @@ def test_linear_form_is_the_laws_linearization_without_thresholds():
     T0 = _step(ctrl, np.broadcast_to(y0, dy.shape))
     form = ctrl.linear_form(PARAMS)
     xi = np.zeros(form.n_states)
+    du = np.hstack([dy, np.zeros((dy.shape[0], 1))])  # the measurements: outputs, then theta1 = 0
     lin = []
-    for k in range(dy.shape[0]):
+    for k in range(du.shape[0]):
         if k:
-            xi = xi + 1e-3 * (form.A @ xi + form.B @ dy[k - 1])
-        lin.append(form.C @ xi + form.D @ dy[k])
+            xi = xi + 1e-3 * (form.A @ xi + form.B @ du[k - 1])
+        lin.append(form.C @ xi + form.D @ du[k])
     lin = np.array(lin)
     assert np.max(np.abs((T - T0) - lin)) <= 1e-4 * np.max(np.abs(lin))
 

@@ -77,7 +77,7 @@ the gain of each dead zone depends on the amplitude (for the PRTS above exactly)
 States: the complementary filter's :math:`\beta_v`, :math:`\hat\theta_1`, the low-passed
 :math:`\omega`, :math:`\omega - \dot\theta_3`, :math:`f_X` and the contact-torque residual, and the
 integrals of :math:`e_a, e_h`. They are integrated by forward Euler between calls, as
-:class:`~posturob_mj.control.controllers.LinearForm` says; the linear form is taken from the same
+:class:`~posturob_mj.control.linear_form.LinearForm` says; the linear form is taken from the same
 functions by central differences (exact for the linear terms; the law is smooth where it is
 differentiated).
 
@@ -98,12 +98,12 @@ from posturob_mj.control.controllers import (
     INTRINSIC_STIFFNESS,
     Controller,
     IndependentChannel,
-    LinearForm,
     _check_delays,
     _check_pair,
     _passive,
     _passive_matrix,
 )
+from posturob_mj.control.linear_form import MEASUREMENT_NAMES, LinearForm
 from posturob_mj.physics import analytic, linear
 from posturob_mj.physics.parameters import Parameters
 
@@ -205,6 +205,9 @@ class DEC(Controller):
     passive_damping: tuple[float, float] = INTRINSIC_DAMPING
     sensory_delay_s: float = HUMAN_SENSORY_DELAY_S
     motor_delay_s: float = HUMAN_MOTOR_DELAY_S
+
+    #: The estimators' filters and the integrals are kept between calls.
+    stateful = True
 
     def __post_init__(self) -> None:
         for name in ("kp", "kd", "ki"):
@@ -380,8 +383,9 @@ class DEC(Controller):
         y0 = np.asarray(analytic.outputs(params, x0, u0), dtype=float)
         m = self._model(params)
         xi0 = self._initial_state(m, y0)
-        A, B = np.zeros((_NS, _NS)), np.zeros((_NS, _N_OUT))
-        C, D = np.zeros((2, _NS)), np.zeros((2, _N_OUT))
+        # The encoder's column (the last of the measurements) stays 0: the DEC has no such sensor.
+        A, B = np.zeros((_NS, _NS)), np.zeros((_NS, len(MEASUREMENT_NAMES)))
+        C, D = np.zeros((2, _NS)), np.zeros((2, len(MEASUREMENT_NAMES)))
         # Central differences; the law is linear in most entries, smooth (sin, cos, atan2) elsewhere:
         # a step of 1e-6 leaves truncation and rounding errors below 1e-8 of the gains.
         eps = 1e-6
