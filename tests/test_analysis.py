@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
+from comtest_octave import shared_comtest_dir
 
 from posturob_mj import cli
 from posturob_mj.analysis import comtest
@@ -55,13 +55,6 @@ fade_s = 5.0
 comtest_start_s = 6.0
 comtest_input = "tilt"
 """
-
-
-def _shared_comtest_dir() -> Path:
-    """shared/comtest: $POSTUROB_SHARED/comtest if set, else beside the repository."""
-    root = os.environ.get("POSTUROB_SHARED")
-    shared = Path(root) if root else Path(__file__).resolve().parents[2] / "shared"
-    return shared / "comtest"
 
 
 def _synthetic(response: np.ndarray, theta1: np.ndarray, dt: float) -> Trajectory:
@@ -128,7 +121,7 @@ def sine_results(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def prts_csv() -> Path:
     """COMTEST's reference recording (skipped if the shared data are absent)."""
-    path = _shared_comtest_dir() / "prts" / PRTS_CSV
+    path = shared_comtest_dir() / "prts" / PRTS_CSV
     if not path.is_file() or not (path.parent / "pi_prts_sway.yaml").is_file():
         pytest.skip(
             f"COMTEST reference data not found in {path.parent} (set POSTUROB_SHARED to the folder "

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
+from comtest_octave import shared_comtest_dir
 from scipy import linalg, optimize
 
 from posturob_mj.analysis import comtest as ct
@@ -21,17 +21,10 @@ PRTS_CSV = "com_PRTS_Sample_np_PF_110208_a1_1_c_z.csv"
 # =============================================================================
 
 
-def _shared_comtest_dir() -> Path:
-    """shared/comtest: $POSTUROB_SHARED/comtest if set, else beside the repository."""
-    root = os.environ.get("POSTUROB_SHARED")
-    shared = Path(root) if root else Path(__file__).resolve().parents[2] / "shared"
-    return shared / "comtest"
-
-
 @pytest.fixture(scope="module")
 def prts_dir() -> Path:
     """COMTEST's PRTS reference case (input CSV and the two stored YAML outputs)."""
-    folder = _shared_comtest_dir() / "prts"
+    folder = shared_comtest_dir() / "prts"
     needed = [PRTS_CSV, "pi_prts_frf.yaml", "pi_prts_sway.yaml"]
     if not all((folder / name).is_file() for name in needed):
         pytest.skip(
