@@ -37,6 +37,7 @@ exactly one of the two keys.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import inspect
 import json
 import math
@@ -668,9 +669,15 @@ def param_docs(obj: Any) -> dict[str, str]:
     return {k: v for k, v in out.items() if k}
 
 
+@functools.cache
+def _arguments_of(cls: type) -> Mapping[str, inspect.Parameter]:
+    """``cls``'s constructor arguments (read once per class: every file read asks for them)."""
+    return MappingProxyType(dict(inspect.signature(cls).parameters))
+
+
 def _class_default(cls: type, arg: str) -> Any:
     """The default of ``cls``'s argument ``arg`` (REQUIRED if it has none)."""
-    p = inspect.signature(cls).parameters.get(arg)
+    p = _arguments_of(cls).get(arg)
     if p is None:
         raise ValueError(f"{cls.__name__} has no argument {arg!r}")
     return REQUIRED if p.default is inspect.Parameter.empty else p.default
@@ -1168,7 +1175,7 @@ class ControllerType:
     def arguments(self) -> dict[str, inspect.Parameter]:
         return {
             name: p
-            for name, p in inspect.signature(self.cls).parameters.items()
+            for name, p in _arguments_of(self.cls).items()
             if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and not name.startswith("_")
         }
 
