@@ -317,3 +317,63 @@ def test_step_mean_is_the_mean_over_the_step(stimulus):
     # 1e-6 of the largest value: the trapezoid rule's error at 20000 intervals over a step that may
     # hold a whole 0.5 ms pulse (h^2 F''/12 with F'' ~ 2 pi^2 F0 / T^2) is below 1e-7 of it
     assert np.max(np.abs(s.step_mean(t, dt) - fine)) <= 1e-6 * scale
+
+
+# ---- start states ---------------------------------------------------------------------------------------
+def _lean(tmp_path, theta2_deg, controller="joint_pd", duration_s=0.3):
+    path = tmp_path / "lean.toml"
+    path.write_text(
+        textwrap.dedent(f"""\
+            name = "lean"
+            duration_s = {duration_s}
+            engine = "mujoco"
+            foot = "contact"
+            [initial]
+            theta2_deg = {theta2_deg}
+            [controller]
+            type = "{controller}"
+            [events]
+            stop_on_fall = false
+            """)
+    )
+    return path
+
+
+@pytest.mark.parametrize("theta2_deg", [-10.0, 8.0])
+def test_a_posture_that_cannot_be_held_is_refused_before_the_run(tmp_path, capsys, theta2_deg):
+    """The stiff joint PD with the centre of mass beyond the heel (-10 deg) or near the toe (8 deg):
+    the foot tips while it settles."""
+    out = tmp_path / "out"
+    rc, _, err = run_cli(capsys, "run", _lean(tmp_path, theta2_deg), "--out", out)
+    one_line_error(rc, err, "initial posture", "cannot be held by this controller")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("theta2_deg", [3.5, 4.0, 5.0])
+def test_a_posture_that_settles_starts_the_run_from_it(tmp_path, capsys, theta2_deg):
+    """Leans that once threw the robot away while its foot settled (its joint PD pulled the held
+    joints to upright) now start where asked, foot flat on the platform at t = 0."""
+    from posturob_mj.simulation.trajectory import Trajectory
+
+    out = tmp_path / "out"
+    rc, _, err = run_cli(capsys, "run", _lean(tmp_path, theta2_deg), "--out", out)
+    assert rc == 0, err
+    tr = Trajectory.load_npz(out / "trajectory.npz")
+    assert tr.state[0, 0] == pytest.approx(np.radians(theta2_deg), abs=1e-12)
+    # The settled foot: within the settling limits (5 mm, 1 deg) of where it was put down
+    assert np.all(np.abs(tr.foot[0, :2]) < 5e-3) and abs(tr.foot[0, 2]) < np.radians(1.0)
+    assert not any(e.kind == "fall" and e.time == 0.0 for e in tr.events)
+
+
+def test_a_divergence_is_reported_at_its_run_time():
+    """An absurd push from 0.3 s: MuJoCo's warning carries the run's clock, not the settling's."""
+    from posturob_mj.control.controllers import JointPD
+    from posturob_mj.simulation.mujoco_engine import simulate
+    from posturob_mj.simulation.trajectory import DivergenceError
+    from posturob_mj.stimuli.disturbance import Disturbance
+    from posturob_mj.stimuli.waveforms import PushPulse
+
+    absurd = Disturbance(push=PushPulse(1e30, 0.3, 0.2))
+    with pytest.raises(DivergenceError) as err:
+        simulate(disturbance=absurd, controller=JointPD(), duration_s=0.6, foot="contact")
+    assert 0.3 <= err.value.time <= 0.5, str(err.value)

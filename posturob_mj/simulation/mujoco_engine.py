@@ -63,7 +63,7 @@ from posturob_mj.simulation.sensors import SensorRun
 from posturob_mj.simulation.trajectory import DIVERGED_RAD, DivergenceError, Trajectory
 from posturob_mj.stimuli.disturbance import Disturbance
 
-__all__ = ["FOOT_MODES", "SENSOR_MAP", "Engine", "simulate", "build"]
+__all__ = ["FOOT_MODES", "SENSOR_MAP", "Engine", "StartStateError", "simulate", "build"]
 
 FOOT_MODES = ("rigid", "contact")
 
@@ -145,6 +145,10 @@ def build(
         spec.option.timestep = dt
     model = spec.compile()
     return model, ModelIndex.from_model(model)
+
+
+class StartStateError(ValueError):
+    """The requested initial state cannot be reached before the run starts (one line, a user's input)."""
 
 
 class Engine:
@@ -491,26 +495,62 @@ class Engine:
         d.xfrc_applied[self._torso, :3] = (Fe, 0.0, 0.0)
         d.xfrc_applied[self._torso, 3:] = np.cross(arm, (Fe, 0.0, 0.0))
 
+    #: How far the foot may move while it settles before the posture counts as not held: its slide
+    #: along the platform and its sinking [m] (5 mm, the default slip threshold; the soft contacts sink
+    #: by about 0.03 mm), and its pitch [rad] (1 deg: a foot on its toe or heel edge has turned more).
+    SETTLE_LIMITS = (5e-3, 5e-3, math.radians(1.0))
+
     def settle(self, settle_s: float = 1.0) -> None:
         """Let the foot sink into its soft contacts before a run, so that the run starts without a drop.
 
         From the state in ``data``, the platform and the robot's joints are held (positions restored,
         velocities zeroed every step) while the foot's three joints move freely for ``settle_s``; the
-        foot's pose found is kept and its velocity zeroed. Contact mode only.
+        foot's pose found is kept and its velocity zeroed, and the clock starts at 0. A joint PD inside
+        MuJoCo is referred to the held posture meanwhile, so that its spring does not push the held
+        joints (and, through them, the foot) towards its reference before the run. Contact mode only.
+
+        Raises
+        ------
+        StartStateError
+            The foot did not come to rest flat on the platform: the requested posture (its centre of
+            mass beyond the sole, say) cannot be held standing, or MuJoCo's state became unstable.
         """
         m, d, ix = self.model, self.data, self.ix
         held = [ix.qpos[n] for n in ("platform_x", "platform_tilt", "ankle", "hip")]
         held_v = [ix.qvel[n] for n in ("platform_x", "platform_tilt", "ankle", "hip")]
+        foot_q = [ix.qpos[n] for n in ("foot_x", "foot_z", "foot_pitch")]
         foot_v = [ix.qvel[n] for n in ("foot_x", "foot_z", "foot_pitch")]
         q_held = d.qpos[held].copy()
         v_saved = d.qvel[held_v].copy()
+        foot_start = d.qpos[foot_q].copy()
         ctrl = d.ctrl.copy()
         d.ctrl[:] = 0.0
+        if self.inside is not None:
+            d.ctrl[self._act[0]], d.ctrl[self._act[1]] = q_held[2], q_held[3]
         d.qvel[:] = 0.0
+        warned = [d.warning[w].number for w in range(len(d.warning))]
+        limits = np.array(self.SETTLE_LIMITS)
         for _ in range(round(settle_s / self.dt)):
             mujoco.mj_step(m, d)
             d.qpos[held] = q_held
             d.qvel[held_v] = 0.0
+            moved = np.abs(d.qpos[foot_q] - foot_start)
+            if not np.all(moved <= limits):  # beyond a limit, or not finite: stop at once
+                break
+        moved = np.abs(d.qpos[foot_q] - foot_start)
+        unstable = any(d.warning[w].number > warned[w] for w in range(len(d.warning)))
+        if unstable or not np.all(np.isfinite(moved)) or np.any(moved > self.SETTLE_LIMITS):
+            why = (
+                "MuJoCo's state became unstable"
+                if unstable or not np.all(np.isfinite(moved))
+                else f"the foot moved {moved[0] * 1e3:.2g} mm along and {moved[1] * 1e3:.2g} mm across "
+                f"the platform and pitched {math.degrees(moved[2]):.2g} deg (limits 5 mm, 5 mm, 1 deg)"
+            )
+            raise StartStateError(
+                f"initial posture theta2 = {math.degrees(q_held[2]):g} deg, theta3 = "
+                f"{math.degrees(q_held[3]):g} deg cannot be held by this controller standing on the "
+                f"platform: while the foot settled before the run, {why}"
+            )
         d.qvel[foot_v] = 0.0
         d.qvel[held_v] = v_saved
         d.ctrl[:] = ctrl
