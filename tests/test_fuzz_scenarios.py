@@ -337,8 +337,14 @@ def test_valid_files_run(capsys, data):
     text = to_toml(data)
     note(text)
     rc, stderr, _ = run_file(text, capsys)
-    # A valid file runs; only a divergence (a state MuJoCo cannot integrate) may stop it.
-    assert rc == 0 or (rc == 1 and "diverged at t = " in stderr), stderr
+    # A valid file runs; only a divergence (a state MuJoCo cannot integrate) may stop it, or, before
+    # the run, a start the robot cannot stand in (a posture beyond its sole, contacts too stiff for the
+    # step): a file's values, refused as input.
+    assert (
+        rc == 0
+        or (rc == 1 and "diverged at t = " in stderr)
+        or (rc == 2 and "cannot be held by this controller" in stderr)
+    ), stderr
 
 
 @pytest.mark.parametrize("kind", MUTATIONS, ids=MUTATIONS)

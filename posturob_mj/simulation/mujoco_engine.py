@@ -549,7 +549,7 @@ class Engine:
             raise StartStateError(
                 f"initial posture theta2 = {math.degrees(q_held[2]):g} deg, theta3 = "
                 f"{math.degrees(q_held[3]):g} deg cannot be held by this controller standing on the "
-                f"platform: while the foot settled before the run, {why}"
+                f"platform at dt = {self.dt:g} s: while the foot settled before the run, {why}"
             )
         d.qvel[foot_v] = 0.0
         d.qvel[held_v] = v_saved
