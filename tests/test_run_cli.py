@@ -191,12 +191,25 @@ def test_default_folder_and_shipped_name(tmp_path, capsys, monkeypatch):
 
 
 def test_divergence_is_one_line_exit_1_and_no_output(tmp_path, capsys):
-    """A 10 ms step is too coarse for the soft contacts: MuJoCo's state blows up."""
+    """Gains of 1e6 N m/rad at a 10 ms step: RK4 is unstable and MuJoCo's state blows up."""
     path = tmp_path / "coarse.toml"
-    path.write_text("duration_s = 1.0\ndt_s = 0.01\n")
+    path.write_text(
+        'duration_s = 1.0\ndt_s = 0.01\nfoot = "rigid"\n'
+        '[controller]\ntype = "joint_pd"\nkp = [1e6, 1e6]\nkd = [1e4, 1e4]\n'
+    )
     rc, stdout, stderr = run_cli(capsys, "run", path, "--out", tmp_path / "out")
     assert rc == 1 and stdout == ""
     assert stderr.count("\n") == 1 and "diverged at t = " in stderr and "coarse.toml" in stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_contacts_too_stiff_for_the_step_are_refused_before_the_run(tmp_path, capsys):
+    """A 10 ms step is too coarse for the soft contacts: the foot cannot settle, exit 2."""
+    path = tmp_path / "coarse.toml"
+    path.write_text("duration_s = 1.0\ndt_s = 0.01\n")
+    rc, stdout, stderr = run_cli(capsys, "run", path, "--out", tmp_path / "out")
+    assert rc == 2 and stdout == ""
+    assert stderr.count("\n") == 1 and "cannot be held by this controller" in stderr and "0.01 s" in stderr
     assert not (tmp_path / "out").exists()
 
 
