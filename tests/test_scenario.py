@@ -473,9 +473,16 @@ def test_a_divergence_after_a_fall_keeps_the_fall(monkeypatch):
 
 
 def test_mujoco_warnings_fail_the_run_in_one_line(capfd):
-    """A 10 ms step is too coarse for the soft contacts: MuJoCo resets the state and warns. The run
-    fails with the warning's time, and MuJoCo prints nothing."""
-    s = Scenario.from_dict({"duration_s": 1.0, "dt_s": 0.01})
+    """Gains of 1e6 N m/rad at a 10 ms step: RK4 is unstable, MuJoCo resets the state and warns. The
+    run fails with the warning's time, and MuJoCo prints nothing."""
+    s = Scenario.from_dict(
+        {
+            "duration_s": 1.0,
+            "dt_s": 0.01,
+            "foot": "rigid",
+            "controller": {"type": "joint_pd", "kp": [1e6, 1e6], "kd": [1e4, 1e4]},
+        }
+    )
     with pytest.raises(DivergenceError, match=r"diverged at t = \d\.\d{4} s \(MuJoCo: Nan, Inf or huge"):
         s.run()
     assert capfd.readouterr().err == ""
