@@ -106,8 +106,7 @@ def main(argv=None) -> int:
     ap.add_argument("--dt", type=float, default=1e-3, help="RK4 step of ours [s] (default 1 ms)")
     args = ap.parse_args(argv)
     p = Parameters()
-    ctrl = JointPD()
-    ctrl.reset(p, args.dt)
+    ctrl = JointPD().law(p, args.dt)  # the law of one run: its continuous_torques
     tilt = Sine(amplitude=math.radians(1.0), freq_hz=0.2)
     T = args.duration
     t_eval = np.arange(0, T + 1e-9, 0.1)

@@ -85,13 +85,13 @@ def test_simulator_matches_a_tight_reference():
     from scipy.integrate import solve_ivp
 
     ctrl = JointPD()
-    ctrl.reset(P, 1e-3)
+    law = ctrl.law(P, 1e-3)
     tilt = Sine(amplitude=math.radians(2.0), freq_hz=0.4, fade_s=0.5)
     tr = simulate(P, Disturbance(tilt=tilt), ctrl, duration_s=3.0, dt=1e-3, x0=(0.01, -0.01, 0, 0))
 
     def rhs(t, x):
         m = tilt(np.array(t))
-        tau = ctrl.continuous_torques(np.array(x), m.pos)
+        tau = law.continuous_torques(np.array(x), m.pos)
         return analytic.derivatives(P, x, [tau[0], tau[1], 0, m.pos, m.vel, m.acc, 0])
 
     ref = solve_ivp(
@@ -103,7 +103,7 @@ def test_simulator_matches_a_tight_reference():
 def test_batch_integrator_equals_single_runs():
     # rk4_batch and simulate take the same steps: the same numbers to rounding (1e-12 rad).
     ctrl = JointPD()
-    ctrl.reset(P, 1e-3)
+    law = ctrl.law(P, 1e-3)
     amps = np.radians([0.5, 1.0, 2.0])
     w = 2 * np.pi * 0.3
 
@@ -116,7 +116,7 @@ def test_batch_integrator_equals_single_runs():
         )
         return out
 
-    X = rk4_batch(P, platform, ctrl.continuous_torques, np.zeros((3, 4)), dt=1e-3, n=2000)
+    X = rk4_batch(P, platform, law.continuous_torques, np.zeros((3, 4)), dt=1e-3, n=2000)
     tr = simulate(P, Disturbance(tilt=Sine(amplitude=amps[2], freq_hz=0.3)), ctrl, duration_s=2.0)
     assert np.abs(X[:, 2] - tr.state).max() < 1e-12
 

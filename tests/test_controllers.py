@@ -7,6 +7,7 @@ The stability of the default controllers with their delays is in ``tests/test_st
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import mujoco
@@ -17,12 +18,14 @@ from posturob_mj.control.controllers import (
     Controller,
     IndependentChannel,
     JointPD,
+    Law,
     SampledLoop,
     ZeroTorque,
 )
 from posturob_mj.physics import analytic, linear
 from posturob_mj.physics.parameters import Parameters
 from posturob_mj.simulation import analytic_engine as analytic_sim
+from posturob_mj.simulation import mujoco_engine as mujoco_sim
 from posturob_mj.stimuli.disturbance import Disturbance
 from posturob_mj.stimuli.waveforms import RaisedCosine
 
@@ -68,7 +71,7 @@ def test_linear_form_is_the_law_to_first_order(name, y_upright):
     order 1e2 to 1e3, i.e. ~1e-7 N m; 1e-6 N m is 1e-5 of the linear response (~0.1 N m here).
     """
     ctrl = CONTROLLERS[name]()
-    ctrl.reset(PARAMS, DT)
+    law = ctrl.law(PARAMS, DT)
     form = ctrl.linear_form(PARAMS)
     rng = np.random.default_rng(7)
     n = 200
@@ -79,9 +82,9 @@ def test_linear_form_is_the_law_to_first_order(name, y_upright):
     T0 = None
     for k in range(n):
         y = y_upright + du[k, :10]
-        T = np.asarray(ctrl.torques(k * DT, y, du[k, 10]), dtype=float)
-        passive = ctrl.passive_torques(k * DT, y)
-        T = T + (0.0 if passive is None else passive)
+        T = np.asarray(law.torques(k * DT, y, du[k, 10]), dtype=float)
+        if ctrl.has_passive:
+            T = T + law.passive_torques(k * DT, y)
         if T0 is None:
             T0 = T
         predicted = form.C @ xi + (form.D + form.D_passive) @ du[k]
@@ -93,28 +96,43 @@ def test_holding_torque_at_upright(y_upright):
     """Every gravity-compensating law returns the holding torque -W at upright (to rounding)."""
     _, u0 = linear.upright_equilibrium(PARAMS)
     for make in (JointPD, JointPD.delayed, IndependentChannel):
-        ctrl = make()
-        ctrl.reset(PARAMS, DT)
-        assert np.asarray(ctrl.torques(0.0, y_upright, 0.0)) == pytest.approx(u0[:2], abs=1e-12)
+        law = make().law(PARAMS, DT)
+        assert np.asarray(law.torques(0.0, y_upright, 0.0)) == pytest.approx(u0[:2], abs=1e-12)
 
 
 def test_independent_channel_ignores_the_platform_encoder(y_upright):
     """A human has no platform encoder: the theta1 argument changes nothing."""
-    a, b = IndependentChannel(), IndependentChannel()
-    a.reset(PARAMS, DT)
-    b.reset(PARAMS, DT)
+    a, b = IndependentChannel().law(PARAMS, DT), IndependentChannel().law(PARAMS, DT)
     y = y_upright + np.array([0.01, -0.02, 0.1, 0.05, 0.12, -0.3, 0.01, 0, 0, 0])
     for k in range(5):
         assert np.array_equal(a.torques(k * DT, y, 0.0), b.torques(k * DT, y, 0.07))
 
 
-def test_reset_clears_the_filter_state():
-    """A stateful controller gives bit-identical runs after reset (engines call reset before a run)."""
+def test_a_configuration_runs_the_same_every_time():
+    """A controller is an immutable configuration; each run makes its own law with a fresh state, so
+    runs are bit-identical, in either engine after the other, and the configuration is unchanged."""
     ctrl = IndependentChannel(ki=(20.0, 5.0))
+    before = dataclasses.asdict(ctrl)
     d = Disturbance(tilt=RaisedCosine(1 * DEG, 0.5, t0=0.1))
     first = analytic_sim.simulate(PARAMS, d, ctrl, duration_s=0.5, dt=DT)
+    mujoco_sim.simulate(PARAMS, d, ctrl, duration_s=0.05, foot="rigid")
     second = analytic_sim.simulate(PARAMS, d, ctrl, duration_s=0.5, dt=DT)
     assert np.array_equal(first.state, second.state)
+    assert dataclasses.asdict(ctrl) == before
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ctrl.kp = ((1.0, 0.0), (0.0, 1.0))  # type: ignore[misc]
+
+
+def test_two_laws_of_one_configuration_are_independent(y_upright):
+    """The run state lives in the law: two laws of one configuration, fed different outputs, do not
+    see each other's (a law fed the same outputs again gives the same torques)."""
+    ctrl = IndependentChannel(ki=(20.0, 5.0))
+    a, b, c = (ctrl.law(PARAMS, DT) for _ in range(3))
+    tilted = y_upright + np.array([0.0, 0.0, 0.0, 0.0, 0.2, -0.5, 0.0, 0, 0, 0])
+    for k in range(20):
+        ta = a.torques(k * DT, y_upright, 0.0)
+        b.torques(k * DT, tilted, 0.0)
+        assert np.array_equal(ta, c.torques(k * DT, y_upright, 0.0)), k
 
 
 @pytest.mark.parametrize("w_vest", [0.5, 1.0], ids=["w_vest=0.5", "w_vest=1"])
@@ -181,7 +199,13 @@ class _Echo(Controller):
 
     sensory_delay_s = 0.003
     motor_delay_s = 0.002
+    has_passive = True
 
+    def law(self, params, dt):
+        return _EchoLaw()
+
+
+class _EchoLaw(Law):
     def torques(self, t, y, theta1):
         return np.array([y[0], t])
 
@@ -192,11 +216,9 @@ class _Echo(Controller):
 def test_sampled_loop_timing_with_a_passive_path():
     """Step k applies the command computed at step k - n_m from sample k - 1 - n_m - n_s (the first
     command before that), plus the passive part of sample k - 1 (of y_init at k = 0)."""
-    ctrl = _Echo()
-    ctrl.reset(PARAMS, DT)
     y_init = np.zeros(10)
     y_init[:2] = [-1.0, -2.0]
-    loop = SampledLoop(ctrl, 20, DT, y_init, 0.0)
+    loop = SampledLoop(_Echo(), 20, DT, y_init, 0.0, params=PARAMS)
     ns, nm = 3, 2
     for k in range(20):
         tau = loop.torque(k)
@@ -212,18 +234,21 @@ def test_sampled_loop_timing_with_a_passive_path():
 def test_controllers_see_a_still_robot_before_the_run(engine):
     """Before the run both engines hold the robot in its initial posture with the gravity torques, so a
     robot starting at rest reads a still imu, (-g sin beta, g cos beta), and its weight on the soles."""
-    from posturob_mj.control.controllers import Controller
-    from posturob_mj.simulation import analytic_engine as analytic_sim
-    from posturob_mj.simulation import mujoco_engine as mujoco_sim
-    from posturob_mj.stimuli.disturbance import Disturbance
     from posturob_mj.stimuli.waveforms import Step
 
-    class Probe(Controller):
-        seen = []
+    seen = []
+
+    class ProbeLaw(Law):
+        def __init__(self, params):
+            self.params = params
 
         def torques(self, t, y, theta1):
-            self.seen.append(np.array(y))
+            seen.append(np.array(y))
             return np.asarray(analytic.gravity_terms(self.params, theta1 + y[0], theta1 + y[0] + y[1]))
+
+    class Probe(Controller):
+        def law(self, params, dt):
+            return ProbeLaw(params)
 
     x0 = (0.02, -0.01, 0.0, 0.0)
     th1 = 0.03
@@ -233,7 +258,7 @@ def test_controllers_see_a_still_robot_before_the_run(engine):
         analytic_sim.simulate(PARAMS, tilt, probe, duration_s=0.002, x0=x0)
     else:
         mujoco_sim.simulate(PARAMS, tilt, probe, duration_s=0.002, x0=x0, foot="rigid")
-    y = probe.seen[0]
+    y = seen[0]
     beta = th1 + x0[0] + x0[1]
     # 1e-6 relative: the holding torque cancels gravity exactly; MuJoCo's drive servo adds ~1e-8.
     assert y[5:7] == pytest.approx(

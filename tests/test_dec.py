@@ -39,8 +39,8 @@ def test_ankle_torque_from_the_foot_sensors_is_the_ankle_torque():
 
 
 def _step(ctrl: DEC, y_seq, dt=1e-3):
-    ctrl.reset(PARAMS, dt)
-    return np.array([ctrl.torques(k * dt, y, 0.0) for k, y in enumerate(y_seq)])
+    law = ctrl.law(PARAMS, dt)
+    return np.array([law.torques(k * dt, y, 0.0) for k, y in enumerate(y_seq)])
 
 
 def test_linear_form_is_the_laws_linearization_without_thresholds():

@@ -93,8 +93,7 @@ def test_the_law_is_what_the_sampled_loop_applies(name):
     s = 2j * math.pi * f_hz
     k = np.arange(n)
     u = np.real(amp[None, :] * np.exp(s * k * dt)[:, None])  # (n, 11)
-    ctrl.reset(PARAMS, dt)
-    sampled = SampledLoop(ctrl, n, dt, y0, 0.0)
+    sampled = SampledLoop(ctrl, n, dt, y0, 0.0, params=PARAMS)
     T = np.empty((n, 2))
     for i in range(n):
         T[i] = sampled.torque(i)

@@ -78,8 +78,7 @@ def test_gravity_compensation_inside_mujoco_equals_analytic_law():
     # recorded torques equal the analytic law -Kp q - Kd qdot + G(q, theta1) at every sample (rigid foot).
     ctrl = JointPD()
     tr = simulate(disturbance=TILT, controller=ctrl, duration_s=2.0, foot="rigid")
-    ctrl.reset(tr.params, tr.dt)
-    law = ctrl.continuous_torques(tr.state, tr.platform[:, 3])
+    law = ctrl.law(tr.params, tr.dt).continuous_torques(tr.state, tr.platform[:, 3])
     assert np.abs(law - tr.inputs[:, :2]).max() < 1e-9  # N m: the same formula, rounding only
 
 

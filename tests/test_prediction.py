@@ -20,7 +20,7 @@ from posturob_mj.analysis import prediction
 from posturob_mj.analysis import report as analysis
 from posturob_mj.control import controllers, linear_form, stability
 from posturob_mj.control import loop as control_loop
-from posturob_mj.control.controllers import Controller
+from posturob_mj.control.controllers import Controller, Law
 from posturob_mj.physics import analytic
 from posturob_mj.physics.parameters import Parameters
 from posturob_mj.simulation import analytic_engine as analytic_sim
@@ -174,8 +174,12 @@ class _Filter(Controller):
 
     stateful = True
 
-    def reset(self, params, dt):
-        super().reset(params, dt)
+    def law(self, params, dt):
+        return _FilterLaw()
+
+
+class _FilterLaw(Law):
+    def __init__(self):
         self._z = 0.0
 
     def torques(self, t, y, theta1):

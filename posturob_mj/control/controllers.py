@@ -4,15 +4,22 @@ Every controller runs as a sampled (digital) controller at the engine's time ste
 1 kHz real-time loop: at step ``k`` it sees the 10 outputs of the previous sample (a one-sample transport
 delay), further delayed by ``sensory_delay_s``, and the torque it returns is applied, held over the step
 (zero-order hold), after ``motor_delay_s``. A controller may also have a passive part
-(:meth:`Controller.passive_torques`: the intrinsic stiffness and damping of muscles and tendons), which
+(:meth:`Law.passive_torques`: the intrinsic stiffness and damping of muscles and tendons), which
 sees the newest sample and bypasses both delays. Both engines implement exactly these semantics
 (:class:`SampledLoop`), so a run of the analytic model and a run of MuJoCo with the same controller are
 comparable sample by sample.
 
 A controller whose law depends only on the state and has no delays may also say so
-(``continuous = True``) and provide :meth:`Controller.continuous_torques`; the engines then evaluate it at
+(``continuous = True``) and provide :meth:`Law.continuous_torques`; the engines then evaluate it at
 every integrator stage, as MuJoCo evaluates its own actuator gains (this is how a joint PD runs inside
 MuJoCo, without calling Python every step).
+
+A :class:`Controller` is an immutable configuration (a frozen dataclass of its parameters) that
+declares what the engines and the analyses need to know: its delays, ``continuous``, ``stateful`` (it
+keeps state between calls) and ``has_passive``. What changes during a run lives apart, in the
+:class:`Law` it makes for each run (:meth:`Controller.law`: the configuration bound to a robot and a
+step, with its filter states); :class:`SampledLoop` makes one, so a configuration can be run any number
+of times, in any order, and gives the same run each time.
 
 The controllers
 ---------------
@@ -63,6 +70,7 @@ from posturob_mj.physics.parameters import Parameters
 
 __all__ = [
     "Controller",
+    "Law",
     "ZeroTorque",
     "JointPD",
     "IndependentChannel",
@@ -89,21 +97,12 @@ _N_IN = len(MEASUREMENT_NAMES)
 _Y = {name: i for i, name in enumerate(MEASUREMENT_NAMES)}
 
 
-class Controller(abc.ABC):
-    """Base class. Subclasses implement :meth:`torques`; delays are attributes in seconds."""
+class Law(abc.ABC):
+    """One run of a controller: its law bound to a robot and a step, with the run's state.
 
-    sensory_delay_s: float = 0.0
-    motor_delay_s: float = 0.0
-    #: True if :meth:`continuous_torques` is the whole law (no delays, state feedback only).
-    continuous: bool = False
-    #: Declared: True if the law keeps state between calls (a filter, an integral). A stateless law's
-    #: torques are a function of its arguments alone, so it can be linearized by central differences.
-    stateful: bool = False
-
-    def reset(self, params: Parameters, dt: float) -> None:
-        """Called once before a run with the robot's parameters and the step [s]."""
-        self.params = params
-        self.dt = dt
+    Made fresh for each run by :meth:`Controller.law`; the engines call it through :class:`SampledLoop`,
+    or call :meth:`continuous_torques` at every integrator stage for a ``continuous`` controller.
+    """
 
     @abc.abstractmethod
     def torques(self, t: float, y: np.ndarray, theta1: float) -> np.ndarray:
@@ -119,6 +118,16 @@ class Controller(abc.ABC):
             The platform's tilt from its own encoder [rad], delayed like ``y``.
         """
 
+    def passive_torques(self, t: float, y: np.ndarray) -> np.ndarray:
+        """Torques ``[Tl, Tt]`` [N m] that bypass the controller's delays, for a controller that
+        declares ``has_passive``.
+
+        The intrinsic (passive) stiffness and damping of muscles and tendons: :class:`SampledLoop`
+        evaluates it on the newest sample (one-sample transport delay only) and adds it to the delayed
+        command. ``y`` as in :meth:`torques`.
+        """
+        raise TypeError(f"{type(self).__name__} has no passive part")
+
     def continuous_torques(self, x, theta1):
         """Torques from the state and the platform tilt, for ``continuous`` laws.
 
@@ -127,15 +136,27 @@ class Controller(abc.ABC):
         """
         raise TypeError(f"{type(self).__name__} has no continuous form")
 
-    def passive_torques(self, t: float, y: np.ndarray) -> np.ndarray | None:
-        """Torques ``[Tl, Tt]`` [N m] that bypass the controller's delays, or ``None`` (the default).
 
-        A controller may model the intrinsic (passive) stiffness and damping of muscles and tendons
-        here: :class:`SampledLoop` evaluates it on the newest sample (one-sample transport delay only)
-        and adds it to the delayed command. ``y`` as in :meth:`torques`. A controller that returns
-        ``None`` for the pre-run outputs has no passive part in that run.
-        """
-        return None
+class Controller(abc.ABC):
+    """Base class of the controllers' configurations (immutable; see the module docstring).
+
+    Subclasses are frozen dataclasses of their parameters and implement :meth:`law`; delays are
+    attributes in seconds.
+    """
+
+    sensory_delay_s: float = 0.0
+    motor_delay_s: float = 0.0
+    #: True if :meth:`Law.continuous_torques` is the whole law (no delays, state feedback only).
+    continuous: bool = False
+    #: Declared: True if the law keeps state between calls (a filter, an integral). A stateless law's
+    #: torques are a function of its arguments alone, so it can be linearized by central differences.
+    stateful: bool = False
+    #: Declared: True if the law has a passive path (:meth:`Law.passive_torques`).
+    has_passive: bool = False
+
+    @abc.abstractmethod
+    def law(self, params: Parameters, dt: float) -> Law:
+        """A fresh :class:`Law` for one run of the robot ``params`` at the step ``dt`` [s]."""
 
     def linear_form(self, params: Parameters) -> LinearForm:
         """The law linearized about the upright posture
@@ -176,7 +197,7 @@ def _check_pair(obj, name: str, *, nonnegative: bool = False) -> None:
     if len(value) != 2 or not all(math.isfinite(v) for v in value) or (nonnegative and min(value) < 0.0):
         what = "two finite numbers >= 0" if nonnegative else "two finite numbers"
         raise ValueError(f"{name}: expected {what} (ankle, hip), got {raw!r}")
-    setattr(obj, name, value)
+    object.__setattr__(obj, name, value)  # a frozen dataclass's field, in its __post_init__
 
 
 def _check_delays(obj) -> None:
@@ -193,11 +214,20 @@ def _gravity_stiffness(params: Parameters) -> tuple[float, float]:
     return c.g2 * math.cos(c.phi2) + c.g2L, c.g3 * math.cos(c.phi3)
 
 
+@dataclasses.dataclass(frozen=True)
 class ZeroTorque(Controller):
     """No torque at all: the robot is a passive double pendulum on the platform."""
 
     continuous = True
 
+    def law(self, params: Parameters, dt: float) -> Law:
+        return _ZeroLaw()
+
+    def linear_form(self, params: Parameters) -> LinearForm:
+        return LinearForm.static(np.zeros((2, _N_IN)))
+
+
+class _ZeroLaw(Law):
     def torques(self, t, y, theta1):
         return np.zeros(2)
 
@@ -207,11 +237,8 @@ class ZeroTorque(Controller):
         x = np.asarray(x, dtype=float)
         return np.zeros(x.shape[:-1] + (2,))
 
-    def linear_form(self, params: Parameters) -> LinearForm:
-        return LinearForm.static(np.zeros((2, _N_IN)))
 
-
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True)
 class JointPD(Controller):
     r"""Joint PD with gravity compensation, optionally delayed, with an optional undelayed passive part.
 
@@ -222,7 +249,7 @@ class JointPD(Controller):
 
     where :math:`G` are the gravity terms of :func:`posturob_mj.physics.analytic.gravity_terms` (so that with
     :math:`\gamma = 1` gravity is cancelled exactly in the current posture), :math:`\gamma` is the
-    fraction of gravity compensated, and the passive part (:meth:`passive_torques`, zero by default) is
+    fraction of gravity compensated, and the passive part (:meth:`Law.passive_torques`, zero by default) is
     the joints' intrinsic stiffness and damping, which acts without the delays. The compensation needs
     the platform tilt: this is a robot's controller, which reads the platform's encoder (a human has no
     such sensor).
@@ -317,33 +344,13 @@ class JointPD(Controller):
             and not any(self.passive_damping)
         )
 
-    def _law(self, th2, th3, th2d, th3d, theta1, sin):
-        c = analytic.coefficients(self.params)
-        g1, g2 = analytic.gravity_entries(c, theta1 + th2, theta1 + th2 + th3, sin)
-        gc = self.gravity_compensation
-        return (
-            -self.kp[0] * (th2 - self.q_ref[0]) - self.kd[0] * th2d + gc * g1,
-            -self.kp[1] * (th3 - self.q_ref[1]) - self.kd[1] * th3d + gc * g2,
-        )
+    @property
+    def has_passive(self) -> bool:  # type: ignore[override]
+        """A passive part if either intrinsic stiffness or damping is not zero."""
+        return bool(any(self.passive_stiffness) or any(self.passive_damping))
 
-    def torques(self, t, y, theta1):
-        return np.array(
-            self._law(float(y[0]), float(y[1]), float(y[2]), float(y[3]), float(theta1), math.sin)
-        )
-
-    def passive_torques(self, t, y):
-        """The intrinsic stiffness and damping, ``-K_pas q - B_pas q_dot`` (about ``q = 0``); ``None``
-        if both are zero."""
-        if not (any(self.passive_stiffness) or any(self.passive_damping)):
-            return None
-        return _passive(self.passive_stiffness, self.passive_damping, y)
-
-    def continuous_torques(self, x, theta1):
-        if isinstance(x, tuple):  # the simulator's scalar fast path
-            return self._law(x[0], x[1], x[2], x[3], theta1, math.sin)
-        x = np.asarray(x, dtype=float)
-        tl, tt = self._law(x[..., 0], x[..., 1], x[..., 2], x[..., 3], np.asarray(theta1), np.sin)
-        return np.stack(np.broadcast_arrays(tl, tt), -1)
+    def law(self, params: Parameters, dt: float) -> Law:
+        return _JointPDLaw(self, analytic.coefficients(params))
 
     def linear_form(self, params: Parameters) -> LinearForm:
         r"""Static: :math:`T = -(K_p + \gamma K_g)\,q - K_d\,\dot q - \gamma K_g [1, 1]^T \theta_1`
@@ -364,6 +371,39 @@ class JointPD(Controller):
         )
 
 
+class _JointPDLaw(Law):
+    """:class:`JointPD` on a robot: its gravity model's coefficients; no state."""
+
+    def __init__(self, pd: JointPD, coef):
+        self.pd = pd
+        self.coef = coef
+
+    def _law(self, th2, th3, th2d, th3d, theta1, sin):
+        pd = self.pd
+        g1, g2 = analytic.gravity_entries(self.coef, theta1 + th2, theta1 + th2 + th3, sin)
+        gc = pd.gravity_compensation
+        return (
+            -pd.kp[0] * (th2 - pd.q_ref[0]) - pd.kd[0] * th2d + gc * g1,
+            -pd.kp[1] * (th3 - pd.q_ref[1]) - pd.kd[1] * th3d + gc * g2,
+        )
+
+    def torques(self, t, y, theta1):
+        return np.array(
+            self._law(float(y[0]), float(y[1]), float(y[2]), float(y[3]), float(theta1), math.sin)
+        )
+
+    def passive_torques(self, t, y):
+        """The intrinsic stiffness and damping, ``-K_pas q - B_pas q_dot`` (about ``q = 0``)."""
+        return _passive(self.pd.passive_stiffness, self.pd.passive_damping, y)
+
+    def continuous_torques(self, x, theta1):
+        if isinstance(x, tuple):  # the simulator's scalar fast path
+            return self._law(x[0], x[1], x[2], x[3], theta1, math.sin)
+        x = np.asarray(x, dtype=float)
+        tl, tt = self._law(x[..., 0], x[..., 1], x[..., 2], x[..., 3], np.asarray(theta1), np.sin)
+        return np.stack(np.broadcast_arrays(tl, tt), -1)
+
+
 def _passive(stiffness, damping, y) -> np.ndarray:
     """``-K q - B q_dot`` for ``q = y[0:2]``, ``q_dot = y[2:4]``."""
     return np.array(
@@ -382,7 +422,7 @@ def _passive_matrix(stiffness, damping) -> np.ndarray:
     return Dp
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True)
 class IndependentChannel(Controller):
     r"""Body-in-space feedback after Peterka's independent-channel model (2002), for two segments.
 
@@ -420,7 +460,7 @@ class IndependentChannel(Controller):
 
     with the whole law delayed by ``sensory_delay_s + motor_delay_s``, plus the undelayed intrinsic
     (passive) stiffness and damping of the joints, :math:`-K_{pas}\,q - B_{pas}\,\dot q`,
-    ``q = (theta2, theta3)`` (:meth:`passive_torques`: the muscles' and tendons' own visco-elasticity,
+    ``q = (theta2, theta3)`` (:meth:`Law.passive_torques`: the muscles' and tendons' own visco-elasticity,
     which acts without a neural delay, as in the models of Peterka's and Mergner's groups).
 
     Gravity is handled as in Mergner's DEC concept: the gravity torque :math:`G`
@@ -460,10 +500,10 @@ class IndependentChannel(Controller):
     matrices reach only ~10-20 ms of delay margin. Cross gains help: a retuned set in which the hip
     also damps the body's sway rate (``kd[1][0]`` = 71 N m s/rad, the "hip strategy") reaches over 150 ms.
 
-    State: the filter's :math:`\beta_v` and the integrals of :math:`e`, reset by :meth:`reset`. At the
-    first call of a run :math:`\beta_v` starts at the accelerometer's tilt (a robot standing still before
-    the run: :class:`SampledLoop` sees to it that the pre-run accelerometer reads so). The states are
-    integrated by forward Euler over the time between calls, as
+    State, kept in the :class:`Law` of each run (:meth:`law`): the filter's :math:`\beta_v` and the
+    integrals of :math:`e`. At the first call of a run :math:`\beta_v` starts at the accelerometer's tilt
+    (a robot standing still before the run: :class:`SampledLoop` sees to it that the pre-run
+    accelerometer reads so). The states are integrated by forward Euler over the time between calls, as
     :class:`~posturob_mj.control.linear_form.LinearForm` says.
     """
 
@@ -485,7 +525,7 @@ class IndependentChannel(Controller):
         if not (isinstance(self.w_vest, (int, float)) and 0.0 <= self.w_vest <= 1.0):
             raise ValueError(f"w_vest: expected a weight from 0 to 1, got {self.w_vest!r}")
         for name in ("kp", "kd", "ki"):
-            setattr(self, name, _gain_matrix(name, getattr(self, name)))
+            object.__setattr__(self, name, _gain_matrix(name, getattr(self, name)))
         for name in ("passive_stiffness", "passive_damping"):
             _check_pair(self, name, nonnegative=True)
         if not 0.0 <= self.gravity_compensation <= 1.0:
@@ -497,7 +537,6 @@ class IndependentChannel(Controller):
         ):
             raise ValueError(f"filter_tc_s: expected > 0 s, got {self.filter_tc_s!r}")
         _check_delays(self)
-        self._state = None
 
     @property
     def w_prop(self) -> float:
@@ -510,69 +549,13 @@ class IndependentChannel(Controller):
         ka, kb = _gravity_stiffness(params)
         return ka / (ka + kb), kb / (ka + kb)
 
-    def reset(self, params: Parameters, dt: float) -> None:
-        super().reset(params, dt)
-        self._coef = analytic.coefficients(params)
-        self._ab = self.sway_weights(params)
-        self._state = None  # (t_last, beta_v, integrals of e, inputs of the last call)
+    @property
+    def has_passive(self) -> bool:  # type: ignore[override]
+        """A passive part if either intrinsic stiffness or damping is not zero."""
+        return bool(any(self.passive_stiffness) or any(self.passive_damping))
 
-    def _errors(self, y, beta_v):
-        """``e = [s, beta]``, ``e_dot`` (sensory-weighted) and ``(alpha_v, beta_v)`` from ``y[:5]``."""
-        th2, th3, th2d, th3d, om = y[0], y[1], y[2], y[3], y[4]
-        wv, wp = self.w_vest, 1.0 - self.w_vest
-        alpha_v = beta_v - th3
-        alpha = wp * th2 + wv * alpha_v
-        beta = wp * (th2 + th3) + wv * beta_v
-        alpha_d = wp * th2d + wv * (om - th3d)
-        beta_d = wp * (th2d + th3d) + wv * om
-        a, b = self._ab
-        return (a * alpha + b * beta, beta), (a * alpha_d + b * beta_d, beta_d), alpha_v
-
-    def torques(self, t, y, theta1):
-        y = [float(v) for v in y[:7]]
-        if self._state is None:
-            self._state = (float(t), math.atan2(-y[5], y[6]), (0.0, 0.0), y)
-        t_last, beta_v, z, y_last = self._state
-        h = float(t) - t_last
-        if h > 0.0:  # forward Euler with the inputs of the previous call
-            e_prev, _, _ = self._errors(y_last, beta_v)
-            tilt = math.atan2(-y_last[5], y_last[6])
-            beta_v = beta_v + h * (y_last[4] + (tilt - beta_v) / self.filter_tc_s)
-            z = (z[0] + h * e_prev[0], z[1] + h * e_prev[1])
-        self._state = (float(t), beta_v, z, y)
-        e, ed, alpha_v = self._errors(y, beta_v)
-        g1, g2 = analytic.gravity_entries(self._coef, alpha_v, beta_v, math.sin)
-        gc = self.gravity_compensation
-        P, D, I = self.kp, self.kd, self.ki
-        return np.array(
-            [
-                -(
-                    P[0][0] * e[0]
-                    + P[0][1] * e[1]
-                    + D[0][0] * ed[0]
-                    + D[0][1] * ed[1]
-                    + I[0][0] * z[0]
-                    + I[0][1] * z[1]
-                )
-                + gc * g1,
-                -(
-                    P[1][0] * e[0]
-                    + P[1][1] * e[1]
-                    + D[1][0] * ed[0]
-                    + D[1][1] * ed[1]
-                    + I[1][0] * z[0]
-                    + I[1][1] * z[1]
-                )
-                + gc * g2,
-            ]
-        )
-
-    def passive_torques(self, t, y):
-        """The intrinsic stiffness and damping, ``-K_pas q - B_pas q_dot`` (no neural delay); ``None``
-        if both are zero."""
-        if not (any(self.passive_stiffness) or any(self.passive_damping)):
-            return None
-        return _passive(self.passive_stiffness, self.passive_damping, y)
+    def law(self, params: Parameters, dt: float) -> Law:
+        return _IndependentChannelLaw(self, params)
 
     def linear_form(self, params: Parameters) -> LinearForm:
         """States ``[beta_v]`` plus the integral of each error that ``ki`` uses."""
@@ -632,6 +615,73 @@ class IndependentChannel(Controller):
         )
 
 
+class _IndependentChannelLaw(Law):
+    """:class:`IndependentChannel` on a robot, with its run's state: the filter's :math:`\\beta_v` and the
+    integrals of :math:`e`, set by the first call."""
+
+    def __init__(self, ic: IndependentChannel, params: Parameters):
+        self.ic = ic
+        self._coef = analytic.coefficients(params)
+        self._ab = ic.sway_weights(params)
+        self._state = None  # (t_last, beta_v, integrals of e, inputs of the last call)
+
+    def _errors(self, y, beta_v):
+        """``e = [s, beta]``, ``e_dot`` (sensory-weighted) and ``(alpha_v, beta_v)`` from ``y[:5]``."""
+        th2, th3, th2d, th3d, om = y[0], y[1], y[2], y[3], y[4]
+        wv, wp = self.ic.w_vest, 1.0 - self.ic.w_vest
+        alpha_v = beta_v - th3
+        alpha = wp * th2 + wv * alpha_v
+        beta = wp * (th2 + th3) + wv * beta_v
+        alpha_d = wp * th2d + wv * (om - th3d)
+        beta_d = wp * (th2d + th3d) + wv * om
+        a, b = self._ab
+        return (a * alpha + b * beta, beta), (a * alpha_d + b * beta_d, beta_d), alpha_v
+
+    def torques(self, t, y, theta1):
+        ic = self.ic
+        y = [float(v) for v in y[:7]]
+        if self._state is None:
+            self._state = (float(t), math.atan2(-y[5], y[6]), (0.0, 0.0), y)
+        t_last, beta_v, z, y_last = self._state
+        h = float(t) - t_last
+        if h > 0.0:  # forward Euler with the inputs of the previous call
+            e_prev, _, _ = self._errors(y_last, beta_v)
+            tilt = math.atan2(-y_last[5], y_last[6])
+            beta_v = beta_v + h * (y_last[4] + (tilt - beta_v) / ic.filter_tc_s)
+            z = (z[0] + h * e_prev[0], z[1] + h * e_prev[1])
+        self._state = (float(t), beta_v, z, y)
+        e, ed, alpha_v = self._errors(y, beta_v)
+        g1, g2 = analytic.gravity_entries(self._coef, alpha_v, beta_v, math.sin)
+        gc = ic.gravity_compensation
+        P, D, I = ic.kp, ic.kd, ic.ki
+        return np.array(
+            [
+                -(
+                    P[0][0] * e[0]
+                    + P[0][1] * e[1]
+                    + D[0][0] * ed[0]
+                    + D[0][1] * ed[1]
+                    + I[0][0] * z[0]
+                    + I[0][1] * z[1]
+                )
+                + gc * g1,
+                -(
+                    P[1][0] * e[0]
+                    + P[1][1] * e[1]
+                    + D[1][0] * ed[0]
+                    + D[1][1] * ed[1]
+                    + I[1][0] * z[0]
+                    + I[1][1] * z[1]
+                )
+                + gc * g2,
+            ]
+        )
+
+    def passive_torques(self, t, y):
+        """The intrinsic stiffness and damping, ``-K_pas q - B_pas q_dot`` (no neural delay)."""
+        return _passive(self.ic.passive_stiffness, self.ic.passive_damping, y)
+
+
 def _gain_matrix(name: str, value) -> tuple[tuple[float, float], tuple[float, float]]:
     """A 2x2 gain as nested tuples; a pair ``(ankle, hip)`` is the diagonal."""
     try:
@@ -654,18 +704,23 @@ class SampledLoop:
     At step ``k`` the controller sees the outputs recorded at sample ``k - 1 - n_sensory`` (before the
     run: ``y_init``) and returns a command; the torque applied over step ``k`` is the command of step
     ``k - n_motor`` (before the first command is due: the first command, so that a run does not start
-    with a torque step). A controller with a passive path (:meth:`Controller.passive_torques`) adds to
-    it that path's torque from sample ``k - 1``, undelayed otherwise.
+    with a torque step). A controller with a passive path (``has_passive``, :meth:`Law.passive_torques`)
+    adds to it that path's torque from sample ``k - 1``, undelayed otherwise.
 
     Parameters
     ----------
     controller : Controller
+        The configuration; the loop makes the run's :class:`Law` (:attr:`law`).
     n_steps : int
         Number of samples in the run.
+    dt : float
+        The step [s].
     y_init : ndarray, shape (10,)
         The outputs before the run (angles, rates, gyro of the initial state).
     theta1_init : float
         The platform tilt before the run [rad].
+    params : Parameters
+        The robot the law runs on.
 
     Notes
     -----
@@ -674,8 +729,18 @@ class SampledLoop:
     imu, :math:`(a_x, a_y) = (-g\sin\beta, g\cos\beta)`, and its standing weight on the soles.
     """
 
-    def __init__(self, controller: Controller, n_steps: int, dt: float, y_init, theta1_init: float):
+    def __init__(
+        self,
+        controller: Controller,
+        n_steps: int,
+        dt: float,
+        y_init,
+        theta1_init: float,
+        *,
+        params: Parameters,
+    ):
         self.controller = controller
+        self.law = controller.law(params, dt)
         self.n_sensory, self.n_motor = controller.delay_samples(dt)
         self.dt = dt
         self.y = np.empty((n_steps, len(analytic.OUTPUT_NAMES)))
@@ -683,17 +748,17 @@ class SampledLoop:
         self.commands = np.empty((n_steps, 2))
         self.y_init = np.array(y_init, dtype=float)
         self.theta1_init = float(theta1_init)
-        self.first = np.asarray(controller.torques(0.0, self.y_init, self.theta1_init), dtype=float)
-        self.passive = controller.passive_torques(0.0, self.y_init) is not None
+        self.first = np.asarray(self.law.torques(0.0, self.y_init, self.theta1_init), dtype=float)
+        self.passive = controller.has_passive
 
     def torque(self, k: int) -> np.ndarray:
         """The torque ``[Tl, Tt]`` to apply over step ``k`` (call once per step, in order)."""
         j = k - 1 - self.n_sensory
         y, th1 = (self.y[j], self.theta1[j]) if j >= 0 else (self.y_init, self.theta1_init)
-        self.commands[k] = self.controller.torques(k * self.dt, y, th1)
+        self.commands[k] = self.law.torques(k * self.dt, y, th1)
         tau = self.commands[k - self.n_motor] if k >= self.n_motor else self.first
         if self.passive:
-            tau = tau + self.controller.passive_torques(k * self.dt, self.y[k - 1] if k else self.y_init)
+            tau = tau + self.law.passive_torques(k * self.dt, self.y[k - 1] if k else self.y_init)
         return tau
 
     def observe(self, k: int, y, theta1: float) -> None:

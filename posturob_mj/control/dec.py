@@ -98,6 +98,7 @@ from posturob_mj.control.controllers import (
     INTRINSIC_STIFFNESS,
     Controller,
     IndependentChannel,
+    Law,
     _check_delays,
     _check_pair,
     _passive,
@@ -146,7 +147,7 @@ def ankle_torque_from_sensors(params: Parameters, Fs: float, Ff: float, Fb: floa
     return p.L1 * Fs - p.Df * Ff + p.Db * Fb + p.m1 * p.g * p.w1
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True)
 class DEC(Controller):
     r"""Mergner's disturbance estimation and compensation, an ankle and a hip module (module docstring).
 
@@ -234,7 +235,6 @@ class DEC(Controller):
             if not (_real(v) and v > 0.0):
                 raise ValueError(f"{name}: expected > 0 s, got {v!r}")
         _check_delays(self)
-        self._state = None
 
     def without_thresholds(self) -> DEC:
         """The same DEC with every threshold 0: its linear form is the large-disturbance limit."""
@@ -354,28 +354,13 @@ class DEC(Controller):
         return xi
 
     # ---- the sampled controller -------------------------------------------------------------------
-    def reset(self, params: Parameters, dt: float) -> None:
-        super().reset(params, dt)
-        self._m = self._model(params)
-        self._state = None  # (t_last, states, outputs of the last call)
+    @property
+    def has_passive(self) -> bool:  # type: ignore[override]
+        """A passive part if either intrinsic stiffness or damping is not zero."""
+        return bool(any(self.passive_stiffness) or any(self.passive_damping))
 
-    def torques(self, t, y, theta1):
-        """The delayed command from the outputs ``y`` (10,); ``theta1`` is ignored (no such sensor)."""
-        y = np.array(y[:10], dtype=float)
-        if self._state is None:
-            self._state = (float(t), self._initial_state(self._m, y), y)
-        t_last, xi, y_last = self._state
-        h = float(t) - t_last
-        if h > 0.0:  # forward Euler with the inputs of the previous call
-            xi = xi + h * self._derivative(self._m, xi, y_last, False)
-        self._state = (float(t), xi, y)
-        return self._output(self._m, xi, y, False)
-
-    def passive_torques(self, t, y):
-        """The intrinsic stiffness and damping, ``-K_pas q - B_pas q_dot``; ``None`` if both are zero."""
-        if not (any(self.passive_stiffness) or any(self.passive_damping)):
-            return None
-        return _passive(self.passive_stiffness, self.passive_damping, y)
+    def law(self, params: Parameters, dt: float) -> Law:
+        return _DECLaw(self, params)
 
     def linear_form(self, params: Parameters) -> LinearForm:
         """The law linearized about upright (module Notes): dead zones with a threshold are off."""
@@ -417,6 +402,33 @@ class DEC(Controller):
             self.motor_delay_s,
             _passive_matrix(self.passive_stiffness, self.passive_damping),
         )
+
+
+class _DECLaw(Law):
+    """:class:`DEC` on a robot, with its run's state: the estimators' filters and the integrals, set on
+    the first call's outputs."""
+
+    def __init__(self, dec: DEC, params: Parameters):
+        self.dec = dec
+        self._m = dec._model(params)
+        self._state = None  # (t_last, states, outputs of the last call)
+
+    def torques(self, t, y, theta1):
+        """The delayed command from the outputs ``y`` (10,); ``theta1`` is ignored (no such sensor)."""
+        dec = self.dec
+        y = np.array(y[:10], dtype=float)
+        if self._state is None:
+            self._state = (float(t), dec._initial_state(self._m, y), y)
+        t_last, xi, y_last = self._state
+        h = float(t) - t_last
+        if h > 0.0:  # forward Euler with the inputs of the previous call
+            xi = xi + h * dec._derivative(self._m, xi, y_last, False)
+        self._state = (float(t), xi, y)
+        return dec._output(self._m, xi, y, False)
+
+    def passive_torques(self, t, y):
+        """The intrinsic stiffness and damping, ``-K_pas q - B_pas q_dot``."""
+        return _passive(self.dec.passive_stiffness, self.dec.passive_damping, y)
 
 
 def _real(v) -> bool:

@@ -12,7 +12,6 @@ sampled loop (delays, hold, Euler-integrated states) is :mod:`posturob_mj.contro
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import math
 
@@ -190,9 +189,8 @@ def differentiate(controller, params: Parameters, *, dt: float = 1e-3, eps: floa
         )
     x0, u0 = linear.upright_equilibrium(params)
     base = np.concatenate([analytic.outputs(params, x0, u0), [0.0]])
-    law = copy.deepcopy(controller)
-    law.reset(params, dt)
-    passive = law.passive_torques(0.0, base[:N_OUTPUTS]) is not None
+    law = controller.law(params, dt)
+    passive = controller.has_passive
     D, Dp = np.zeros((2, _N_IN)), np.zeros((2, _N_IN))
     for j in range(_N_IN):
         h = eps * max(1.0, abs(base[j]))

@@ -104,7 +104,6 @@ def simulate(
             f"x0: expected 4 finite numbers [theta2, theta3, theta2_dot, theta3_dot], got {x0.tolist()}"
         )
     analytic._check_variant(variant)
-    continuous = False
     platform_fn = platform if platform is not None else disturbance.platform
 
     # Everything that is a known function of time is evaluated once, vectorized: the platform at the
@@ -156,15 +155,15 @@ def simulate(
     X = np.empty((n + 1, 4))
     TAU = np.empty((n + 1, 2))
     X[0] = x0
-    loop = None
+    loop = law = None
     if controller is not None:
-        controller.reset(params, dt)
-        continuous = controller.continuous
-        if not continuous:
+        if controller.continuous:
+            law = controller.law(params, dt).continuous_torques
+        else:
             # held still before the run: the holding torques, G(q, theta1)
             hold = analytic.gravity_terms(params, plat[0, 3] + x0[0], plat[0, 3] + x0[0] + x0[1])
             y_init = analytic.outputs(params, x0, _u(hold, plat[0], 0.0), variant=variant)
-            loop = SampledLoop(controller, n + 1, dt, y_init, plat[0, 3])
+            loop = SampledLoop(controller, n + 1, dt, y_init, plat[0, 3], params=params)
     xk = tuple(x0.tolist())
     report = max(1, n // 100)
     for k in range(n + 1):
@@ -173,7 +172,6 @@ def simulate(
         x = X[k]
         pl0, plm, pl1 = plat_list[k], plat_mid_list[k], plat_end[k]
         # -- torques for this step: the controller's plus the open-loop pattern
-        law = controller.continuous_torques if continuous else None
         if law is not None:
             t_law = law(xk, pl0[3])
             tau = (t_law[0] + ff[k][0], t_law[1] + ff[k][1])
@@ -231,7 +229,7 @@ def _simulate_robot(
     friction_on = fr.active
     sensed = robot.sensors.active
     continuous = controller is not None and bool(controller.continuous) and mus is None and not sensed
-    law = controller.continuous_torques if continuous else None
+    law = controller.law(params, dt).continuous_torques if continuous else None
     plat_list, plat_mid_list, Fe_list = plat.tolist(), plat_mid.tolist(), Fe.tolist()
     sin, cos = math.sin, math.cos
 
@@ -242,14 +240,13 @@ def _simulate_robot(
     loop = sensors = None
     first = tuple(ff[0])
     if controller is not None:
-        controller.reset(params, dt)
         if not continuous:
             hold = analytic.gravity_terms(params, plat[0, 3] + x0[0], plat[0, 3] + x0[0] + x0[1])
             y_init = analytic.outputs(params, x0, _u(hold, plat[0], 0.0))
             if sensed:
                 sensors = SensorRun(robot.sensors, n + 1, dt, y_init)
                 y_init = sensors.initial
-            loop = SampledLoop(controller, n + 1, dt, y_init, plat[0, 3])
+            loop = SampledLoop(controller, n + 1, dt, y_init, plat[0, 3], params=params)
             first = (loop.first[0] + ff[0][0], loop.first[1] + ff[0][1])
     P = None
     PRESS = PCMD = None

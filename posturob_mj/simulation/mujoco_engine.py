@@ -317,7 +317,6 @@ class Engine:
         loop = sensors = None
         sensed = self.robot.sensors.active
         if controller is not None:
-            controller.reset(self.params, dt)
             if not isinstance(controller, ZeroTorque):
                 # held still before the run: the holding torques, G(q, theta1)
                 th1 = command[0, 3]
@@ -330,7 +329,7 @@ class Engine:
                 if sensed:
                     sensors = SensorRun(self.robot.sensors, n + 1, dt, y_init)
                     y_init = sensors.initial
-                loop = SampledLoop(controller, n + 1, dt, y_init, command[0, 3])
+                loop = SampledLoop(controller, n + 1, dt, y_init, command[0, 3], params=self.params)
                 d.ctrl[self._act[0]], d.ctrl[self._act[1]] = 0.0, 0.0
 
         a0, a1, ax_, at_ = self._act

@@ -111,7 +111,7 @@ class LocalController:
     Parameters
     ----------
     controller : Controller
-        Used for one run (it is reset at step 0).
+        Its law is made afresh at step 0.
     params : Parameters
         The robot's parameters (those of the served experiment).
     """
@@ -125,8 +125,9 @@ class LocalController:
         """The torques ``[Tl, Tt]`` [N m] for the state's step."""
         k = state.seq
         if k == 0:
-            self.controller.reset(self.params, state.dt_s)
-            self.loop = SampledLoop(self.controller, state.n_samples, state.dt_s, state.y, state.theta1_rad)
+            self.loop = SampledLoop(
+                self.controller, state.n_samples, state.dt_s, state.y, state.theta1_rad, params=self.params
+            )
             self._k = -1
         elif self.loop is None:
             raise ValueError(f"LocalController: the run's step 0 was missed (first state: step {k})")

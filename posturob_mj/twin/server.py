@@ -51,7 +51,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from posturob_mj.control.controllers import Controller
+from posturob_mj.control.controllers import Controller, Law
 from posturob_mj.experiments.scenario import RunResult, Scenario
 from posturob_mj.physics import analytic
 from posturob_mj.physics.parameters import Parameters
@@ -143,8 +143,11 @@ def open_socket(config: ServeConfig) -> socket.socket:
     return sock
 
 
-class RemoteController(Controller):
+class RemoteController(Controller, Law):
     """The outside controller, as the engines see it: a sampled controller without delays.
+
+    It is its own :class:`~posturob_mj.control.controllers.Law`: the run's state is the outside
+    controller's and this run's records, so an instance serves one run.
 
     Each call of :meth:`torques` for a new step exchanges one pair of datagrams (a repeated call for the
     same step returns the same torques). The step's torques, the received commands and the timing are
@@ -263,9 +266,10 @@ class RemoteController(Controller):
             pass
 
     # ---- the controller the engine sees --------------------------------------------------------
-    def reset(self, params: Parameters, dt: float) -> None:
-        super().reset(params, dt)
+    def law(self, params: Parameters, dt: float) -> Law:
+        self.params, self.dt = params, dt
         self._coef = analytic.coefficients(params)
+        return self
 
     def torques(self, t, y, theta1):
         k = round(t / self.dt)
@@ -408,6 +412,14 @@ class _Replayed(Controller):
 
     def __init__(self, applied: np.ndarray):
         self.applied = applied
+
+    def law(self, params: Parameters, dt: float) -> Law:
+        return _ReplayedLaw(self.applied, dt)
+
+
+class _ReplayedLaw(Law):
+    def __init__(self, applied: np.ndarray, dt: float):
+        self.applied, self.dt = applied, dt
 
     def torques(self, t, y, theta1):
         return self.applied[round(t / self.dt)].copy()
