@@ -80,6 +80,7 @@ def one_run(job: tuple[str, str, float]) -> dict:
     """Run one case and analyse it; everything returned is plain data (picklable)."""
     from posturob_mj.analysis import comtest, prediction
     from posturob_mj.analysis import report as analysis
+    from posturob_mj.stimuli.description import stimulus_info
 
     controller, engine, amp = job
     scen = _scenario(controller, engine, amp)
@@ -129,7 +130,7 @@ def one_run(job: tuple[str, str, float]) -> dict:
         h_per_deg=ind.frf_per_deg.tolist(),
     )
     # The run's own FRF against the linear model's, at COMTEST's bins.
-    info = analysis.stimulus_info(scen.disturbance.tilt, "tilt")
+    info = stimulus_info(scen.disturbance.tilt, "tilt")
     est = analysis.trajectory_frf(traj, "com_angle", info=info)
     loop = prediction.closed_loop(scen.controller.build(), traj.params, dt=traj.dt)
     pred = analysis.predicted_frf(traj, "com_angle", info=info, loop=loop)
@@ -241,10 +242,11 @@ def prediction_figure(path: Path, *, controller: str = "joint_pd_delayed", ampli
     """Bode plot of one MuJoCo contact run's COM-angle FRF (95 % bands) against the linear model's."""
     from posturob_mj.analysis import frf, prediction
     from posturob_mj.analysis import report as analysis
+    from posturob_mj.stimuli.description import stimulus_info
 
     scen = _scenario(controller, "mujoco", amplitude_deg)
     traj = scen.run().trajectory
-    info = analysis.stimulus_info(scen.disturbance.tilt, "tilt")
+    info = stimulus_info(scen.disturbance.tilt, "tilt")
     est = analysis.trajectory_frf(traj, "com_angle", info=info)
     loop = prediction.closed_loop(scen.controller.build(), traj.params, dt=traj.dt)
     pred = analysis.predicted_frf(traj, "com_angle", info=info, loop=loop)

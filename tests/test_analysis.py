@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,7 @@ from posturob_mj.analysis import report as analysis
 from posturob_mj.io import atomic
 from posturob_mj.simulation.trajectory import Trajectory
 from posturob_mj.stimuli import waveforms as stimuli
+from posturob_mj.stimuli.description import stimulus_info
 
 PRTS_CSV = "com_PRTS_Sample_np_PF_110208_a1_1_c_z.csv"
 
@@ -149,7 +151,7 @@ def test_trajectory_frf_recovers_a_known_system(gain, delay_s):
     t = np.arange(0, 40.0, dt)
     theta1 = sines(t).pos
     theta2 = gain * sines(t - delay_s).pos
-    info = analysis.stimulus_info(sines)
+    info = stimulus_info(sines)
     assert info.period_s == pytest.approx(10.0)
     est = analysis.trajectory_frf(_synthetic(theta2, theta1, dt), "theta2", info=info)
     expected = gain * np.exp(-2j * np.pi * np.array([0.1, 0.3, 0.7]) * delay_s)
@@ -213,7 +215,7 @@ def test_trajectory_frf_bad_input(kwargs, match):
 )
 def test_stimulus_info(stimulus, kind, period_s, start_s, comtest_preset):
     """Kind, period, first-cycle start (a PRTS's ideal onset t0 + edge/2) and the COMTEST preset."""
-    info = analysis.stimulus_info(stimulus)
+    info = stimulus_info(stimulus)
     assert info.kind == kind
     assert info.comtest is comtest_preset
     if period_s is None:
@@ -224,10 +226,10 @@ def test_stimulus_info(stimulus, kind, period_s, start_s, comtest_preset):
         assert info.start_s == pytest.approx(start_s, abs=1e-12)
 
 
-def test_stimulus_from_results_summary(prts_run):
-    """The stimulus of a run is read back from its summary.json's scenario data."""
-    _, summary = prts_run
-    info = analysis.scenario_stimuli(summary=summary)["tilt"]
+def test_stimulus_from_the_record(prts_run):
+    """The stimulus of a run is read back from its record (the engines describe it in meta)."""
+    traj, _ = prts_run
+    info = analysis.trajectory_stimuli(traj)["tilt"]
     assert info.comtest and info.n_cycles == 3 and info.period_s == 20.0
     assert info.amplitude == pytest.approx(math.radians(1.0))
 
@@ -261,8 +263,8 @@ def test_comtest_frf_is_the_runs_deg_per_deg_frf(prts_run):
     steps are smoothed over 50 ms, which lowers the realized peak-to-peak that scales the tilt to
     1 deg (+0.7 % in the fundamental) and its high harmonics (-0.4 % at 2.2 Hz).
     """
-    traj, summary = prts_run
-    info = analysis.scenario_stimuli(summary=summary)["tilt"]
+    traj, _ = prts_run
+    info = analysis.trajectory_stimuli(traj)["tilt"]
     own = analysis.trajectory_frf(traj, "com_angle", info=info)
     ind = analysis.prts_indicators(comtest.comtest_record(traj), amplitude_deg=1.0)
     ratio = ind.frf_per_deg / own.h
@@ -300,6 +302,26 @@ def test_typical_human_score():
 # =============================================================================
 # Command line
 # =============================================================================
+
+
+def test_analysis_needs_nothing_but_the_record(prts_results, tmp_path):
+    """Moving the experiment file away changes nothing: the same FRFs and the same files, byte for byte
+    (the record describes its stimulus and controller; the analysis never reads the file again)."""
+    toml = prts_results.parent / "prts_analytic.toml"
+    assert Trajectory.load_npz(prts_results / "trajectory.npz").meta["source"] == str(toml)
+    with_file, without = tmp_path / "with", tmp_path / "without"
+    assert cli.main(["analyze", str(prts_results), "--out", str(with_file)]) == 0
+    moved = toml.rename(tmp_path / "elsewhere.toml")
+    try:
+        assert cli.main(["analyze", str(prts_results), "--out", str(without)]) == 0
+    finally:
+        moved.rename(toml)
+    names = sorted(os.listdir(with_file))
+    assert names == sorted(os.listdir(without))
+    bodes = {"bode_comtest.png", "bode_com_angle.png", "bode_leg_in_space.png", "bode_trunk_in_space.png"}
+    assert bodes <= set(names)
+    for name in names:
+        assert (with_file / name).read_bytes() == (without / name).read_bytes(), name
 
 
 def test_cli_analyze_results_folder(prts_results, capsys):
@@ -349,7 +371,7 @@ def test_cli_analyze_sine_run(sine_results, tmp_path, capsys):
     carries 0.1 % of the fade's transient; observed: 0.15 % and 0.09 deg apart), hence 0.5 % and 0.3 deg.
     """
     out = tmp_path / "sine"
-    assert cli.main(["analyze", str(sine_results), "--out", str(out), "--mode", "corrected"]) == 0
+    assert cli.main(["analyze", str(sine_results), "--out", str(out), "--comtest-mode", "corrected"]) == 0
     data = json.loads((out / "analysis.json").read_text())
     sine = data["comtest_sine"]
     frf = data["frf"]["com_angle"]

@@ -204,7 +204,8 @@ def test_every_shipped_comtest_experiment(octave, tmp_path):
         cases.append((name, out / "com.csv", protocol))
     assert _compare(octave, tmp_path, cases) == 11 + 1 + 4 + 7  # every value of the four files
     sine = [float(v) for v in _values(tmp_path / "octave" / "tilt_sine" / "pi_sinsway.yaml")]
-    frf = analysis.analyze_path(tmp_path / "runs" / "tilt_sine", predict=False).frfs["com_angle"]
+    run = results.read(tmp_path / "runs" / "tilt_sine")
+    frf = analysis.analyze_trajectory(run.trajectory, record=run.com, predict=False).frfs["com_angle"]
     # COMTEST's gain is at its FFT bin of 30 s of whole periods, the bin of our FRF: equal to 1e-3
     # (the FRF averages 5 cycles after skipping the first; COMTEST takes all 6).
     assert sine[1] == pytest.approx(abs(frf.h[0]), rel=1e-3)

@@ -151,7 +151,7 @@ def test_sensor_map_signs_on_the_real_model():
 
 def test_validate_command_json(capsys):
     # Point 6: the command prints every check; exit code 0 when all are within tolerance.
-    code = main(["validate", "--json", "--scenario", "tilt_sine", "--mode", "rigid", "--no-robot"])
+    code = main(["validate", "--json", "--scenario", "tilt_sine", "--foot", "rigid", "--no-robot"])
     out = json.loads(capsys.readouterr().out)
     assert code == 0 and out["failed"] == 0
     modes = {r["mode"] for r in out["checks"]}

@@ -15,6 +15,7 @@ from posturob_mj.control.dec import DEC, ankle_torque_from_sensors, dead_zone
 from posturob_mj.experiments import scenario
 from posturob_mj.physics import analytic, linear
 from posturob_mj.physics.parameters import Parameters
+from posturob_mj.stimuli.description import stimulus_info
 
 PARAMS = Parameters()
 DEG = math.pi / 180.0
@@ -141,7 +142,7 @@ def test_predicted_and_simulated_frf_agree_below_threshold():
     the other controllers (tests/test_prediction.py), since the nonlinearity is second order."""
     scen = _prts("analytic", 0.3, {"type": "dec"}, duration_s=44.0)
     traj = scen.run().trajectory
-    info = analysis.stimulus_info(scen.disturbance.tilt, "tilt")
+    info = stimulus_info(scen.disturbance.tilt, "tilt")
     est = analysis.trajectory_frf(traj, "com_angle", info=info)
     pred = analysis.predicted_frf(traj, "com_angle", info=info, loop=prediction.closed_loop(DEC(), PARAMS))
     gain, phase = prediction.compare(est, pred).worst(min_coherence=0.9)
@@ -156,7 +157,7 @@ def test_gain_falls_with_amplitude():
     for amp in (0.5, 8.0):
         scen = _prts("analytic", amp, {"type": "dec"})
         traj = scen.run().trajectory
-        info = analysis.stimulus_info(scen.disturbance.tilt, "tilt")
+        info = stimulus_info(scen.disturbance.tilt, "tilt")
         gains[amp] = np.abs(analysis.trajectory_frf(traj, "com_angle", info=info).h[:3])
     assert np.all(gains[8.0] <= 0.8 * gains[0.5])
 

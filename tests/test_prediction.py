@@ -25,6 +25,7 @@ from posturob_mj.physics import analytic
 from posturob_mj.physics.parameters import Parameters
 from posturob_mj.simulation import analytic_engine as analytic_sim
 from posturob_mj.stimuli import waveforms as stimuli
+from posturob_mj.stimuli.description import stimulus_info
 from posturob_mj.stimuli.disturbance import Disturbance
 
 PARAMS = Parameters()
@@ -85,7 +86,7 @@ def test_prediction_matches_small_amplitude_run(run, prts, response):
     Observed: <= 0.1 % and 0.05 deg.
     """
     c, traj = run
-    info = analysis.stimulus_info(prts)
+    info = stimulus_info(prts)
     est = analysis.trajectory_frf(traj, response, info=info, bins=None, skip_cycles=SKIP)
     pred = analysis.predicted_frf(traj, response, c, info=info, bins=None, skip_cycles=SKIP)
     agree = prediction.compare(est, pred)
@@ -106,7 +107,7 @@ def test_delays_are_needed(runs, prts):
     loop = prediction.closed_loop(c, PARAMS, dt=DT)
     form = dataclasses.replace(loop.loop.form, sensory_delay_s=0.0, motor_delay_s=0.0)
     no_delay = dataclasses.replace(loop, loop=dataclasses.replace(loop.loop, form=form, dt=0.0))
-    info = analysis.stimulus_info(prts)
+    info = stimulus_info(prts)
     est = analysis.trajectory_frf(traj, "com_angle", info=info, bins=None, skip_cycles=SKIP)
     wrong = analysis.predicted_frf(traj, "com_angle", info=info, bins=None, skip_cycles=SKIP, loop=no_delay)
     assert prediction.compare(est, wrong).worst(0.99)[1] > 3.0

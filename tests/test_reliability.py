@@ -114,7 +114,7 @@ def test_replay_refuses_a_truncated_trajectory_naming_it(results_folder, tmp_pat
     npz = folder / "trajectory.npz"
     npz.write_bytes(npz.read_bytes()[:3000])
     out = tmp_path / "r.rrd"
-    rc, _, err = run_cli(capsys, "replay", folder, "-o", out)
+    rc, _, err = run_cli(capsys, "replay", folder, "--out", out)
     one_line_error(rc, err, npz)
     assert not out.exists()
 
@@ -207,7 +207,7 @@ def test_force_leaves_only_the_new_runs_files(short, tmp_path, capsys):
 
 
 def test_replay_to_a_folder_says_it_is_a_folder(results_folder, tmp_path, capsys):
-    rc, _, err = run_cli(capsys, "replay", results_folder, "-o", tmp_path, "--force")
+    rc, _, err = run_cli(capsys, "replay", results_folder, "--out", tmp_path, "--force")
     one_line_error(rc, err, tmp_path, "is a folder")
 
 

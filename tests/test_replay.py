@@ -538,16 +538,16 @@ def results_dir(runs, tmp_path):
 
 def test_cli_writes_both_runs_and_refuses_to_overwrite(results_dir, tmp_path, capsys):
     out = tmp_path / "run.rrd"
-    assert cli.main(["replay", str(results_dir), "-o", str(out)]) == 0
+    assert cli.main(["replay", str(results_dir), "--out", str(out)]) == 0
     assert f"rerun {out}" in capsys.readouterr().out
     ents = read_rrd(out)
     assert {"/world/mujoco/torso", "/world/analytic/torso", "/outputs/theta2/difference"} <= set(ents)
     before = out.read_bytes()
-    assert cli.main(["replay", str(results_dir), "-o", str(out)]) == 2
+    assert cli.main(["replay", str(results_dir), "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "exists" in err and "--force" in err and len(err.strip().splitlines()) == 1
     assert out.read_bytes() == before
-    assert cli.main(["replay", str(results_dir), "-o", str(out), "--force", "--pose-stride", "10"]) == 0
+    assert cli.main(["replay", str(results_dir), "--out", str(out), "--force", "--pose-stride", "10"]) == 0
     ents = read_rrd(out)
     n = len(ents["/outputs/theta2/mujoco"].time_ns)  # every sample: 1501
     assert len(ents["/world/mujoco/torso"].time_ns) == math.ceil(n / 10)  # 0, 10, ..., 1500
@@ -555,7 +555,7 @@ def test_cli_writes_both_runs_and_refuses_to_overwrite(results_dir, tmp_path, ca
 
 def test_cli_accepts_one_npz(results_dir, tmp_path):
     out = tmp_path / "one.rrd"
-    assert cli.main(["replay", str(results_dir / "trajectory_analytic.npz"), "-o", str(out)]) == 0
+    assert cli.main(["replay", str(results_dir / "trajectory_analytic.npz"), "--out", str(out)]) == 0
     assert "/world/analytic/torso" in read_rrd(out)
 
 
@@ -563,7 +563,7 @@ def test_cli_accepts_one_npz(results_dir, tmp_path):
     "make, match",
     [
         (lambda d: d / "missing", "no such results folder"),
-        (lambda d: (d / "empty").mkdir() or d / "empty", "expected trajectory.npz"),
+        (lambda d: (d / "empty").mkdir() or d / "empty", "not a results folder"),
         (lambda d: (d / "junk.npz").write_text("not a zip") and d / "junk.npz", "not a trajectory file"),
         (lambda d: (d / "notes.txt").write_text("x") and d / "notes.txt", "expected a results folder"),
     ],
@@ -572,22 +572,22 @@ def test_cli_accepts_one_npz(results_dir, tmp_path):
 def test_cli_bad_input_is_one_line(tmp_path, capsys, make, match):
     source = make(tmp_path)
     out = tmp_path / "x.rrd"
-    assert cli.main(["replay", str(source), "-o", str(out)]) == 2
+    assert cli.main(["replay", str(source), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
     assert match in err and len(err.splitlines()) == 1 and err.startswith("posturob-mj replay: error:")
     assert not out.exists()
 
 
 def test_cli_bad_output_and_stride(results_dir, tmp_path, capsys):
-    assert cli.main(["replay", str(results_dir), "-o", str(tmp_path / "x.txt")]) == 2
+    assert cli.main(["replay", str(results_dir), "--out", str(tmp_path / "x.txt")]) == 2
     assert ".rrd" in capsys.readouterr().err
-    assert cli.main(["replay", str(results_dir), "-o", str(tmp_path / "x.rrd"), "--pose-stride", "0"]) == 2
+    assert cli.main(["replay", str(results_dir), "--out", str(tmp_path / "x.rrd"), "--pose-stride", "0"]) == 2
     assert "--pose-stride" in capsys.readouterr().err
 
 
 def test_analyze_puts_the_frf_curves_into_the_runs_recording(tmp_path):
-    # issue 6, point 3: analyze writes the FRF curves as analysis.rrd with the run's recording id, so the
-    # viewer shows them in the same recording; the values are the FRF's (float64 scalars: exact).
+    # analyze writes the FRF curves as analysis.rrd with the run's recording id, so the viewer shows
+    # them in the same recording; the values are the FRF's (float64 scalars: exact).
     import json
 
     from rerun.chunk import RrdReader

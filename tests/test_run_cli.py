@@ -236,42 +236,20 @@ def test_bad_file_is_one_line_exit_2_and_no_output(tmp_path, capsys, text, messa
     assert not (tmp_path / "out").exists()
 
 
-def test_rrd_without_the_replay_module(short, tmp_path, capsys, monkeypatch):
-    """With no posturob_mj.replay.recording, --rrd is a clean error, given before the run."""
-    import importlib
-
-    real = importlib.import_module
-
-    def missing(name, *a, **kw):
-        if name == "posturob_mj.replay.recording":
-            raise ModuleNotFoundError("no module", name=name)
-        return real(name, *a, **kw)
-
-    monkeypatch.setattr(importlib, "import_module", missing)
-    monkeypatch.setattr(Scenario, "run", lambda self, progress=None: pytest.fail("ran"))
-    rc, _, stderr = run_cli(capsys, "run", short, "--out", tmp_path / "out", "--rrd")
-    assert rc == 2 and "rerun replay not available" in stderr and stderr.count("\n") == 1
-    assert not (tmp_path / "out").exists()
-
-
 def test_a_failure_while_writing_leaves_nothing(short, tmp_path, capsys, monkeypatch):
     """The recorder fails after the trajectory and com.csv were staged: no folder, no staging left."""
-    from posturob_mj.cli import run as run_cmd
+    from posturob_mj.replay import recording
 
-    def broken():
-        def record(trajectories, path):
-            raise ValueError("recorder broke")
+    def broken(trajectories, path):
+        raise ValueError("recorder broke")
 
-        return record
-
-    monkeypatch.setattr(run_cmd, "_recorder", broken)
+    monkeypatch.setattr(recording, "record", broken)
     rc, _, stderr = run_cli(capsys, "run", short, "--out", tmp_path / "out", "--rrd")
     assert rc == 2 and "recorder broke" in stderr
     assert sorted(os.listdir(tmp_path)) == ["short.toml"]
 
 
-def test_rrd_is_written_when_replay_is_available(short, tmp_path, capsys):
-    pytest.importorskip("posturob_mj.replay.recording")
+def test_rrd_is_written(short, tmp_path, capsys):
     out = tmp_path / "out"
     rc, _, stderr = run_cli(capsys, "run", short, "--out", out, "--rrd")
     assert rc == 0, stderr
@@ -286,7 +264,9 @@ def test_list_shows_every_shipped_experiment(capsys):
     assert len(lines) == len(shipped())
     for name, path in shipped().items():
         line = next(x for x in lines if x.split()[0] == name)
-        assert Scenario.from_toml(path).description in line
+        scen = Scenario.from_toml(path)
+        assert line.split()[1:3] == [scen.engine, f"{scen.duration_s:g}"]
+        assert line.endswith(scen.description)
 
 
 def test_summary_numbers_are_json_and_finite(short):

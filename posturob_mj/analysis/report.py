@@ -1,20 +1,20 @@
 r"""Analyses of perturbation experiments: frequency-response functions and COMTEST's indicators.
 
-A thin layer over :mod:`posturob_mj.analysis.frf` and :mod:`posturob_mj.analysis.comtest` that reads a run's
-:class:`~posturob_mj.simulation.trajectory.Trajectory` (or a results folder, or a COMTEST CSV) and knows which
-stimulus it saw:
+A thin layer over :mod:`posturob_mj.analysis.frf` and :mod:`posturob_mj.analysis.comtest` that reads a
+run's :class:`~posturob_mj.simulation.trajectory.Trajectory` (or a COMTEST CSV) and knows which stimulus
+it saw from the record alone:
 
-* :func:`stimulus_info` / :func:`scenario_stimuli` -- what a stimulus is (PRTS, sine, sum of sines,
-  raised cosine), its period and where its cycles start, from the stimulus object or from the
-  scenario a run came from (``summary.json``'s ``scenario_data``, or the scenario file named in
-  ``Trajectory.meta["source"]``).
+* :func:`trajectory_stimuli`, :func:`trajectory_controller` -- what the stimuli were
+  (:class:`~posturob_mj.stimuli.description.StimulusInfo`: PRTS, sine, sum of sines, raised cosine, their
+  period and where their cycles start) and the controller, as the engines recorded them in
+  ``Trajectory.meta``.
 * :func:`trajectory_frf` -- the cycle-averaged FRF of any response (centre-of-mass angle, leg or trunk
   in space, a joint angle, a torque, ...) to the platform tilt, translation or push, with coherence
   and 95 % confidence limits, frequency-binned as in Peterka's method; the first cycle is skipped.
 * COMTEST's indicators of the run's ``com.csv``, or of the record
   :func:`posturob_mj.analysis.comtest.comtest_record` builds from the trajectory (COM sway [deg] about
   the initial posture at 100 Hz, aligned as COMTEST expects).
-* :func:`analyze_trajectory`, :func:`analyze_csv`, :func:`analyze_path` -- everything at once, as an
+* :func:`analyze_trajectory`, :func:`analyze_csv` -- everything at once, as an
   :class:`Analysis`; :func:`format_report` prints it, :func:`write_analysis` writes ``analysis.json``,
   COMTEST's YAML files and Bode plots (``posturob-mj analyze``).
 
@@ -50,29 +50,28 @@ import json
 import math
 import os
 from collections.abc import Mapping, Sequence
-from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from posturob_mj.analysis import comtest, frf
+from posturob_mj.analysis import comtest, frf, prediction
 from posturob_mj.analysis.frf import COMTEST_PRTS_BINS, FRF
+from posturob_mj.control.controllers import Controller
+from posturob_mj.control.description import from_description
 from posturob_mj.io.atomic import write_file
-from posturob_mj.simulation.trajectory import Trajectory
-from posturob_mj.stimuli import waveforms as stimuli
+from posturob_mj.simulation.trajectory import PLATFORM_NAMES, Trajectory
+from posturob_mj.stimuli.description import UNITS, StimulusInfo
 
 __all__ = [
     "CHANNEL_SIGNALS",
     "DEFAULT_RESPONSES",
     "COMTEST_ONSET_S",
     "COMTEST_PRTS_PEAK_TO_PEAK",
-    "StimulusInfo",
     "PrtsIndicators",
     "Analysis",
-    "stimulus_info",
-    "scenario_of",
-    "scenario_stimuli",
+    "trajectory_stimuli",
+    "trajectory_controller",
     "trajectory_frf",
     "predicted_frf",
     "prts_indicators",
@@ -80,7 +79,6 @@ __all__ = [
     "typical_human_score",
     "analyze_trajectory",
     "analyze_csv",
-    "analyze_path",
     "format_report",
     "write_analysis",
     "output_files",
@@ -97,7 +95,6 @@ COMTEST_ONSET_S = 2.01
 COMTEST_PRTS_PEAK_TO_PEAK = float(np.ptp(comtest.prts_stimulus()))
 #: Highest frequency analysed for a PRTS by default [Hz] (COMTEST's last harmonic is 2.45 Hz).
 PRTS_MAX_FREQ_HZ = 2.5
-_UNITS = {"tilt": "rad", "translation": "m", "push": "N"}
 
 
 # =============================================================================
@@ -105,167 +102,17 @@ _UNITS = {"tilt": "rad", "translation": "m", "push": "N"}
 # =============================================================================
 
 
-@dataclasses.dataclass(frozen=True)
-class StimulusInfo:
-    """A stimulus, as far as its analysis needs to know it.
-
-    Attributes
-    ----------
-    channel : {"tilt", "translation", "push"}
-    kind : {"prts", "sine", "sum_of_sines", "raised_cosine", "other"}
-    period_s : float or None
-        Period of a periodic stimulus [s].
-    start_s : float or None
-        Start of the first cycle [s] (a PRTS's ideal onset ``t0 + edge_s / 2``; a sine's end of fade).
-    n_cycles : int or None
-        Cycles the stimulus lasts (None: until the record ends).
-    freqs_hz : tuple of float
-        Excited frequencies of a sine or sum of sines; empty for a PRTS.
-    amplitude : float
-        Peak to peak of a PRTS, zero to peak of a sine, the final value of a raised cosine, in the
-        channel's SI unit (rad, m, N); the largest of a sum of sines.
-    comtest : bool
-        COMTEST's 80-state PRTS (its bins and its human-likeness score apply).
-    """
-
-    channel: str
-    kind: str
-    period_s: float | None = None
-    start_s: float | None = None
-    n_cycles: int | None = None
-    freqs_hz: tuple[float, ...] = ()
-    amplitude: float = math.nan
-    comtest: bool = False
-
-    @property
-    def periodic(self) -> bool:
-        """True if the FRF can be estimated by cycle averaging."""
-        return self.period_s is not None
-
-    def as_dict(self) -> dict[str, Any]:
-        """JSON-ready fields, with the amplitude's unit."""
-        d = dataclasses.asdict(self)
-        d["freqs_hz"] = list(self.freqs_hz)
-        d["amplitude_unit"] = _UNITS.get(self.channel, "")
-        d["amplitude"] = _num(self.amplitude)
-        return d
+def trajectory_stimuli(trajectory: Trajectory) -> dict[str, StimulusInfo]:
+    """:class:`StimulusInfo` of each channel the run drove, from its record (``meta["stimuli"]``,
+    written by the engines); empty for a record that does not say."""
+    data = trajectory.meta.get("stimuli") or {}
+    return {ch: StimulusInfo.from_dict(d) for ch, d in data.items()}
 
 
-def _common_period(freqs: Sequence[float]) -> float:
-    """Smallest period in which every frequency completes whole cycles [s]."""
-    fr = [Fraction(f).limit_denominator(10**6) for f in freqs]
-    num = math.gcd(*[f.numerator for f in fr])
-    den = math.lcm(*[f.denominator for f in fr])
-    return float(Fraction(den, num))
-
-
-def stimulus_info(stimulus, channel: str = "tilt") -> StimulusInfo:
-    """Describe a :mod:`posturob_mj.stimuli.waveforms` object (a sign flip or gain is looked through).
-
-    Parameters
-    ----------
-    stimulus : posturob_mj.stimuli.waveforms.Stimulus
-    channel : {"tilt", "translation", "push"}
-
-    Returns
-    -------
-    StimulusInfo
-        ``kind="other"`` (not periodic) for waveforms without a period (steps, profiles, sums of
-        different kinds).
-    """
-    if channel not in CHANNEL_SIGNALS:
-        raise ValueError(f"channel: expected one of {tuple(CHANNEL_SIGNALS)}, got {channel!r}")
-    gain = 1.0
-    while isinstance(stimulus, stimuli.Scaled):
-        gain *= stimulus.gain
-        stimulus = stimulus.stimulus
-    if isinstance(stimulus, stimuli.Sum) and len(stimulus.terms) == 1:
-        return stimulus_info(gain * stimulus.terms[0], channel)
-    if isinstance(stimulus, stimuli.PRTS):
-        is_comtest = (
-            stimulus.n_stages == 4
-            and stimulus.state_s == 0.25
-            and stimulus.feedback in (None, stimuli.COMTEST_FEEDBACK)
-            and stimulus.seed in (None, stimuli.COMTEST_SEED)
-            and abs(stimulus.start_s - stimuli.COMTEST_START_S) < 1e-9
-        )
-        return StimulusInfo(
-            channel,
-            "prts",
-            stimulus.period_s,
-            stimulus.ideal_start_s,
-            stimulus.cycles,
-            (),
-            abs(gain) * stimulus.amplitude,
-            is_comtest,
-        )
-    if isinstance(stimulus, stimuli.Sine):
-        return StimulusInfo(
-            channel,
-            "sine",
-            1.0 / stimulus.freq_hz,
-            stimulus.t0 + stimulus.fade_s,
-            None,
-            (stimulus.freq_hz,),
-            abs(gain * stimulus.amplitude),
-        )
-    if isinstance(stimulus, stimuli.SumOfSines):
-        return StimulusInfo(
-            channel,
-            "sum_of_sines",
-            _common_period(stimulus.freqs_hz),
-            stimulus.t0 + stimulus.fade_s,
-            None,
-            tuple(stimulus.freqs_hz),
-            float(np.max(np.abs(stimulus.amplitudes))) * abs(gain),
-        )
-    if isinstance(stimulus, stimuli.RaisedCosine):
-        return StimulusInfo(channel, "raised_cosine", None, stimulus.t0, None, (), gain * stimulus.amplitude)
-    return StimulusInfo(channel, "other")
-
-
-def scenario_of(
-    trajectory: Trajectory | None = None,
-    *,
-    summary: Mapping | None = None,
-    base_dir: str | os.PathLike | None = None,
-):
-    """The :class:`posturob_mj.experiments.scenario.Scenario` a run came from, or None if it cannot be known.
-
-    From ``summary["scenario_data"]`` (a results folder's ``summary.json``) if given, else from the
-    scenario file named in ``trajectory.meta["source"]`` if it still exists.
-    """
-    from posturob_mj.experiments.scenario import Scenario
-
-    if summary is not None and isinstance(summary.get("scenario_data"), Mapping):
-        src = str(summary.get("source", "summary.json"))
-        base = Path(base_dir) if base_dir is not None else Path(src).parent
-        return Scenario.from_dict(
-            summary["scenario_data"],
-            where=f"{src} (scenario_data)",
-            name=summary.get("scenario"),
-            base_dir=base,
-        )
-    source = (trajectory.meta.get("source") if trajectory is not None else None) or ""
-    if source and Path(source).is_file():
-        return Scenario.from_toml(source)
-    return None
-
-
-def scenario_stimuli(
-    trajectory: Trajectory | None = None, *, summary: Mapping | None = None
-) -> dict[str, StimulusInfo]:
-    """:class:`StimulusInfo` of each channel the run's scenario drives (empty if unknown)."""
-    scen = scenario_of(trajectory, summary=summary)
-    if scen is None:
-        return {}
-    out = {}
-    for channel in CHANNEL_SIGNALS:
-        s = getattr(scen.disturbance, channel)
-        if type(s).__name__ == "_Zero":
-            continue
-        out[channel] = stimulus_info(s, channel)
-    return out
+def trajectory_controller(trajectory: Trajectory) -> Controller | None:
+    """A fresh copy of the run's controller, from its record (``meta["controller"]``), or None."""
+    data = trajectory.meta.get("controller")
+    return None if not isinstance(data, Mapping) else from_description(data)
 
 
 # =============================================================================
@@ -285,8 +132,6 @@ def _stimulus_channel(stimulus: str) -> tuple[str | None, str]:
 
 def _command(trajectory: Trajectory, signal: str) -> np.ndarray:
     """The noise-free commanded stimulus when the record has it, else the signal itself."""
-    from posturob_mj.simulation.trajectory import PLATFORM_NAMES
-
     if signal in PLATFORM_NAMES:
         return np.asarray(trajectory.platform_command)[:, PLATFORM_NAMES.index(signal)]
     return trajectory.signal(signal)
@@ -321,7 +166,7 @@ def _setup(
 ) -> _Setup:
     channel, stim_name = _stimulus_channel(stimulus)
     if info is None and period_s is None and channel is not None:
-        info = scenario_stimuli(trajectory).get(channel)
+        info = trajectory_stimuli(trajectory).get(channel)
     if info is not None:
         period_s = info.period_s if period_s is None else period_s
         start_s = info.start_s if start_s is None else start_s
@@ -329,7 +174,7 @@ def _setup(
     if period_s is None:
         raise ValueError(
             f"period_s: the {stimulus} stimulus's period could not be inferred from the run's "
-            f"scenario; pass period_s (e.g. 20 for COMTEST's PRTS)"
+            f"record; pass period_s (e.g. 20 for COMTEST's PRTS)"
         )
     dt = trajectory.dt
     time = np.asarray(trajectory.time, dtype=float)
@@ -411,7 +256,7 @@ def trajectory_frf(
         A channel (``"tilt"``, ``"translation"``, ``"push"``: the realized ``theta1``, ``x``, ``Fe``)
         or any signal name.
     info : StimulusInfo, optional
-        The stimulus; default from the run's scenario (:func:`scenario_stimuli`). Its fields are the
+        The stimulus; default from the run's record (:func:`trajectory_stimuli`). Its fields are the
         defaults of ``period_s``, ``start_s`` and ``n_cycles``.
     period_s : float, optional
         Stimulus period [s]; required if it cannot be inferred. ``period_s / dt`` must be whole.
@@ -501,7 +346,8 @@ def predicted_frf(
     response : str
         A name of :data:`posturob_mj.analysis.prediction.RESPONSES`.
     controller : Controller, optional
-        The run's controller (default: the run's scenario's); ignored if ``loop`` is given.
+        The run's controller (default: the run's, :func:`trajectory_controller`); ignored if ``loop``
+        is given.
     loop : posturob_mj.analysis.prediction.ClosedLoop, optional
         A closed loop already built (:func:`posturob_mj.analysis.prediction.closed_loop`).
 
@@ -509,8 +355,6 @@ def predicted_frf(
     -------
     ndarray of complex, shape (nbin,)
     """
-    from posturob_mj.analysis import prediction
-
     st = _setup(
         trajectory,
         response,
@@ -530,10 +374,9 @@ def predicted_frf(
         )
     if loop is None:
         if controller is None:
-            scen = scenario_of(trajectory)
-            if scen is None:
-                raise ValueError("controller: the run's scenario is unknown; pass its controller")
-            controller = scen.controller.build()
+            controller = trajectory_controller(trajectory)
+            if controller is None:
+                raise ValueError("controller: the run's record does not name its controller; pass it")
         loop = prediction.closed_loop(controller, trajectory.params, dt=trajectory.dt)
     spectra = frf.cycle_spectra(
         st.x,
@@ -728,13 +571,11 @@ def _frf_dict(f: FRF, predicted: np.ndarray | None = None) -> dict[str, Any]:
 
 
 def _predictions(
-    trajectory: Trajectory, scen, frfs: Mapping[str, FRF], info: StimulusInfo
+    trajectory: Trajectory, controller: Controller, frfs: Mapping[str, FRF], info: StimulusInfo
 ) -> tuple[dict[str, np.ndarray], list[str]]:
     """The model's FRF for each estimate, or a note saying why there is none."""
-    from posturob_mj.analysis import prediction
-
     try:
-        loop = prediction.closed_loop(scen.controller.build(), trajectory.params, dt=trajectory.dt)
+        loop = prediction.closed_loop(controller, trajectory.params, dt=trajectory.dt)
     except (ValueError, TypeError) as err:
         return {}, [f"no model prediction: {str(err).splitlines()[0]}"]
     out = {
@@ -748,7 +589,6 @@ def _predictions(
 def analyze_trajectory(
     trajectory: Trajectory,
     *,
-    summary: Mapping | None = None,
     responses: Sequence[str] = DEFAULT_RESPONSES,
     mode: str = "comtest",
     record: comtest.ComtestRecord | None = None,
@@ -760,8 +600,6 @@ def analyze_trajectory(
     Parameters
     ----------
     trajectory : Trajectory
-    summary : mapping, optional
-        The run's ``summary.json`` (its ``scenario_data`` says what the stimulus was).
     responses : sequence of str
         Responses for the FRFs (names of :meth:`Trajectory.signal`).
     mode : {"comtest", "corrected"}
@@ -780,13 +618,12 @@ def analyze_trajectory(
     """
     if mode not in ("comtest", "corrected"):
         raise ValueError(f"mode: expected 'comtest' or 'corrected', got {mode!r}")
-    scen = scenario_of(trajectory, summary=summary)
-    infos = {} if scen is None else scenario_stimuli(trajectory, summary=summary)
+    infos = trajectory_stimuli(trajectory)
     notes: list[str] = []
     if not infos:
         notes.append(
-            "the run's stimulus is unknown (no summary.json scenario_data, no scenario file): no "
-            "FRF; COMTEST's indicators of its COM sway, the record taken to follow COMTEST's timing"
+            "the run's record does not describe its stimulus: no FRF; COMTEST's indicators of its "
+            "COM sway, the record taken to follow COMTEST's timing"
         )
         rec = record if record is not None else comtest.comtest_record(trajectory)
         return _analyze_record(rec, source=source, mode=mode, notes=notes)
@@ -805,8 +642,14 @@ def analyze_trajectory(
                 frfs[name] = trajectory_frf(trajectory, name, stimulus=info.channel, info=info)
             except ValueError as err:
                 notes.append(f"no FRF of {name}: {str(err).splitlines()[0]}")
-        if predict and scen is not None and frfs:
-            predicted, more = _predictions(trajectory, scen, frfs, info)
+        controller = None
+        if predict and frfs:
+            try:
+                controller = trajectory_controller(trajectory)
+            except ValueError as err:
+                notes.append(f"no model prediction: {str(err).splitlines()[0]}")
+        if controller is not None:
+            predicted, more = _predictions(trajectory, controller, frfs, info)
             notes += more
     if info.channel == "tilt" and info.kind == "prts":
         if info.comtest:
@@ -885,54 +728,6 @@ def analyze_csv(path: str | os.PathLike, *, mode: str = "comtest", kind: str = "
         raise ValueError(f"{path}: {err}") from None
 
 
-def analyze_path(
-    path: str | os.PathLike,
-    *,
-    mode: str = "comtest",
-    kind: str = "auto",
-    responses: Sequence[str] = DEFAULT_RESPONSES,
-    predict: bool = True,
-) -> Analysis:
-    """Analyse a results folder (``trajectory.npz``, ``summary.json``, ``com.csv``) or a COMTEST CSV.
-
-    In a results folder, COMTEST's indicators are computed from its ``com.csv`` (the file COMTEST
-    itself would read) when there is one, else from the trajectory.
-    """
-    path = Path(path)
-    if path.is_dir():
-        npz = path / "trajectory.npz"
-        if not npz.is_file():
-            if (path / "com.csv").is_file():
-                return analyze_csv(path / "com.csv", mode=mode, kind=kind)
-            raise ValueError(f"{path}: not a results folder (no trajectory.npz or com.csv)")
-        traj = Trajectory.load_npz(npz)
-        summary = None
-        if (path / "summary.json").is_file():
-            try:
-                summary = json.loads((path / "summary.json").read_text())
-            except json.JSONDecodeError as err:
-                raise ValueError(f"{path / 'summary.json'}: not valid JSON ({err.msg})") from None
-        record = None
-        if (path / "com.csv").is_file():
-            record = comtest.read_comtest_csv(path / "com.csv")
-        return analyze_trajectory(
-            traj,
-            summary=summary,
-            responses=responses,
-            mode=mode,
-            record=record,
-            predict=predict,
-            source=str(path),
-        )
-    if path.is_file():
-        if path.suffix == ".npz":
-            return analyze_trajectory(
-                Trajectory.load_npz(path), responses=responses, mode=mode, predict=predict, source=str(path)
-            )
-        return analyze_csv(path, mode=mode, kind=kind)
-    raise ValueError(f"{path}: no such results folder or file")
-
-
 # =============================================================================
 # Reporting
 # =============================================================================
@@ -975,7 +770,7 @@ def format_report(analysis: Analysis) -> str:
         amp = (
             f"{math.degrees(s.amplitude):g} deg"
             if s.channel == "tilt"
-            else f"{s.amplitude:g} {_UNITS[s.channel]}"
+            else f"{s.amplitude:g} {UNITS[s.channel]}"
         )
         per = f", period {s.period_s:g} s" if s.period_s else ""
         out.append(f"stimulus: {s.channel} {s.kind}{' (COMTEST preset)' if s.comtest else ''}, {amp}{per}")
@@ -1041,22 +836,11 @@ def output_files(analysis: Analysis) -> list[str]:
     if analysis.raised_cosine is not None:
         names.append("pi_rcsway.yaml")
     names += [f"bode_{name}.png" for name in analysis.frfs]
-    if _run_recording(analysis) is not None:
-        names.append("analysis.rrd")
     return names
 
 
-def _run_recording(analysis: Analysis) -> Path | None:
-    """The run's rerun recording (``replay.rrd`` in the analysed results folder), if there is one."""
-    src = Path(analysis.source)
-    folder = src if src.is_dir() else src.parent
-    rrd = folder / "replay.rrd"
-    return rrd if analysis.frfs and rrd.is_file() else None
-
-
 def write_analysis(analysis: Analysis, out_dir: str | os.PathLike, *, force: bool = False) -> list[Path]:
-    """Write ``analysis.json``, COMTEST's YAML files and a Bode plot per FRF into ``out_dir``, and the
-    FRF curves as ``analysis.rrd`` when the analysed run has a rerun recording (``replay.rrd``).
+    """Write ``analysis.json``, COMTEST's YAML files and a Bode plot per FRF into ``out_dir``.
 
     Nothing is written if any target exists and ``force`` is off (``FileExistsError``, before the
     first write); each file is written atomically.
@@ -1105,21 +889,6 @@ def write_analysis(analysis: Analysis, out_dir: str | os.PathLike, *, force: boo
                 predicted_label="linear model",
                 title=f"{name} / {analysis.stimulus.channel}"
                 + ("; dashed: linear model" if pred is not None else ""),
-            )
-        )
-    run_rrd = _run_recording(analysis)
-    if run_rrd is not None:
-        # The same curves into the run's recording: a file of its own with the run's recording id, so
-        # that `rerun replay.rrd analysis.rrd` shows them in the one recording.
-        from posturob_mj.replay import recording as replay
-
-        written.append(
-            replay.record_frfs(
-                dict(analysis.frfs),
-                out / "analysis.rrd",
-                predicted=dict(analysis.predicted),
-                recording_id=replay.recording_id_of(run_rrd),
-                overwrite=force,
             )
         )
     return written

@@ -18,11 +18,16 @@ import threading
 
 from posturob_mj import __version__
 
-__all__ = ["main", "UsageError", "Terminated", "TERMINATING_SIGNALS"]
+__all__ = ["main", "Terminated", "TERMINATING_SIGNALS"]
 
 
-class UsageError(ValueError):
-    """A user's mistake: reported as one line, exit code 2."""
+class _ArgumentError(Exception):
+    """A command line that does not parse (argparse's message, reported as one line)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise _ArgumentError(message)
 
 
 #: Signals that end a command the way Ctrl-C (SIGINT) does: the stack unwinds, so that every staging
@@ -44,7 +49,7 @@ def _terminate(signum, frame):
 
 
 def _parser() -> tuple[argparse.ArgumentParser, dict]:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="posturob-mj",
         description="PostuRob II simulation: analytic model, MuJoCo model, perturbation experiments, "
         "analyses and rerun replay.",
@@ -60,15 +65,24 @@ def _parser() -> tuple[argparse.ArgumentParser, dict]:
     return parser, modules
 
 
+def _command_of(argv: list[str] | None, modules: dict) -> str:
+    """The subcommand named on the command line, for the error line's prefix ("" if none)."""
+    words = sys.argv[1:] if argv is None else argv
+    return next((w for w in words if w in modules), "")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code."""
     parser, modules = _parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except _ArgumentError as err:
+        name = " ".join(filter(None, ("posturob-mj", _command_of(argv, modules))))
+        print(f"{name}: error: {err}", file=sys.stderr)
+        return 2
     if args.command is None:
         parser.print_help()
         return 2
-    from posturob_mj.simulation.trajectory import DivergenceError
-
     main_thread = threading.current_thread() is threading.main_thread()  # only it may set handlers
     previous = {sig: signal.signal(sig, _terminate) for sig in TERMINATING_SIGNALS} if main_thread else {}
     try:
@@ -76,7 +90,12 @@ def main(argv: list[str] | None = None) -> int:
     except Terminated as err:
         print(f"posturob-mj {args.command}: stopped by {signal.Signals(err.signum).name}", file=sys.stderr)
         return 128 + err.signum
-    except DivergenceError as err:
+    except RuntimeError as err:
+        # A DivergenceError can only come from a command that loaded the simulation modules; looking
+        # it up in sys.modules keeps them out of the commands that do not (``list``, ``--help``).
+        trajectory = sys.modules.get("posturob_mj.simulation.trajectory")
+        if trajectory is None or not isinstance(err, trajectory.DivergenceError):
+            raise
         print(f"posturob-mj {args.command}: error: {err}", file=sys.stderr)
         return 1
     except BrokenPipeError:

@@ -20,8 +20,6 @@ import sys
 import warnings
 from pathlib import Path
 
-from posturob_mj.simulation.trajectory import Trajectory
-
 NAME = "analyze"
 HELP = (
     "frequency-response functions, COMTEST's indicators and human-likeness score of a results folder "
@@ -44,7 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--force", action="store_true", help="replace existing analysis files")
     parser.add_argument(
-        "--mode",
+        "--comtest-mode",
         choices=("comtest", "corrected"),
         default="comtest",
         help="COMTEST's indicators as COMTEST computes them (default), or with its quirks "
@@ -70,30 +68,64 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from posturob_mj.analysis import comtest
     from posturob_mj.analysis import report as analysis
+    from posturob_mj.experiments import results
+    from posturob_mj.simulation.trajectory import Trajectory
 
     path = Path(args.path)
-    if not path.exists():
-        raise ValueError(f"{path}: no such results folder or file")
     responses = tuple(args.response) if args.response else analysis.DEFAULT_RESPONSES
     known = Trajectory.signal_names()
     for name in responses:
         if name not in known:
             raise ValueError(f"--response: no signal {name!r}; expected one of {', '.join(known)}")
-    from posturob_mj.analysis import comtest
-
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", comtest.EmptyFieldWarning)
-        result = analysis.analyze_path(
-            path, mode=args.mode, kind=args.stimulus, responses=responses, predict=not args.no_prediction
-        )
+        if path.is_dir() or path.suffix == ".npz":
+            found = results.read(path)
+            if found.trajectory is None:
+                if found.com is None:
+                    raise ValueError(f"{path}: holds neither trajectory.npz nor com.csv")
+                result = analysis.analyze_csv(path / "com.csv", mode=args.comtest_mode, kind=args.stimulus)
+            else:
+                result = analysis.analyze_trajectory(
+                    found.trajectory,
+                    responses=responses,
+                    mode=args.comtest_mode,
+                    record=found.com,
+                    predict=not args.no_prediction,
+                    source=str(path),
+                )
+        elif path.is_file():
+            result = analysis.analyze_csv(path, mode=args.comtest_mode, kind=args.stimulus)
+        else:
+            raise ValueError(f"{path}: no such results folder or file")
     for w in caught:
         if issubclass(w.category, comtest.EmptyFieldWarning):
             print(f"posturob-mj analyze: warning: {w.message}", file=sys.stderr)
         else:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     out_dir = args.out if args.out is not None else (path if path.is_dir() else path.parent)
+    # The FRF curves also go into the run's rerun recording, when it has one: a file of their own with
+    # the run's recording id, so that `rerun replay.rrd analysis.rrd` shows them in the one recording.
+    run_rrd = path / "replay.rrd" if path.is_dir() else None
+    run_rrd = run_rrd if run_rrd is not None and run_rrd.is_file() and result.frfs else None
+    curves = Path(out_dir) / "analysis.rrd"
+    if run_rrd is not None and curves.exists() and not args.force:
+        raise FileExistsError(f"{curves}: exists; use --force to replace")
     written = analysis.write_analysis(result, out_dir, force=args.force)
+    if run_rrd is not None:
+        from posturob_mj.replay import recording
+
+        written.append(
+            recording.record_frfs(
+                dict(result.frfs),
+                curves,
+                predicted=dict(result.predicted),
+                recording_id=recording.recording_id_of(run_rrd),
+                overwrite=args.force,
+            )
+        )
     if args.json:
         print(json.dumps(result.as_dict(), indent=1, allow_nan=False))
     else:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from posturob_mj.experiments.scenario import SCENARIO_DIR, Scenario, shipped
+from posturob_mj.experiments.catalog import SCENARIO_DIR, heading, shipped
 
 NAME = "list"
 HELP = "list the shipped experiments with their descriptions"
@@ -20,7 +20,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"{SCENARIO_DIR}: no shipped experiments found")
     width = max(len(n) for n in files)
     for name, path in files.items():
-        s = Scenario.from_toml(path)
+        h = heading(path)
         extra = f"  [{path}]" if args.paths else ""
-        print(f"{name:<{width}}  {s.engine:<8} {s.duration_s:>7g} s  {s.description}{extra}")
+        print(f"{name:<{width}}  {h['engine']:<8} {h['duration_s']:>7g} s  {h['description']}{extra}")
     return 0

@@ -1,4 +1,4 @@
-"""``posturob-mj replay RESULTS -o run.rrd``: write the rerun recording of a run already made.
+"""``posturob-mj replay RESULTS [--out run.rrd]``: write the rerun recording of a run already made.
 
 ``RESULTS`` is a results folder (``posturob-mj run`` writes one) holding ``trajectory.npz`` and, for engine
 ``both``, ``trajectory_analytic.npz``; or one ``.npz`` file written by :meth:`Trajectory.save_npz`. Both
@@ -14,14 +14,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from posturob_mj.simulation.trajectory import Trajectory
-
 NAME = "replay"
 HELP = "write a rerun recording (.rrd) of a results folder or a trajectory .npz, both engines side by side"
-
-#: The trajectory files of a results folder, in recording order (the first is the reference of the
-#: recorded differences).
-TRAJECTORY_FILES = ("trajectory.npz", "trajectory_analytic.npz")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,12 +26,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="results folder holding trajectory.npz (and trajectory_analytic.npz), or a trajectory .npz file",
     )
     parser.add_argument(
-        "-o",
-        "--output",
+        "--out",
         metavar="RUN.rrd",
         type=Path,
-        required=True,
-        help="the recording to write (open it with `rerun RUN.rrd`)",
+        default=None,
+        help="the recording to write (default: replay.rrd in the results folder, or the .npz file's name "
+        "with .rrd; open it with `rerun RUN.rrd`)",
     )
     parser.add_argument("--force", action="store_true", help="replace an existing recording")
     parser.add_argument(
@@ -49,47 +43,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _load(path: Path) -> Trajectory:
-    """One trajectory file; any failure to read it is one ValueError naming the file."""
-    return Trajectory.load_npz(path)
-
-
-def load_results(results: str | Path) -> list[Trajectory]:
-    """The trajectories of a results folder (:data:`TRAJECTORY_FILES` present), or of one ``.npz``.
-
-    Raises
-    ------
-    FileNotFoundError
-        If ``results`` does not exist, or a folder holds no ``trajectory.npz``.
-    ValueError
-        If a file is not a trajectory file.
-    """
-    results = Path(results)
-    if results.is_dir():
-        first = results / TRAJECTORY_FILES[0]
-        if not first.is_file():
-            raise FileNotFoundError(
-                f"{results}: expected {TRAJECTORY_FILES[0]} in the results folder; found none"
-            )
-        return [_load(results / n) for n in TRAJECTORY_FILES if (results / n).is_file()]
-    if not results.exists():
-        raise FileNotFoundError(f"{results}: no such results folder or trajectory file")
-    if results.suffix != ".npz":
-        raise ValueError(f"{results}: expected a results folder or a trajectory .npz file")
-    return [_load(results)]
-
-
 def run(args: argparse.Namespace) -> int:
-    from posturob_mj.replay.recording import record  # rerun is imported only by this command
+    from posturob_mj.experiments import results
+    from posturob_mj.replay.recording import record
 
-    out = Path(args.output)
+    source = Path(args.results)
+    out = (
+        args.out
+        if args.out is not None
+        else (source / "replay.rrd" if source.is_dir() else source.with_suffix(".rrd"))
+    )
     if out.is_dir():
         raise IsADirectoryError(f"{out}: is a folder; name the recording to write, e.g. {out / 'replay.rrd'}")
     if out.exists() and not args.force:  # before reading anything
         raise FileExistsError(f"{out}: exists; use --force to replace it")
     if args.pose_stride < 1:
         raise ValueError(f"--pose-stride: expected a whole number >= 1, got {args.pose_stride}")
-    trajectories = load_results(args.results)
+    found = results.read(args.results)
+    if not found.trajectories:
+        raise ValueError(
+            f"{found.path}: holds no trajectory.npz (the experiment's outputs.trajectory is off)"
+        )
+    trajectories = list(found.trajectories)
     path = record(trajectories, out, overwrite=args.force, pose_stride=args.pose_stride)
     runs = ", ".join(f"{t.meta.get('engine', 'run')} {len(t)} samples" for t in trajectories)
     print(f"wrote {path} ({runs}); open it with: rerun {path}")

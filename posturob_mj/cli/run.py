@@ -6,7 +6,7 @@ with ``--rrd``, ``replay.rrd`` (:mod:`posturob_mj.experiments.results`). An exis
 ``--force``; that is checked before the run, and nothing is written unless the run succeeds.
 
 Exit codes: 0 done; 1 the simulation diverged (one line with the time, no output written); 2 bad
-input (a malformed or out-of-range scenario, an existing result, ``--rrd`` without the replay module).
+input (a malformed or out-of-range scenario, an existing result).
 A progress bar (tqdm, on stderr) appears when a run takes longer than two seconds and stderr is a
 terminal.
 """
@@ -14,13 +14,8 @@ terminal.
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 from pathlib import Path
-
-from posturob_mj.experiments import results
-from posturob_mj.experiments.scenario import Scenario, resolve
-from posturob_mj.simulation.trajectory import DivergenceError
 
 NAME = "run"
 HELP = "run an experiment file (or a shipped experiment by name) and write its results"
@@ -46,27 +41,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--force", action="store_true", help="replace an existing result")
 
 
-def _recorder():
-    """``posturob_mj.replay.recording.record``, or a clean error if the replay module is not there."""
-    try:
-        replay = importlib.import_module("posturob_mj.replay.recording")
-    except ModuleNotFoundError as err:
-        if err.name not in ("posturob_mj.replay.recording", "rerun"):
-            raise
-        raise ValueError("--rrd: rerun replay not available") from None
-    record = getattr(replay, "record", None)
-    if record is None:
-        raise ValueError("--rrd: rerun replay not available (posturob_mj.replay.recording has no record())")
-    return lambda trajectories, path: record(trajectories, path, overwrite=False)
-
-
 def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from posturob_mj.experiments import results
+    from posturob_mj.experiments.scenario import Scenario, resolve
+    from posturob_mj.simulation.trajectory import DivergenceError
+
     scenario = Scenario.from_toml(resolve(args.file))
     out_dir = args.out if args.out is not None else Path("results") / scenario.name
     results.check_target(out_dir, force=args.force)
-    record = _recorder() if args.rrd else None
-
-    from tqdm import tqdm
+    record = None
+    if args.rrd:
+        from posturob_mj.replay.recording import record  # rerun: only when a recording is asked for
 
     bar = tqdm(
         total=100,

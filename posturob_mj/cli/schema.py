@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 
-from posturob_mj.experiments import schema
-
 NAME = "schema"
 HELP = "print the experiment file's JSON Schema (for editors), or with --markdown its reference of every key"
 
@@ -17,5 +15,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from posturob_mj.experiments import schema
+
     print(schema.markdown() if args.markdown else schema.json_text(), end="")
     return 0

@@ -25,9 +25,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from posturob_mj.experiments import sweep as sweeps
-from posturob_mj.experiments.scenario import Scenario, resolve
-
 NAME = "sweep"
 HELP = "run a grid of variants of an experiment file on all cores (or a Dask cluster) and tabulate them"
 
@@ -86,15 +83,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from posturob_mj.experiments import sweep as sweeps
+    from posturob_mj.experiments.scenario import Scenario, resolve
+
     scenario = Scenario.from_toml(resolve(args.file))
     sweep = sweeps.Sweep(scenario, sweeps.Grid.from_sets(args.sets))
     if args.workers is not None and args.scheduler is not None:
         raise ValueError("--workers: the cluster's workers run a --scheduler sweep; give one of the two")
     out_dir = args.out if args.out is not None else Path("results") / f"{scenario.name}_sweep"
     sweeps.check_target(out_dir, force=args.force)
-
-    from tqdm import tqdm
-
     bar = tqdm(
         total=len(sweep),
         desc=f"{scenario.name} sweep",

@@ -14,13 +14,48 @@ HELP = (
 )
 
 
+class _LazyChoices:
+    """Choices of an option looked up only when needed (help or parsing), because the modules that
+    define them load MuJoCo, and the command line should start fast."""
+
+    def __init__(self, load):
+        self._load = load
+
+    def __iter__(self):
+        return iter(self._load())
+
+    def __contains__(self, name) -> bool:
+        return name in self._load()
+
+
+def _scenario_names() -> list[str]:
+    from posturob_mj.simulation.validate import SCENARIOS
+
+    return [sc.name for sc in SCENARIOS]
+
+
+def _foot_modes() -> tuple[str, ...]:
+    from posturob_mj.physics.mjcf import FOOT_MODES
+
+    return FOOT_MODES
+
+
 def add_arguments(parser) -> None:
     parser.add_argument("--json", action="store_true", help="print the results as JSON instead of tables")
+    parser.add_argument("--list", action="store_true", help="list the scenarios with their descriptions")
     parser.add_argument(
-        "--scenario", action="append", metavar="NAME", help="run only this scenario (repeatable); default all"
+        "--scenario",
+        action="append",
+        metavar="NAME",
+        choices=_LazyChoices(_scenario_names),
+        help="run only this scenario (repeatable; one of %(choices)s); default all",
     )
     parser.add_argument(
-        "--mode", action="append", choices=("rigid", "contact"), help="foot mode (repeatable); default both"
+        "--foot",
+        action="append",
+        metavar="MODE",
+        choices=_LazyChoices(_foot_modes),
+        help="foot mode (repeatable; one of %(choices)s); default all",
     )
     parser.add_argument(
         "--no-seed", action="store_true", help="skip the document's S-function (variant='seed') comparison"
@@ -35,14 +70,15 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     from posturob_mj.simulation.validate import SCENARIOS, format_table, validate
 
-    names = {sc.name for sc in SCENARIOS}
+    if args.list:
+        width = max(len(sc.name) for sc in SCENARIOS)
+        for sc in SCENARIOS:
+            print(f"{sc.name:<{width}}  {sc.description}")
+        return 0
     chosen = SCENARIOS
     if args.scenario:
-        for n in args.scenario:
-            if n not in names:
-                raise ValueError(f"--scenario: expected one of {', '.join(sorted(names))}, got {n!r}")
         chosen = tuple(sc for sc in SCENARIOS if sc.name in args.scenario)
-    modes = tuple(args.mode) if args.mode else ("rigid", "contact")
+    modes = tuple(args.foot) if args.foot else _foot_modes()
     t0 = time.perf_counter()
     checks = validate(
         scenarios=chosen,

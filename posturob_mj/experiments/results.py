@@ -56,6 +56,8 @@ __all__ = [
     "summary",
     "check_target",
     "write",
+    "Results",
+    "read",
 ]
 
 #: Every file a result folder may hold (what ``force`` replaces, and what counts as an existing result).
@@ -352,3 +354,73 @@ def _publish(stage: Path, out_dir: Path, names: list[str], force: bool) -> None:
             old.unlink(missing_ok=True)
     for n in names:  # summary.json is last: its presence means complete
         os.replace(stage / n, out_dir / n)
+
+
+# ---- reading a result back ---------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class Results:
+    """A result read back: a results folder, or one trajectory ``.npz`` file.
+
+    Attributes
+    ----------
+    path : Path
+        The folder (or the ``.npz`` file) read.
+    trajectories : tuple of Trajectory
+        ``trajectory.npz`` and, for engine ``both``, ``trajectory_analytic.npz`` (in that order); empty
+        if the experiment did not write its trajectory (``outputs.trajectory = false``).
+    summary : dict or None
+        ``summary.json``.
+    com : posturob_mj.analysis.comtest.ComtestRecord or None
+        ``com.csv``, COMTEST's input.
+    """
+
+    path: Path
+    trajectories: tuple[Trajectory, ...] = ()
+    summary: dict | None = None
+    com: comtest.ComtestRecord | None = None
+
+    @property
+    def trajectory(self) -> Trajectory | None:
+        """The run's record (MuJoCo's for engine ``both``), or None."""
+        return self.trajectories[0] if self.trajectories else None
+
+
+def read(path: str | os.PathLike) -> Results:
+    """Read a results folder (``posturob-mj run`` writes one) or one trajectory ``.npz`` file.
+
+    Raises
+    ------
+    ValueError
+        One line naming the file: no such folder or file, a folder with none of the result files, a
+        file that is not what its name says (a foreign or truncated ``.npz``, ``summary.json`` that is not
+        JSON, a malformed ``com.csv``).
+    """
+    path = Path(path)
+    if path.is_file():
+        if path.suffix != ".npz":
+            raise ValueError(f"{path}: expected a results folder or a trajectory .npz file")
+        return Results(path, (Trajectory.load_npz(path),))
+    if not path.is_dir():
+        raise ValueError(f"{path}: no such results folder or trajectory file")
+    if not any((path / n).is_file() for n in RESULT_FILES):
+        raise ValueError(f"{path}: not a results folder (none of {', '.join(RESULT_FILES)})")
+    names = ("trajectory.npz", "trajectory_analytic.npz")
+    if not (path / names[0]).is_file() and (path / names[1]).is_file():
+        raise ValueError(f"{path / names[0]}: missing (the folder holds {names[1]})")
+    trajectories = tuple(Trajectory.load_npz(path / n) for n in names if (path / n).is_file())
+    summary_ = None
+    if (path / "summary.json").is_file():
+        file = path / "summary.json"
+        try:
+            summary_ = json.loads(file.read_text(encoding="utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as err:
+            raise ValueError(f"{file}: not valid JSON ({str(err).splitlines()[0]})") from None
+        if not isinstance(summary_, dict):
+            raise ValueError(f"{file}: expected a JSON object, got {type(summary_).__name__}")
+    com = None
+    if (path / "com.csv").is_file():
+        try:
+            com = comtest.read_comtest_csv(path / "com.csv")
+        except UnicodeDecodeError:
+            raise ValueError(f"{path / 'com.csv'}: not a text file") from None
+    return Results(path, trajectories, summary_, com)

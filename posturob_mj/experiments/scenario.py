@@ -86,6 +86,7 @@ from typing import Any
 
 from posturob_mj.control.controllers import Controller, JointPD
 from posturob_mj.experiments import events, schema
+from posturob_mj.experiments.catalog import SCENARIO_DIR, resolve, shipped
 from posturob_mj.experiments.schema import (
     CHANNELS,
     CONTROLLERS,
@@ -119,9 +120,6 @@ __all__ = [
     "shipped",
     "resolve",
 ]
-
-#: The shipped experiment files (``posturob-mj list``), at the top of the source tree.
-SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
 
 
 def _freeze(d: Any) -> Any:
@@ -347,7 +345,7 @@ class Scenario:
         return dataclasses.replace(result, wall_time_s=time.perf_counter() - start)
 
     def _meta(self) -> dict:
-        return {"scenario": self.name, "source": self.source, "controller": self.controller.type}
+        return {"scenario": self.name, "source": self.source}
 
     def _analytic(
         self,
@@ -475,28 +473,3 @@ class RunResult:
     def real_time_factor(self) -> float:
         """Simulated time over wall time (> 1: faster than real time)."""
         return self.simulated_s / self.wall_time_s if self.wall_time_s > 0 else math.inf
-
-
-# ---- shipped scenarios --------------------------------------------------------------------------------
-def shipped() -> dict[str, Path]:
-    """The shipped experiment files, name -> path, sorted by name."""
-    if not SCENARIO_DIR.is_dir():
-        return {}
-    return {p.stem: p for p in sorted(SCENARIO_DIR.glob("*.toml"))}
-
-
-def resolve(name_or_path: str | Path) -> Path:
-    """A scenario file: an existing path, or the name of a shipped scenario (``tilt_prts``)."""
-    p = Path(name_or_path)
-    if p.is_file():
-        return p
-    known = shipped()
-    stem = p.name[:-5] if p.name.endswith(".toml") else p.name
-    if p.parent == Path(".") and stem in known:
-        return known[stem]
-    if p.exists():
-        raise ValueError(f"{p}: not a scenario file")
-    raise ValueError(
-        f"{p}: no such scenario file or shipped scenario (shipped: "
-        f"{', '.join(known) or 'none'}; `posturob-mj list` describes them)"
-    )

@@ -53,7 +53,6 @@ Sensor signs, measured on this model (``tests/test_model.py`` checks each):
 from __future__ import annotations
 
 import dataclasses
-import importlib.resources
 import math
 import types
 from collections.abc import Mapping
@@ -92,7 +91,9 @@ __all__ = [
 FOOT_MODES = ("rigid", "contact")
 
 #: ``models/posturob2.xml`` next to the package (a source checkout or an editable install).
-MODEL_XML = Path(__file__).resolve().parents[2] / "models" / "posturob2.xml"
+#: The model file; ``posturob_mj/models`` links to the repository's ``models/`` (``pyproject.toml``
+#: ships it as package data).
+MODEL_XML = Path(__file__).resolve().parents[1] / "models" / "posturob2.xml"
 
 BODY_NAMES = ("platform", "foot", "leg", "torso")
 #: Joints of the contact mode, in qpos order; the rigid mode lacks :data:`FOOT_JOINT_NAMES`.
@@ -131,22 +132,8 @@ _TORSO_MIN_FRACTION_OF_L2 = 0.25
 
 
 def xml_path() -> Path:
-    """Path of ``posturob2.xml``: next to the package, else packaged as ``posturob_mj/models/``.
-
-    Raises
-    ------
-    FileNotFoundError
-        If neither location holds the file.
-    """
-    if MODEL_XML.is_file():
-        return MODEL_XML
-    packaged = importlib.resources.files("posturob_mj") / "models" / "posturob2.xml"
-    if packaged.is_file():
-        return Path(str(packaged))
-    raise FileNotFoundError(
-        f"posturob2.xml: expected at {MODEL_XML} or packaged as "
-        f"posturob_mj/models/posturob2.xml; found neither"
-    )
+    """Path of ``posturob2.xml``, shipped with the package (``posturob_mj/models/``)."""
+    return MODEL_XML
 
 
 def platform_ctrl(pos_cmd, vel_cmd, acc_cmd) -> np.ndarray:

@@ -30,7 +30,7 @@ from posturob_mj.physics import robot as robot_model
 from posturob_mj.physics.parameters import Parameters
 from posturob_mj.physics.robot import Robot
 from posturob_mj.simulation.sensors import SensorRun
-from posturob_mj.simulation.trajectory import DIVERGED_RAD, DivergenceError, Trajectory
+from posturob_mj.simulation.trajectory import DIVERGED_RAD, DivergenceError, Trajectory, run_description
 from posturob_mj.stimuli.disturbance import Disturbance
 
 __all__ = ["simulate", "rk4_batch", "platform_from_samples"]
@@ -139,7 +139,7 @@ def simulate(
             command=command,
             Fe=Fe,
             ff=ff,
-            meta=meta,
+            meta={**run_description(disturbance, controller), **(meta or {})},
             progress=progress,
         )
     c = analytic.coefficients(params)
@@ -199,6 +199,7 @@ def simulate(
             loop.observe(k, y, pl0[3])
     U = np.concatenate([TAU, plat[:, 2:6], Fe[:, None]], 1)
     Y = analytic.outputs(params, X, U, variant=variant)
+    meta = {**run_description(disturbance, controller), **(meta or {})}
     return _record(params, t, X, U, Y, plat, command, dt, variant, meta)
 
 

@@ -60,7 +60,7 @@ from posturob_mj.physics.mjcf import ModelIndex, build_spec, platform_ctrl
 from posturob_mj.physics.parameters import Parameters
 from posturob_mj.physics.robot import Robot
 from posturob_mj.simulation.sensors import SensorRun
-from posturob_mj.simulation.trajectory import DIVERGED_RAD, DivergenceError, Trajectory
+from posturob_mj.simulation.trajectory import DIVERGED_RAD, DivergenceError, Trajectory, run_description
 from posturob_mj.stimuli.disturbance import Disturbance
 
 __all__ = ["FOOT_MODES", "SENSOR_MAP", "Engine", "StartStateError", "simulate", "build"]
@@ -371,6 +371,8 @@ class Engine:
         if self.inside is not None:
             TAU = TAU + ff  # the open-loop pattern went in as applied joint forces
         COM = SD[:, self._sensor["com"] : self._sensor["com"] + 3]
+        ran = self.inside if self.inside is not None else controller
+        meta = {**run_description(disturbance, ran), **(meta or {})}
         traj = self._record(t, QPOS, QVEL, SD, TAU, COM, command, Fe, dt, meta)
         if self.robot.ideal:
             return traj

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from posturob_mj.control.description import describe
 from posturob_mj.io.atomic import write_file
 from posturob_mj.physics.analytic import INPUT_NAMES, OUTPUT_NAMES, OUTPUT_UNITS, STATE_NAMES
 from posturob_mj.physics.parameters import Parameters
@@ -32,6 +33,7 @@ __all__ = [
     "EXTRA_SIGNALS",
     "PLATFORM_NAMES",
     "EVENT_KINDS",
+    "run_description",
 ]
 
 PLATFORM_NAMES = ("x", "x_dot", "x_ddot", "theta1", "theta1_dot", "theta1_ddot")
@@ -140,7 +142,8 @@ class Trajectory:
     params : Parameters
     events : tuple of Event
     meta : dict
-        ``engine`` ("analytic" or "mujoco"), ``foot_mode``, ``dt``, ``variant``, scenario name, ...
+        ``engine`` ("analytic" or "mujoco"), ``foot_mode``, ``dt``, ``variant``, scenario name, the
+        stimuli and the controller (:func:`run_description`), ...
     extra : dict
         Arrays of :data:`EXTRA_SIGNALS` that the run has (the robot as built), each of shape (n, ncols).
     """
@@ -296,9 +299,14 @@ class Trajectory:
             raise ValueError(f"{path}: not a trajectory file written by posturob-mj (not an .npz archive)")
         try:
             with np.load(path, allow_pickle=False) as z:
+                if "header.json" not in z.files:
+                    raise ValueError("no header.json")
                 header = json.loads(str(z["header.json"]))
                 kw = {}
                 for group, (cols, _, _) in SIGNALS.items():
+                    missing = [c for c in cols if f"{group}/{c}" not in z.files]
+                    if missing:
+                        raise ValueError(f"no column {group}/{missing[0]}")
                     arrs = [z[f"{group}/{c}"] for c in cols]
                     kw[group] = arrs[0] if len(cols) == 1 else np.stack(arrs, -1)
                 extra = {
@@ -324,6 +332,8 @@ class Trajectory:
             ValueError,
         ) as err:
             detail = str(err).splitlines()[0] if str(err) else type(err).__name__
+            if isinstance(err, KeyError):
+                detail = f"header.json has no {err}"
             raise ValueError(f"{path}: not a trajectory file written by posturob-mj ({detail})") from None
 
 
@@ -335,3 +345,24 @@ def _json_default(o):
     if isinstance(o, Path):
         return str(o)
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def run_description(disturbance, controller) -> dict:
+    """What a record says about the run's stimuli and controller (``meta["stimuli"]``,
+    ``meta["controller"]``), so that an analysis needs nothing but the record.
+
+    Parameters
+    ----------
+    disturbance : posturob_mj.stimuli.disturbance.Disturbance
+    controller : posturob_mj.control.controllers.Controller or None
+
+    Returns
+    -------
+    dict
+        ``stimuli``: channel -> :meth:`StimulusInfo.as_dict` of each driven channel;
+        ``controller``: :func:`posturob_mj.control.description.describe`, or None without a controller.
+    """
+    return {
+        "stimuli": {ch: info.as_dict() for ch, info in disturbance.describe().items()},
+        "controller": None if controller is None else describe(controller),
+    }

@@ -1,50 +1,31 @@
 """The disturbances of an experiment: platform tilt, platform translation and the push on the torso.
 
-A :class:`Disturbance` bundles three stimuli (see :mod:`posturob_mj.stimuli.waveforms`): each is called with
-times
-``t`` [s] and returns an object with ``pos``, ``vel`` and ``acc``. Tilt is in rad (positive = toes down),
-translation in m (positive forward), the push in N (horizontal, positive forward; only ``pos`` is used).
+A :class:`Disturbance` bundles three stimuli (see :mod:`posturob_mj.stimuli.waveforms`): each is called
+with times ``t`` [s] and returns an object with ``pos``, ``vel`` and ``acc``. Tilt is in rad (positive =
+toes down), translation in m (positive forward), the push in N (horizontal, positive forward; only
+``pos`` is used).
 """
 
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
-__all__ = ["Disturbance", "still"]
+from posturob_mj.stimuli.description import CHANNELS, StimulusInfo, stimulus_info
+from posturob_mj.stimuli.waveforms import Stimulus, Zero
 
-
-class _Zero:
-    """A stimulus that is zero at all times."""
-
-    def __call__(self, t):
-        z = np.zeros(np.shape(t))
-        return _Motion(z, z, z)
-
-    def step_mean(self, t, dt):
-        return np.zeros(np.shape(t))
-
-    def __repr__(self) -> str:
-        return "Zero()"
-
-
-@dataclasses.dataclass(frozen=True)
-class _Motion:
-    pos: Any
-    vel: Any
-    acc: Any
+__all__ = ["Disturbance"]
 
 
 @dataclasses.dataclass(frozen=True)
 class Disturbance:
     """Platform tilt theta1(t) [rad], platform translation x(t) [m] and push Fe(t) [N]."""
 
-    tilt: Callable = dataclasses.field(default_factory=_Zero)
-    translation: Callable = dataclasses.field(default_factory=_Zero)
-    push: Callable = dataclasses.field(default_factory=_Zero)
+    tilt: Callable = dataclasses.field(default_factory=Zero)
+    translation: Callable = dataclasses.field(default_factory=Zero)
+    push: Callable = dataclasses.field(default_factory=Zero)
 
     def platform(self, t) -> np.ndarray:
         """Commanded platform motion ``[x, x_dot, x_ddot, theta1, theta1_dot, theta1_ddot]``.
@@ -75,7 +56,16 @@ class Disturbance:
         values = mean(t, dt) if mean is not None else self.push(np.asarray(t) + 0.5 * dt).pos
         return np.broadcast_to(np.asarray(values, dtype=float), np.shape(t))
 
-
-def still() -> Disturbance:
-    """A still, level platform and no push."""
-    return Disturbance()
+    def describe(self) -> dict[str, StimulusInfo]:
+        """:class:`~posturob_mj.stimuli.description.StimulusInfo` of each channel that is driven (not
+        :class:`~posturob_mj.stimuli.waveforms.Zero`); a channel driven by a function that is not a
+        :class:`~posturob_mj.stimuli.waveforms.Stimulus` is of kind ``"other"``."""
+        out = {}
+        for channel in CHANNELS:
+            s = getattr(self, channel)
+            if isinstance(s, Zero):
+                continue
+            out[channel] = (
+                stimulus_info(s, channel) if isinstance(s, Stimulus) else StimulusInfo(channel, "other")
+            )
+        return out

@@ -1,0 +1,159 @@
+"""What a stimulus is, as far as its analysis needs to know it: :class:`StimulusInfo`.
+
+A run's trajectory carries the description of each stimulus it saw (``Trajectory.meta["stimuli"]``,
+written by the engines from :meth:`posturob_mj.stimuli.disturbance.Disturbance.describe`), so that an
+analysis knows the stimulus's kind, period and cycles from the record alone.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from fractions import Fraction
+from typing import Any
+
+import numpy as np
+
+from posturob_mj.stimuli import waveforms
+
+__all__ = ["CHANNELS", "UNITS", "StimulusInfo", "stimulus_info"]
+
+#: The stimulus channels of a disturbance.
+CHANNELS = ("tilt", "translation", "push")
+#: The SI unit of each channel's stimulus.
+UNITS = {"tilt": "rad", "translation": "m", "push": "N"}
+
+
+@dataclasses.dataclass(frozen=True)
+class StimulusInfo:
+    """A stimulus, as far as its analysis needs to know it.
+
+    Attributes
+    ----------
+    channel : {"tilt", "translation", "push"}
+    kind : {"prts", "sine", "sum_of_sines", "raised_cosine", "other"}
+    period_s : float or None
+        Period of a periodic stimulus [s].
+    start_s : float or None
+        Start of the first cycle [s] (a PRTS's ideal onset ``t0 + edge_s / 2``; a sine's end of fade).
+    n_cycles : int or None
+        Cycles the stimulus lasts (None: until the record ends).
+    freqs_hz : tuple of float
+        Excited frequencies of a sine or sum of sines; empty for a PRTS.
+    amplitude : float
+        Peak to peak of a PRTS, zero to peak of a sine, the final value of a raised cosine, in the
+        channel's SI unit (rad, m, N); the largest of a sum of sines.
+    comtest : bool
+        COMTEST's 80-state PRTS (its bins and its human-likeness score apply).
+    """
+
+    channel: str
+    kind: str
+    period_s: float | None = None
+    start_s: float | None = None
+    n_cycles: int | None = None
+    freqs_hz: tuple[float, ...] = ()
+    amplitude: float = math.nan
+    comtest: bool = False
+
+    @property
+    def periodic(self) -> bool:
+        """True if the FRF can be estimated by cycle averaging."""
+        return self.period_s is not None
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready fields, with the amplitude's unit."""
+        d = dataclasses.asdict(self)
+        d["freqs_hz"] = list(self.freqs_hz)
+        d["amplitude_unit"] = UNITS[self.channel]
+        d["amplitude"] = self.amplitude if math.isfinite(self.amplitude) else None
+        return d
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> StimulusInfo:
+        """The inverse of :meth:`as_dict` (as read back from a trajectory's ``meta["stimuli"]``)."""
+        amplitude = data.get("amplitude")
+        return cls(
+            channel=str(data["channel"]),
+            kind=str(data["kind"]),
+            period_s=None if data.get("period_s") is None else float(data["period_s"]),
+            start_s=None if data.get("start_s") is None else float(data["start_s"]),
+            n_cycles=None if data.get("n_cycles") is None else int(data["n_cycles"]),
+            freqs_hz=tuple(float(f) for f in data.get("freqs_hz", ())),
+            amplitude=math.nan if amplitude is None else float(amplitude),
+            comtest=bool(data.get("comtest", False)),
+        )
+
+
+def _common_period(freqs: Sequence[float]) -> float:
+    """Smallest period in which every frequency completes whole cycles [s]."""
+    fr = [Fraction(f).limit_denominator(10**6) for f in freqs]
+    num = math.gcd(*[f.numerator for f in fr])
+    den = math.lcm(*[f.denominator for f in fr])
+    return float(Fraction(den, num))
+
+
+def stimulus_info(stimulus, channel: str = "tilt") -> StimulusInfo:
+    """Describe a :mod:`posturob_mj.waveforms.waveforms` object (a sign flip or gain is looked through).
+
+    Parameters
+    ----------
+    stimulus : posturob_mj.waveforms.waveforms.Stimulus
+    channel : {"tilt", "translation", "push"}
+
+    Returns
+    -------
+    StimulusInfo
+        ``kind="other"`` (not periodic) for waveforms without a period (steps, profiles, sums of
+        different kinds).
+    """
+    if channel not in CHANNELS:
+        raise ValueError(f"channel: expected one of {CHANNELS}, got {channel!r}")
+    gain = 1.0
+    while isinstance(stimulus, waveforms.Scaled):
+        gain *= stimulus.gain
+        stimulus = stimulus.stimulus
+    if isinstance(stimulus, waveforms.Sum) and len(stimulus.terms) == 1:
+        return stimulus_info(gain * stimulus.terms[0], channel)
+    if isinstance(stimulus, waveforms.PRTS):
+        is_comtest = (
+            stimulus.n_stages == 4
+            and stimulus.state_s == 0.25
+            and stimulus.feedback in (None, waveforms.COMTEST_FEEDBACK)
+            and stimulus.seed in (None, waveforms.COMTEST_SEED)
+            and abs(stimulus.start_s - waveforms.COMTEST_START_S) < 1e-9
+        )
+        return StimulusInfo(
+            channel,
+            "prts",
+            stimulus.period_s,
+            stimulus.ideal_start_s,
+            stimulus.cycles,
+            (),
+            abs(gain) * stimulus.amplitude,
+            is_comtest,
+        )
+    if isinstance(stimulus, waveforms.Sine):
+        return StimulusInfo(
+            channel,
+            "sine",
+            1.0 / stimulus.freq_hz,
+            stimulus.t0 + stimulus.fade_s,
+            None,
+            (stimulus.freq_hz,),
+            abs(gain * stimulus.amplitude),
+        )
+    if isinstance(stimulus, waveforms.SumOfSines):
+        return StimulusInfo(
+            channel,
+            "sum_of_sines",
+            _common_period(stimulus.freqs_hz),
+            stimulus.t0 + stimulus.fade_s,
+            None,
+            tuple(stimulus.freqs_hz),
+            float(np.max(np.abs(stimulus.amplitudes))) * abs(gain),
+        )
+    if isinstance(stimulus, waveforms.RaisedCosine):
+        return StimulusInfo(channel, "raised_cosine", None, stimulus.t0, None, (), gain * stimulus.amplitude)
+    return StimulusInfo(channel, "other")
