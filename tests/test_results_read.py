@@ -109,7 +109,7 @@ def test_not_a_result(tmp_path, make, match):
     [
         ("summary.json", b"{truncated", "not valid JSON"),
         ("summary.json", b"[1, 2]", "expected a JSON object"),
-        ("com.csv", b"\xff\xfe\x00binary", "not a text file"),
+        ("com.csv", b"\xff\xfe\x00binary", "not a text"),
         ("com.csv", b"time,COM_x\n0,abc\n", "line 2"),
     ],
     ids=["summary-truncated", "summary-list", "csv-binary", "csv-text"],

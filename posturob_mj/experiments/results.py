@@ -419,8 +419,5 @@ def read(path: str | os.PathLike) -> Results:
             raise ValueError(f"{file}: expected a JSON object, got {type(summary_).__name__}")
     com = None
     if (path / "com.csv").is_file():
-        try:
-            com = comtest.read_comtest_csv(path / "com.csv")
-        except UnicodeDecodeError:
-            raise ValueError(f"{path / 'com.csv'}: not a text file") from None
+        com = comtest.read_comtest_csv(path / "com.csv")
     return Results(path, trajectories, summary_, com)

@@ -360,9 +360,14 @@ def run_description(disturbance, controller) -> dict:
     -------
     dict
         ``stimuli``: channel -> :meth:`StimulusInfo.as_dict` of each driven channel;
-        ``controller``: :func:`posturob_mj.control.description.describe`, or None without a controller.
+        ``controller``: :func:`posturob_mj.control.description.describe`, or None without a controller
+        (or with one of a class the package does not define).
     """
+    try:
+        described = None if controller is None else describe(controller)
+    except TypeError:  # a controller class of the user's own: the record cannot name it
+        described = None
     return {
         "stimuli": {ch: info.as_dict() for ch, info in disturbance.describe().items()},
-        "controller": None if controller is None else describe(controller),
+        "controller": described,
     }
