@@ -146,7 +146,7 @@ def test_serve_writes_runs_result_folder(short, tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["twin"]["mode"] == "lockstep" and summary["twin"]["stopped"] is None
     assert summary["twin"]["commands_received"] == scenario.n_steps + 1
-    assert cli.main(["replay", str(out), "-o", str(tmp_path / "r.rrd")]) == 0
+    assert cli.main(["replay", str(out), "--out", str(tmp_path / "r.rrd")]) == 0
     assert cli.main(["serve", str(short), "--out", str(out)]) == 2  # never overwritten
     assert "use --force" in capsys.readouterr().err
 

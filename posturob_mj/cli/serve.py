@@ -22,11 +22,6 @@ import sys
 import threading
 from pathlib import Path
 
-from posturob_mj.cli.run import _recorder
-from posturob_mj.experiments import results
-from posturob_mj.experiments.scenario import Scenario, resolve
-from posturob_mj.twin.server import ServeConfig, serve
-
 NAME = "serve"
 HELP = "serve an experiment in real time to an outside controller over UDP (the twin in the loop)"
 
@@ -102,10 +97,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from posturob_mj.experiments import results
+    from posturob_mj.experiments.scenario import Scenario, resolve
+    from posturob_mj.twin.server import ServeConfig, serve
+
     scenario = Scenario.from_toml(resolve(args.file))
     out_dir = args.out if args.out is not None else Path("results") / scenario.name
     results.check_target(out_dir, force=args.force)
-    record = _recorder() if args.rrd else None
+    record = None
+    if args.rrd:
+        from posturob_mj.replay.recording import record  # rerun: only when a recording is asked for
     for option, value in (("--watchdog-ms", args.watchdog_ms), ("--timeout-s", args.timeout_s)):
         if not value > 0:
             raise ValueError(f"{option}: expected a positive number, got {value}")
