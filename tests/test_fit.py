@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from posturob_mj.analysis import fit
-from posturob_mj.analysis import report as analysis
 from posturob_mj.cli import main
 from posturob_mj.control.controllers import IndependentChannel
 from posturob_mj.experiments import scenario
+from posturob_mj.stimuli.description import stimulus_info
 
 OCTAVE_SCRIPT = Path(__file__).parent / "octave" / "lab_fit.m"
 TRUE_LAB = {"Ki": 60.0, "Kp": 1000.0, "Kd": 300.0, "Wp": 0.7, "Td": 0.17, "Kpas": 100.0, "Bpas": 50.0}
@@ -102,7 +102,7 @@ def test_fit_recovers_known_parameters_from_a_simulated_run():
     }
     scen = scenario.Scenario.from_dict(data, where="recover")
     traj = scen.run().trajectory
-    target = fit.run_target(traj, analysis.stimulus_info(scen.disturbance.tilt, "tilt"))
+    target = fit.run_target(traj, stimulus_info(scen.disturbance.tilt, "tilt"))
     bounds = [fit.Bound("w_vest", 0.0, 1.0), fit.Bound("kp.0", 0.0, 1000.0), fit.Bound("kd.0", 0.0, 1000.0)]
     res = fit.fit(target, _ic, bounds, {"w_vest": 0.5, "kp.0": 130.0, "kd.0": 360.0}, method="wls")
     for name, lo, hi in zip(res.names, res.ci_low, res.ci_high):

@@ -136,7 +136,7 @@ def comtest_file_target(path, *, amplitude_deg: float = 1.0, mode: str = "comtes
 def run_target(trajectory: Trajectory, info: analysis.StimulusInfo, *, label: str = "run") -> Target:
     """The COM-angle FRF of a simulated tilt run at its own bins, in deg/deg (rad/rad).
 
-    ``info`` is the run's tilt stimulus (:func:`posturob_mj.analysis.report.scenario_stimuli`).
+    ``info`` is the run's tilt stimulus (:func:`posturob_mj.analysis.report.trajectory_stimuli`).
     """
     est = analysis.trajectory_frf(trajectory, "com_angle", info=info)
 

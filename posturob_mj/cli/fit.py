@@ -201,17 +201,16 @@ def experiment_toml(data: dict) -> str:
 def _target(args):
     from posturob_mj.analysis import fit
     from posturob_mj.analysis import report as analysis
-    from posturob_mj.simulation.trajectory import Trajectory
+    from posturob_mj.experiments import results
 
     if args.target == "reference":
         return fit.reference_target()
     path = Path(args.target)
     if path.is_dir():
-        npz, summary = path / "trajectory.npz", path / "summary.json"
-        if not (npz.is_file() and summary.is_file()):
-            raise ValueError(f"{path}: expected a results folder with trajectory.npz and summary.json")
-        traj = Trajectory.load_npz(npz)
-        info = analysis.scenario_stimuli(traj, summary=json.loads(summary.read_text())).get("tilt")
+        traj = results.read(path).trajectory
+        if traj is None:
+            raise ValueError(f"{path}: expected a results folder with trajectory.npz")
+        info = analysis.trajectory_stimuli(traj).get("tilt")
         if info is None:
             raise ValueError(f"{path}: the run has no tilt stimulus")
         return fit.run_target(traj, info, label=str(path))
