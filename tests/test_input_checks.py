@@ -178,6 +178,14 @@ def test_the_seed_variant_with_the_mujoco_engine_is_refused():
         assert read({"duration_s": 0.1, "variant": "seed", "engine": engine}).variant == "seed"
 
 
+def test_an_integrator_with_the_analytic_engine_is_refused():
+    refused(
+        {"duration_s": 0.1, "engine": "analytic", "integrator": "Euler"},
+        r"^w: integrator: chooses MuJoCo's integrator, which engine 'analytic' does not use",
+    )
+    assert read({"duration_s": 0.1, "engine": "both", "integrator": "Euler"}).integrator == "Euler"
+
+
 @pytest.mark.parametrize(
     "column, message",
     [

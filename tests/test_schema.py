@@ -74,6 +74,7 @@ def test_every_shipped_experiment_satisfies_the_json_schema(validator, name):
         {"duration_s": 1.0, "parameters": {"mass": 1.0}},
         {"duration_s": 1.0, "variant": "seed"},
         {"duration_s": 1.0, "engine": "analytic", "foot": "contact"},
+        {"duration_s": 1.0, "engine": "analytic", "integrator": "Euler"},
         {"duration_s": 1.0, "parameters": {"L2": 1e-9}},
     ],
     ids=[
@@ -90,6 +91,7 @@ def test_every_shipped_experiment_satisfies_the_json_schema(validator, name):
         "unknown-parameter",
         "seed-variant-on-mujoco",
         "contact-foot-on-analytic",
+        "integrator-on-analytic",
         "tiny-leg",
     ],
 )

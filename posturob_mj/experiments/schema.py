@@ -1607,6 +1607,7 @@ def _robot_rows() -> list[str]:
 
 # ---- the top level ----------------------------------------------------------------------------------
 TOP_DEFAULT_VARIANT = "physics"
+TOP_DEFAULT_INTEGRATOR = "RK4"
 
 
 def _steps_ok(v: dict, t: _Table) -> None:
@@ -1662,7 +1663,13 @@ TOP = Table(
             doc="MuJoCo's foot: standing on the platform (can lift and slip) or welded to it "
             "[contact; rigid for the analytic engine, its only mode]",
         ),
-        Key("integrator", "string", default="RK4", choices=INTEGRATORS, doc="MuJoCo's integrator"),
+        Key(
+            "integrator",
+            "string",
+            default=TOP_DEFAULT_INTEGRATOR,
+            choices=INTEGRATORS,
+            doc="MuJoCo's integrator (engines mujoco and both; the analytic model takes RK4 steps)",
+        ),
         Key(
             "variant",
             "string",
@@ -1695,6 +1702,11 @@ def _read_top(data: dict, ctx: Context, name: str | None) -> dict:
         raise ValueError(
             f"{ctx.where}: variant: chooses the analytic model's equations, which engine 'mujoco' does not "
             f"use; remove it, or use engine 'analytic' or 'both', got {v['variant']!r}"
+        )
+    if v["engine"] == "analytic" and v["integrator"] != TOP_DEFAULT_INTEGRATOR:
+        raise ValueError(
+            f"{ctx.where}: integrator: chooses MuJoCo's integrator, which engine 'analytic' does not use (it "
+            f"takes RK4 steps); remove it, or use engine 'mujoco' or 'both', got {v['integrator']!r}"
         )
     if v["engine"] == "analytic":
         if v["foot"] not in (None, "rigid"):
@@ -1817,7 +1829,9 @@ def json_schema(sections: Mapping[str, Section] = SECTIONS) -> dict:
         {"if": mujoco, "then": {"properties": {"variant": {"const": TOP_DEFAULT_VARIANT}}}},
         {
             "if": {"properties": {"engine": {"const": "analytic"}}, "required": ["engine"]},
-            "then": {"properties": {"foot": {"const": "rigid"}}},
+            "then": {
+                "properties": {"foot": {"const": "rigid"}, "integrator": {"const": TOP_DEFAULT_INTEGRATOR}}
+            },
         },
     ]
     return {
