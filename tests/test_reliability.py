@@ -377,3 +377,56 @@ def test_a_divergence_is_reported_at_its_run_time():
     with pytest.raises(DivergenceError) as err:
         simulate(disturbance=absurd, controller=JointPD(), duration_s=0.6, foot="contact")
     assert 0.3 <= err.value.time <= 0.5, str(err.value)
+
+
+# ---- states that cannot exist ---------------------------------------------------------------------------
+FALL = textwrap.dedent("""\
+    name = "fall"
+    duration_s = 2.0
+    engine = "mujoco"
+    [initial]
+    theta2_deg = 0.5
+    [controller]
+    type = "zero_torque"
+    [events]
+    stop_on_fall = false
+    """)
+
+
+def test_a_fall_through_itself_and_the_platform_is_reported(tmp_path, capsys):
+    """No joint stops, no body contacts: the torso folds through the leg and the hip passes through
+    the platform. Both are events, warnings in summary.json and lines of the command's output."""
+    import json
+
+    path = tmp_path / "fall.toml"
+    path.write_text(FALL)
+    out = tmp_path / "out"
+    rc, stdout, err = run_cli(capsys, "run", path, "--out", out)
+    assert rc == 0, err
+    summary = json.loads((out / "summary.json").read_text())
+    details = [e["detail"] for e in summary["event_list"] if e["kind"] == "unphysical"]
+    assert any("torso through the leg" in d for d in details), details
+    assert any("below the platform's top" in d for d in details), details
+    assert summary["events"]["unphysical"]["occurred"]
+    assert len(summary["warnings"]) == len(details)
+    assert stdout.count("a state that cannot exist") == len(details)
+
+
+def test_a_fall_with_joint_stops_and_body_contacts_is_not_flagged(tmp_path, capsys):
+    import json
+
+    path = tmp_path / "fall.toml"
+    path.write_text(FALL + '[robot]\npreset = "posturob2"\nmuscles = false\nfriction = false\n')
+    out = tmp_path / "out"
+    rc, stdout, err = run_cli(capsys, "run", path, "--out", out)
+    assert rc == 0, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["events"]["fall"]["occurred"] and not summary["events"]["unphysical"]["occurred"]
+    assert summary["warnings"] == [] and "cannot exist" not in stdout
+
+
+def test_an_upright_record_holds_no_unphysical_state(results_folder):
+    from posturob_mj.experiments import events
+    from posturob_mj.simulation.trajectory import Trajectory
+
+    assert events.unphysical(Trajectory.load_npz(results_folder / "trajectory.npz")) == []

@@ -88,5 +88,8 @@ def run(args: argparse.Namespace) -> int:
         f"{scenario.name}: {result.simulated_s:g} s simulated in {result.wall_time_s:.1f} s "
         f"({result.real_time_factor:.1f}x real time); events: {', '.join(kinds) or 'none'}{stopped}"
     )
+    for trajectory in result.trajectories:
+        for line in results.warnings(trajectory):
+            print(f"warning ({trajectory.meta.get('engine', 'run')}): {line}")
     print(f"wrote {out_dir}/ ({', '.join(p.name for p in written)})")
     return 0

@@ -17,6 +17,11 @@ cop_edge       the centre of pressure comes within ``cop_margin_m`` of the toe (
                edge of the sole; with a rigid foot it may also pass the edge (the foot would tip)
 fall           the ankle-to-centre-of-mass line leans more than ``fall_com_angle_rad`` from the vertical,
                or (contact mode) the foot pitches more than ``fall_foot_pitch_rad`` on the platform
+unphysical     the record holds a state the robot as built cannot be in: a joint folded half a turn
+               (the torso through the leg, the leg through the foot) or the leg or torso more than
+               ``UNPHYSICAL_DEPTH_M`` below the platform's top within its length (a model without
+               joint stops or body contacts lets a fallen robot pass through itself and the platform);
+               once per cause, and not a threshold of the rules: such a record is not physics
 =============  ============================================================================================
 
 A condition must hold for ``min_duration_s`` to count, and gaps shorter than that are bridged, so that a
@@ -36,12 +41,27 @@ import math
 
 import numpy as np
 
+from posturob_mj.physics import analytic
 from posturob_mj.simulation.trajectory import Event, Trajectory
 
-__all__ = ["EventRules", "detect", "apply", "truncate", "MAX_EVENTS_PER_KIND"]
+__all__ = [
+    "EventRules",
+    "detect",
+    "apply",
+    "truncate",
+    "MAX_EVENTS_PER_KIND",
+    "unphysical",
+    "UNPHYSICAL_DEPTH_M",
+]
 
 #: A run reports at most this many events of one kind (a chattering contact would otherwise flood it).
 MAX_EVENTS_PER_KIND = 100
+#: How far below the platform's top a point of the leg or torso may be before the state cannot exist
+#: [m]: well beyond the soft contacts' sinking (~0.03 mm) and a body contact's penetration (mm).
+UNPHYSICAL_DEPTH_M = 0.01
+#: Half the length of the platform's top (``platform_top`` in ``models/posturob2.xml``) [m]: beyond it
+#: there is no platform for a body to pass through.
+PLATFORM_HALF_LENGTH_M = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -210,8 +230,47 @@ def detect(traj: Trajectory, rules: EventRules = EventRules()) -> tuple[Event, .
                 f"(threshold {math.degrees(rules.fall_foot_pitch_rad):g} deg)"
             )
         add("fall", k, detail)
+    found += unphysical(traj)
     order = {"fall": 0}
     return tuple(sorted(found, key=lambda e: (e.time, order.get(e.kind, 1), e.kind)))
+
+
+def unphysical(traj: Trajectory) -> list[Event]:
+    """``unphysical`` events: the first sample of each state the robot as built cannot be in.
+
+    A joint folded half a turn or more (``|theta2|`` or ``|theta3|`` >= pi), or the hip, the imu on the
+    torso or a segment's centre of mass more than :data:`UNPHYSICAL_DEPTH_M` below the platform's top
+    within :data:`PLATFORM_HALF_LENGTH_M` of the ankle axis, along the platform. Positions are taken in
+    the platform's frame (the foot's pose on it included), so a tilted platform changes nothing.
+    """
+    if len(traj) == 0:
+        return []
+    t = np.asarray(traj.time)
+    out: list[Event] = []
+    state = np.asarray(traj.state)
+    folds = (("theta2", "the leg through the foot"), ("theta3", "the torso through the leg"))
+    for j, (name, what) in enumerate(folds):
+        folded = np.flatnonzero(np.abs(state[:, j]) >= math.pi)
+        if folded.size:
+            k = folded[0]
+            detail = f"{name} = {math.degrees(state[k, j]):+.0f} deg: {what} (no joint stop held it)"
+            out.append(Event(float(t[k]), "unphysical", detail))
+    foot = np.asarray(traj.foot)
+    pts = analytic.segment_points(traj.params, state[:, :2], foot[:, 2], foot[:, 0])
+    for name in ("hip", "imu", "com_leg", "com_torso"):
+        X = pts[name][:, 0]
+        height = pts[name][:, 1] + foot[:, 1] + traj.params.L1  # above the platform's top
+        below = np.flatnonzero((height < -UNPHYSICAL_DEPTH_M) & (np.abs(X) <= PLATFORM_HALF_LENGTH_M))
+        if below.size:
+            k = below[0]
+            label = name.replace("com_", "centre of mass of the ")
+            detail = (
+                f"{label} {-height[k] * 1e3:.0f} mm below the platform's top: it passes through the "
+                "platform (no body contact held it)"
+            )
+            out.append(Event(float(t[k]), "unphysical", detail))
+            break
+    return out
 
 
 def truncate(traj: Trajectory, end_s: float) -> Trajectory:

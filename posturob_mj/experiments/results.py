@@ -53,6 +53,7 @@ __all__ = [
     "RESULT_FILES",
     "DERIVED_FILES",
     "stale_files",
+    "warnings",
     "summary",
     "check_target",
     "write",
@@ -93,6 +94,15 @@ def _push(traj: Trajectory) -> dict[str, float | None]:
         "net_impulse_N_s": _num(np.sum(Fe) * traj.dt) if len(Fe) else 0.0,
         "peak_held_N": _num(np.max(np.abs(Fe))) if len(Fe) else 0.0,
     }
+
+
+def warnings(traj: Trajectory) -> list[str]:
+    """One line per state in the record that cannot exist (``unphysical`` events), with its time."""
+    return [
+        f"t = {e.time:.3f} s: a state that cannot exist: {e.detail}"
+        for e in traj.events
+        if e.kind == "unphysical"
+    ]
 
 
 def _record_summary(traj: Trajectory) -> dict[str, Any]:
@@ -137,6 +147,7 @@ def _record_summary(traj: Trajectory) -> dict[str, Any]:
         "push": _push(traj),
         "events": flags,
         "event_list": [dataclasses.asdict(e) for e in traj.events[: 10 * MAX_EVENTS_PER_KIND]],
+        "warnings": warnings(traj),
     }
 
 
@@ -149,6 +160,8 @@ def summary(result: RunResult, files: list[str] | tuple[str, ...] = ()) -> dict[
     * ``cop``: the centre of pressure's peak forward and backward excursion from the ankle [m] and its
       closest approach to the toe (``Df``) and heel (``-Db``) edges (negative: beyond the edge);
     * ``events``: per kind (lift-off, slip, fall, ...) whether and when it first happened;
+    * ``warnings``: one line per state the record holds that cannot exist (``unphysical`` events:
+      a joint folded through, a body through the platform), which the figures after it include;
     * ``platform_tracking_error``: realized minus commanded platform motion, max and RMS;
     * ``push``: the impulse of the push as applied (total of ``|Fe|`` and net) [N s] and its largest
       held value [N];

@@ -95,6 +95,7 @@ EVENT_KINDS = (
     "cop_edge",
     "fall",
     "touchdown",
+    "unphysical",
     "watchdog",
     "resumed",
     "stopped",
