@@ -1866,6 +1866,16 @@ Editors that read JSON Schema (for TOML: taplo / Even Better TOML) check and com
 [`experiment-file.schema.json`](experiment-file.schema.json): put `#:schema ./experiment-file.schema.json`
 (its path) on the first line of a file, or associate `*.toml` under `scenarios/` with it in the editor's
 settings. `posturob-mj schema` prints it.
+
+Checks that tie keys together (the tables below give each key's own range):
+
+* `duration_s` is a whole number of steps of `dt_s`; `com.csv` needs `dt_s` to divide 0.01 s;
+* `foot` and `integrator` are MuJoCo's: with engine `analytic` the foot is rigid and the integrator RK4
+  (any other value is refused); `variant` is the analytic model's: with engine `mujoco` only `"physics"`
+  (the default) is accepted;
+* each stimulus channel's command, its waveforms added, stays within the channel's limit at every step;
+* delays set in `[controller]` are shorter than the run; gains are >= 0;
+* a profile's value column is not its time column.
 """
 
 
