@@ -12,7 +12,7 @@ The trial: 60 s closed loop (joint PD with gravity compensation), platform tilt 
   frequencies 0.1 to 0.5 Hz), vectorized over trials.
 
 Accuracy: each run's state against a tight reference (DOP853, rtol = atol = 1e-12); the target is
-<= 1e-6 rad. Speed: ratios measured in this one run. Targets (issue 2, point 7): single >= 5x faster than
+<= 1e-6 rad. Speed: ratios measured in this one run. Targets: single >= 5x faster than
 naive, batch >= 100x naive throughput (simulated seconds per wall second).
 
 Run: ``python bench/bench_analytic.py [--duration 60]``.

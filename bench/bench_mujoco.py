@@ -1,6 +1,6 @@
 """Benchmark: the MuJoCo engine's overhead against a bare ``mj_step`` loop of the same compiled model.
 
-The trial (issue 3, point 8): 60 s closed loop at 1 kHz, contact foot, platform tilt sine 1 deg 0.2 Hz,
+The trial: 60 s closed loop at 1 kHz, contact foot, platform tilt sine 1 deg 0.2 Hz,
 recording included.
 
 * bare: ``for k in range(n): mj_step(m, d)`` on the very model the engine compiled (joint PD inside MuJoCo),

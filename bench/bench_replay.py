@@ -3,7 +3,7 @@
 The trial: a 60 s MuJoCo run at 1 kHz, foot in contact mode, joint PD with gravity compensation (inside
 MuJoCo), platform tilt sine of 1 deg (0.017 rad) at 0.5 Hz. Its wall time is the reference; then
 :func:`posturob_mj.replay.recording.record` writes the ``.rrd`` of that trajectory with every sample
-(``pose_stride=1``) and, for information, with ``--pose-stride``. Target (replay issue, point 3): record
+(``pose_stride=1``) and, for information, with ``--pose-stride``. Target: record
 <= 10 % of the simulation's wall time.
 
 Simulation and recording are timed alternately, ``--repeat`` times each, and the best of each is compared

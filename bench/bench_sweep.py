@@ -1,6 +1,6 @@
 """Benchmark: a sweep's throughput on 2 processes against one process, measured in this one run.
 
-The trial (experiments issue, point 6): ``tilt_prts`` (contact foot, COMTEST PRTS tilt) cut to 10 s
+The trial: ``tilt_prts`` (contact foot, COMTEST PRTS tilt) cut to 10 s
 simulated, its joint PD given a 10 ms sensory delay (so it runs as a sampled Python controller called
 every step, as delayed, human-like controllers do: ~0.4 s of CPU a trial), swept over 64 tilt amplitudes
 from 0.5 to 2 deg peak to peak. The same sweep (:func:`posturob_mj.experiments.sweep.run`) runs

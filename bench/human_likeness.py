@@ -1,4 +1,4 @@
-"""Report: how human-like is the robot's sway under COMTEST's pseudorandom tilt? (analyses issue, point 5)
+"""Report: how human-like is the robot's sway under COMTEST's pseudorandom tilt?
 
 Runs COMTEST's tilt test at its stimulus amplitudes (0.5, 1, 2, 4, 8 deg peak to peak; COMTEST's
 80-state PRTS, 20 s cycles, 3 cycles, the first skipped by the analysis) and analyses each run through
@@ -10,10 +10,10 @@ each run it prints the FRF gain and phase per COMTEST bin and the human-likeness
 trajectory itself, how far the simulated FRF is from the linearized closed loop's prediction
 (:mod:`posturob_mj.analysis.prediction`): where they part, the run left the linear range.
 
-Controllers: the scenario default is the stiff joint PD without delays; the issue asks for the
-independent-channel controller if it is the default, else the joint PD with human-like delays, so the
-primary one is ``JointPD.delayed()``; the independent-channel controller (``IndependentChannel()``, the
-human-inspired law) runs too. Engines: the analytic model (rigid foot) and MuJoCo (contact foot).
+Controllers: the scenario default is the stiff joint PD without delays; the primary one here is the joint
+PD with human-like delays, ``JointPD.delayed()``; the independent-channel controller
+(``IndependentChannel()``, the human-inspired law) runs too. Engines: the analytic model (rigid foot)
+and MuJoCo (contact foot).
 
 Run: ``python bench/human_likeness.py [--engines analytic mujoco] [--workers 2] [--figures docs/img]``
 (20 runs of 64 s simulated; about 2 minutes on 2 processes). Prints Markdown tables; with ``--figures``

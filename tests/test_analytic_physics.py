@@ -72,7 +72,7 @@ def zero_torque_equilibrium(p, theta1):
 # ---- energy -------------------------------------------------------------------------------------
 # Integration: DOP853 with rtol = atol = 1e-12. Its global error over a few seconds is ~1e-11 in the
 # states; the energy (~600 J, gradients ~1e2 J/rad and ~1e1 J/(rad/s)) then drifts by ~1e-10 J at most
-# (measured: 4e-11 J). The brief's bound of 1e-8 J is two decades above that and ten decades below
+# (measured: 4e-11 J). The bound of 1e-8 J is two decades above that and ten decades below
 # the energy exchanged (10-20 J of kinetic energy in every scenario).
 ENERGY_TOL_J = 1e-8
 INTEGRATION = dict(method="DOP853", rtol=1e-12, atol=1e-12)
@@ -419,7 +419,7 @@ def test_seed_contact_forces_violate_the_momentum_balance(trajectory):
 
 
 def test_energy_conserved_over_5_s_of_free_fall_with_zero_torque():
-    """Issue 2, point 4, literally: zero torques, still platform, 5 s, drift < 1e-8 J.
+    """Zero torques, still platform, 5 s: energy drift < 1e-8 J.
 
     The analytic model has no floor, so the robot falls through where the platform would be and swings
     on as a free double pendulum (the leg turns 6 rad, the torso 15 rad, rates ~10 rad/s): a hard test of

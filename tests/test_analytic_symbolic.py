@@ -337,7 +337,7 @@ def params(request) -> Parameters:
 
 
 def _random_xu(rng, n):
-    """Random states and inputs in the ranges of the brief (angles +-0.5 rad, rates +-2 rad/s, ...)."""
+    """Random states and inputs in the robot's working ranges (angles +-0.5 rad, rates +-2 rad/s, ...)."""
     x = np.column_stack([rng.uniform(-0.5, 0.5, (n, 2)), rng.uniform(-2, 2, (n, 2))])
     u = np.column_stack(
         [

@@ -1,4 +1,5 @@
-"""Cross-validation of the analytic model against MuJoCo's physics (issue 3, points 2, 5, 6)."""
+"""Cross-validation of the analytic model against MuJoCo's physics: outputs, mass matrix and bias forces,
+linearization."""
 
 from __future__ import annotations
 
@@ -101,7 +102,8 @@ def test_transition_fd_eigenvalues_match_linearization():
     # linear system q'' = a q that map has multipliers with mu + 1/mu - 2 = a dt^2 exactly, so
     # a = (mu + 1/mu - 2) / dt^2 recovers the continuous eigenvalues lambda^2 = a without a step-size
     # error. Centred differences (eps 1e-6) are accurate to ~1e-9 in A, i.e. ~1e-9/dt^2/|a| ~ 1e-4 in a
-    # at dt = 1 ms... so the step is 10 ms here (error ~1e-6 relative), within the issue's 1e-4.
+    # at dt = 1 ms... so the step is 10 ms here (error ~1e-6 relative), within the 1e-4 asked of
+    # the eigenvalues.
     p = Parameters()
     dt = 0.01
     eng = Engine(p, foot="rigid", integrator="Euler", dt=dt)

@@ -146,7 +146,7 @@ def hold_upright(m, d, ix, theta1):
 
 # ---- the file and the builder --------------------------------------------------------------------------
 def test_xml_path_is_the_models_file():
-    """The XML is found next to the package (the lead packages it; the path logic is here)."""
+    """The XML is the package's data file (``posturob_mj/models/``, a link to the top-level ``models/``)."""
     assert xml_path() == MODEL_XML and MODEL_XML.is_file()
 
 

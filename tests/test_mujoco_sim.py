@@ -8,9 +8,8 @@ import numpy as np
 import pytest
 
 from posturob_mj.control.controllers import JointPD
-from posturob_mj.physics import analytic
 from posturob_mj.simulation.analytic_engine import simulate as analytic_simulate
-from posturob_mj.simulation.mujoco_engine import SENSOR_MAP, Engine, simulate
+from posturob_mj.simulation.mujoco_engine import Engine, simulate
 from posturob_mj.simulation.trajectory import SIGNALS
 from posturob_mj.stimuli.disturbance import Disturbance
 from posturob_mj.stimuli.waveforms import PulseTrain, Ramp, Sine
@@ -25,7 +24,6 @@ def test_record_is_complete_and_finite(foot):
     for name in SIGNALS:
         assert np.isfinite(np.asarray(getattr(tr, name), dtype=float)).all() or name == "cop"
     assert tr.meta["engine"] == "mujoco" and tr.meta["foot_mode"] == foot
-    assert set(SENSOR_MAP) == set(analytic.OUTPUT_NAMES)
     # The realized tilt follows the command; the error is reported. 1e-6 rad: the drive's feedforward is
     # exact, the residual is the robot's reaction on a 1e8 kg m^2 drive inertia (~1e-8 rad measured).
     assert tr.meta["platform_tracking_error_max"]["theta1_rad"] < 1e-6

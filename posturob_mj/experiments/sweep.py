@@ -44,8 +44,10 @@ other error in a variant stops the sweep, and nothing is written.
 from __future__ import annotations
 
 import contextlib
+import csv
 import dataclasses
 import hashlib
+import io
 import itertools
 import json
 import math
@@ -638,9 +640,6 @@ class SweepResult:
     def csv(self) -> str:
         """``sweep.csv``: the header then one row per variant; numbers at full precision (``repr``),
         empty cells where a figure does not exist."""
-        import csv
-        import io
-
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(self.header())

@@ -17,7 +17,7 @@ a :class:`~posturob_mj.physics.parameters.Parameters`). This module adds what a 
   actuators'
   own gains and MuJoCo's gravity compensation, with no Python in the loop (``inside=True``).
 
-The sensor map (one place; ``SENSOR_MAP`` is what tests, docs and the replay read):
+The sensor map, as :meth:`Engine.outputs_from_sensordata` computes it:
 
 =============  ==========================================  ======================================
 output         MuJoCo source                               note
@@ -63,22 +63,9 @@ from posturob_mj.simulation.sensors import SensorRun
 from posturob_mj.simulation.trajectory import DIVERGED_RAD, DivergenceError, Trajectory, run_description
 from posturob_mj.stimuli.disturbance import Disturbance
 
-__all__ = ["FOOT_MODES", "SENSOR_MAP", "Engine", "StartStateError", "simulate", "build"]
+__all__ = ["FOOT_MODES", "Engine", "StartStateError", "simulate", "build"]
 
 FOOT_MODES = ("rigid", "contact")
-
-SENSOR_MAP = {
-    "theta2": "ankle_pos",
-    "theta3": "hip_pos",
-    "theta2_dot": "ankle_vel",
-    "theta3_dot": "hip_vel",
-    "omega": "gyro[1]",
-    "ax": "accelerometer[0]",
-    "ay": "accelerometer[2]",
-    "Fs": "rigid: -foot_force[0]; contact: -(foot_contact force . platform x)",
-    "Ff": "rigid: split of foot_force[2], foot_torque[1]; contact: toe_touch",
-    "Fb": "rigid: split of foot_force[2], foot_torque[1]; contact: heel_touch",
-}
 
 
 def build(

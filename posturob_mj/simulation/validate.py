@@ -52,7 +52,7 @@ __all__ = [
     "format_table",
 ]
 
-#: Rigid mode, largest absolute error per output. The states follow the issue (1e-6 rad); the others are
+#: Rigid mode, largest absolute error per output. The states' target is 1e-6 rad; the others are
 #: what integration accuracy allows, with margin: rates and the gyro are the states' derivatives
 #: (x ~10 1/s); the accelerometer and the forces also see the platform's acceleration at the sample
 #: instant, which in MuJoCo carries the drive servo's ripple within a step (about kp * v * dt / 2 ~ 1e-4
@@ -70,7 +70,7 @@ RIGID_TOLERANCE: dict[str, tuple[str, float]] = {
     "Fb": ("max", 0.1),
 }
 
-#: Contact mode while the foot stays flat: angles (max) and forces (RMS relative) as the issue asks;
+#: Contact mode while the foot stays flat: angles (max, 1e-3 rad) and forces (RMS relative, 1 %);
 #: rates and vestibular channels, which see the contacts' stiffness (a ~30 Hz mode of the foot on its
 #: soft contacts), within 10 % RMS (they are small signals: ~1e-2 rad/s).
 CONTACT_TOLERANCE: dict[str, tuple[str, float]] = {

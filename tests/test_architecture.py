@@ -1,0 +1,159 @@
+"""The package's architecture, read from its source: sub-packages on levels, imports only downwards, no
+cycle, no function-level import but of heavy or optional dependencies, and the README's module map equal
+to the real import graph."""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "posturob_mj"
+
+#: The level of each sub-package: a package imports only from packages of a lower level.
+LEVELS = {
+    "io": 0,
+    "physics": 1,
+    "stimuli": 2,
+    "control": 3,
+    "simulation": 4,
+    "analysis": 5,
+    "experiments": 6,
+    "replay": 7,
+    "twin": 7,
+    "cli": 8,
+}
+
+#: Third-party modules that may be imported inside a function: slow to import (the command line starts
+#: without them) or optional extras.
+LAZY_OK = {"mujoco", "rerun", "scipy", "matplotlib", "tqdm", "dask", "distributed"}
+
+
+def _modules() -> dict[str, ast.Module]:
+    out = {}
+    for path in sorted(PACKAGE.rglob("*.py")):
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        out[name] = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+    return out
+
+
+MODULES = _modules()
+
+
+def _imported(node: ast.AST) -> list[str]:
+    if isinstance(node, ast.Import):
+        return [a.name for a in node.names]
+    if isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+        # ``from posturob_mj.x import y`` imports y as a module when it is one
+        return [node.module] + [
+            f"{node.module}.{a.name}" for a in node.names if f"{node.module}.{a.name}" in MODULES
+        ]
+    return []
+
+
+def _package(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[1] if parts[0] == "posturob_mj" and len(parts) > 1 else None
+
+
+def _function_level(tree: ast.Module):
+    for fn in ast.walk(tree):
+        if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            for node in ast.walk(fn):
+                yield from ((node, m) for m in _imported(node))
+
+
+def _module_level(tree: ast.Module):
+    inner = {id(node) for node, _ in _function_level(tree)}
+    for node in ast.walk(tree):
+        if id(node) not in inner:
+            yield from ((node, m) for m in _imported(node))
+
+
+def package_graph() -> dict[str, set[str]]:
+    """Sub-package -> the sub-packages it imports (at module level, or inside a command's function)."""
+    graph: dict[str, set[str]] = {p: set() for p in LEVELS}
+    for name, tree in MODULES.items():
+        src = _package(name)
+        if src is None:
+            continue
+        for _, target in [*_module_level(tree), *_function_level(tree)]:
+            dst = _package(target)
+            if dst is not None and dst != src and dst in LEVELS:
+                graph[src].add(dst)
+    return graph
+
+
+def test_every_sub_package_has_a_level():
+    found = {p.name for p in PACKAGE.iterdir() if (p / "__init__.py").is_file()}
+    assert found == set(LEVELS)
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_imports_go_downwards(module):
+    src = _package(module)
+    if src is None:
+        return
+    for node, target in [*_module_level(MODULES[module]), *_function_level(MODULES[module])]:
+        dst = _package(target)
+        if dst is not None and dst != src:
+            assert LEVELS[dst] < LEVELS[src], f"{module}:{node.lineno} imports {target} (level {LEVELS[dst]})"
+
+
+def test_no_import_cycle_between_modules():
+    """Module-level imports between the package's modules form no cycle (depth-first search)."""
+    graph = {
+        name: {t for _, t in _module_level(tree) if t in MODULES and t != name}
+        for name, tree in MODULES.items()
+    }
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+
+    def visit(node: str, path: list[str]) -> None:
+        state[node] = 1
+        for nxt in graph[node]:
+            if state.get(nxt) == 1:
+                raise AssertionError(f"import cycle: {' -> '.join([*path, node, nxt])}")
+            if nxt not in state:
+                visit(nxt, [*path, node])
+        state[node] = 2
+
+    for name in graph:
+        if name not in state:
+            visit(name, [])
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_function_level_imports_are_of_heavy_dependencies(module):
+    """Inside a function: heavy or optional third-party modules anywhere, and, in a command of the command
+    line, the package's own modules (each command loads what it needs in ``run()``, so that
+    ``posturob-mj --help`` and ``list`` start fast)."""
+    for node, target in _function_level(MODULES[module]):
+        top = target.split(".")[0]
+        if top in LAZY_OK:
+            continue
+        assert top == "posturob_mj" and _package(module) == "cli", (
+            f"{module}:{node.lineno}: function-level import of {target}"
+        )
+
+
+def _readme_map() -> dict[str, tuple[int, set[str]]]:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = text.split("## What is where", 1)[1].split("\n## ", 1)[0]
+    rows = re.findall(r"^\| (\d+) \| `(\w+)/` \| .*? \| (.*?) \|$", section, flags=re.M)
+    return {pkg: (int(level), set(re.findall(r"`(\w+)`", imports))) for level, pkg, imports in rows}
+
+
+def test_readme_module_map_is_the_import_graph():
+    """README's "What is where" has one row per sub-package: its level, and the packages it imports."""
+    readme = _readme_map()
+    graph = package_graph()
+    assert set(readme) == set(LEVELS)
+    for pkg, (level, imports) in readme.items():
+        assert level == LEVELS[pkg], pkg
+        assert imports == graph[pkg], (
+            f"README: {pkg} imports {sorted(imports)}; the code: {sorted(graph[pkg])}"
+        )
