@@ -430,3 +430,36 @@ def test_an_upright_record_holds_no_unphysical_state(results_folder):
     from posturob_mj.simulation.trajectory import Trajectory
 
     assert events.unphysical(Trajectory.load_npz(results_folder / "trajectory.npz")) == []
+
+
+# ---- sweeps: checked before running, at once ------------------------------------------------------------
+def test_a_million_variant_sweep_is_checked_value_by_value(monkeypatch):
+    """Every value of every key is built once (300 builds), not every one of the 10^6 variants."""
+    from posturob_mj.experiments import sweep
+    from posturob_mj.experiments.scenario import Scenario, resolve
+
+    base = Scenario.from_toml(resolve("tilt_sine"))
+    builds = []
+    real = Scenario.with_overrides
+    monkeypatch.setattr(Scenario, "with_overrides", lambda self, ov: builds.append(ov) or real(self, ov))
+    amplitudes = ",".join(f"{0.1 + 0.01 * i:g}" for i in range(100))
+    gains = ",".join(f"[{800 + i},400]" for i in range(100))
+    durations = ",".join(str(10 + i) for i in range(99)) + ",-1"  # the last value is bad
+    grid = sweep.Grid.from_sets(
+        [f"stimulus.tilt.amplitude_deg={amplitudes}", f"controller.kp={gains}", f"duration_s={durations}"]
+    )
+    with pytest.raises(ValueError, match="duration_s"):
+        sweep.Sweep(base, grid).validate()
+    assert len(builds) <= 300
+
+
+def test_a_small_sweep_is_checked_variant_by_variant():
+    """Below the eager limit a combination bad only together is refused before anything runs:
+    10.001 s is a whole number of 1 ms steps, not of 2 ms steps."""
+    from posturob_mj.experiments import sweep
+    from posturob_mj.experiments.scenario import Scenario, resolve
+
+    base = Scenario.from_toml(resolve("tilt_sine"))
+    grid = sweep.Grid.from_sets(["duration_s=10,10.001", "dt_s=0.001,0.002"])
+    with pytest.raises(ValueError, match="duration_s"):
+        sweep.Sweep(base, grid).validate()

@@ -470,10 +470,28 @@ class Sweep:
             msg = str(err).splitlines()[0] if str(err) else type(err).__name__
             raise ValueError(f"{msg} (variant {_folder_name(index, len(self))}: {_settings(ov)})") from None
 
+    #: Sweeps up to this many variants are validated variant by variant before anything runs.
+    EAGER_VARIANTS = 1000
+
     def validate(self) -> None:
-        """Build every variant, so that a bad key or value stops the sweep before anything runs."""
-        for i in range(len(self)):
-            self.variant(i)
+        """Check the variants before anything runs, so that a bad key or value stops the sweep at once.
+
+        Up to :attr:`EAGER_VARIANTS` variants, every variant is built. A larger grid is checked value by
+        value: every value of every key once, in the variant that differs from the first in that key
+        alone (a few hundred builds, not a million), so that the sweep starts at once; a combination
+        that is bad only together is found when its variant is built to run, and stops the sweep with
+        nothing written, as any error other than a divergence does.
+        """
+        n = len(self)
+        if n <= self.EAGER_VARIANTS:
+            for i in range(n):
+                self.variant(i)
+            return
+        stride = n
+        for vals in self.grid.values:
+            stride //= len(vals)
+            for v in range(len(vals)):
+                self.variant(v * stride)
 
 
 def default_workers() -> int:
