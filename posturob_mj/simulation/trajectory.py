@@ -165,6 +165,8 @@ class Trajectory:
     extra: dict = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        if np.ndim(self.time) != 1:
+            raise ValueError(f"time: expected shape (n,), got {np.shape(self.time)}")
         n = np.shape(self.time)[0]
         for name, (cols, _, _) in SIGNALS.items():
             arr = np.asarray(getattr(self, name))
@@ -328,6 +330,7 @@ class Trajectory:
             KeyError,
             TypeError,
             AttributeError,
+            IndexError,
             zipfile.BadZipFile,
             zlib.error,
             ValueError,
