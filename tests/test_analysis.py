@@ -432,3 +432,23 @@ def test_cli_analyze_two_cycle_prts_file(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and str(path) in err and "--stimulus" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["com.csv"]
+
+
+def test_cli_analyze_two_row_raised_cosine_is_scored_as_comtest_does_with_a_warning(tmp_path, capsys):
+    """A 2-row file asks for --stimulus; as a raised cosine it is COMTEST's arithmetic (COMTEST scores
+    it) with one warning line naming the file and why it holds no whole response, also in the notes."""
+    path = tmp_path / "two.csv"
+    path.write_text("time,COM_x\n0,0\n0.01,1\n")
+    assert cli.main(["analyze", str(path)]) == 2
+    assert "--stimulus" in capsys.readouterr().err
+    assert cli.main(["analyze", str(path), "--stimulus", "raised_cosine", "--out", str(tmp_path / "o")]) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(path) in err and "has not settled" in err
+    # COMTEST's values on this file (RCinfo.m by hand; the Octave comparison has it as rc-two-rows).
+    assert (
+        (tmp_path / "o" / "pi_rcsway.yaml")
+        .read_text()
+        .endswith("value: [0.01, 0.01, 1, 1, 0, 0.009, 0.009]\n")
+    )
+    notes = json.loads((tmp_path / "o" / "analysis.json").read_text())["notes"]
+    assert any("has not settled" in n for n in notes)

@@ -644,3 +644,34 @@ def test_sine_comtest_mode_picks_the_positive_frequency_bin():
         # COMTEST's phase is angle(Y) - angle(U), unwrapped, in (-2 pi, 2 pi): wrap it to compare.
         # Whole periods: the bin is exact and the phase too, to FFT rounding (1e-9 deg).
         assert math.degrees(np.angle(np.exp(1j * res.phase_rad))) == pytest.approx(-10.0, abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    "y, reason",
+    [
+        (HAND_Y, None),
+        (np.zeros(10), "final value is 0"),
+        (np.ones(10), "onset is not in the record"),
+        (-np.ones(10), "onset is not in the record"),
+        (np.r_[0.0, 1.0], "has not settled"),
+        (np.r_[HAND_Y[:-1], 1.5], "has not settled"),
+    ],
+    ids=["whole", "zero-final", "starts-settled", "starts-settled-negative", "two-rows", "ends-moving"],
+)
+def test_raised_cosine_record_without_a_whole_response_is_named(y, reason):
+    """A record holds a raised-cosine response only with its onset (first sample below half the final
+    value) and a settled end (inside the ±2 % band at more than the last sample)."""
+    problem = ct.raised_cosine_problem(_record(HAND_T[: y.size], y))
+    assert problem is None if reason is None else reason in problem
+
+
+def test_raised_cosine_indicators_of_a_partial_response_are_warned_about_in_both_modes():
+    """COMTEST scores a 2-sample record; both modes still give its values, with one warning."""
+    record = _record(np.r_[0.0, 0.01], np.r_[0.0, 1.0])
+    for mode in ("comtest", "corrected"):
+        with pytest.warns(ct.RaisedCosineWarning, match="has not settled"):
+            r = ct.raised_cosine_indicators(record, mode=mode)
+        # RCinfo.m by hand: band left at sample 1, so settling and peak at t(2); 90 % crossed at
+        # 0.01 * 0.9; exact up to float rounding (1e-15).
+        assert (r.settling_time_s, r.peak_time_s, r.overshoot_pct) == (0.01, 0.01, 0.0)
+        assert r.rise_time_s == pytest.approx(0.009, abs=1e-15)

@@ -158,6 +158,8 @@ def test_files_made_to_exercise_comtest_s_reader(octave, tmp_path):
             "t,y\r\n0,0\r\n0.01\r\n\r\n0.02, 0.5 \r\n0.03,1,9,9\r\n0.04,1\r\n",
         ),
         "rc-flat": ("raised_cosine", "t,y\n0,1\n0.01,1\n0.02,1\n"),
+        "rc-two-rows": ("raised_cosine", "t,y\n0,0\n0.01,1\n"),
+        "rc-one-row": ("raised_cosine", "t,y\n0,0.5\n"),
         "rc-zero-final": ("raised_cosine", "t,y\n0,0\n0.01,2\n0.02,0\n"),
         # Final value negative, first sample between 90 % and 50 % of it: Octave's index 0 error.
         "rc-index-error": ("raised_cosine", "t,y\n0,-0.7\n0.01,-0.2\n0.02,-1\n"),

@@ -209,6 +209,7 @@ __all__ = [
     "PrtsResult",
     "REFERENCE_FILE",
     "RaisedCosineResult",
+    "RaisedCosineWarning",
     "SineResult",
     "comtest_csv",
     "comtest_record",
@@ -221,6 +222,7 @@ __all__ = [
     "prts_stimulus",
     "protocol_of",
     "raised_cosine_indicators",
+    "raised_cosine_problem",
     "read_comtest_csv",
     "sine_indicators",
     "sway_baseline_deg",
@@ -881,6 +883,51 @@ class RaisedCosineResult:
     delay_time_s: float | None
 
 
+class RaisedCosineWarning(UserWarning):
+    """A record COMTEST's raised-cosine analysis reads, but that holds no whole raised-cosine response
+    (:func:`raised_cosine_problem`): its indicators are computed, and mean little."""
+
+
+def raised_cosine_problem(record: ComtestRecord) -> str | None:
+    """Why ``record`` cannot hold a whole raised-cosine response, or None if it can.
+
+    ``RCinfo.m`` takes the last sample as the settled final value and measures every indicator
+    against it, from a response starting at rest at 0 (the sway about the initial posture). A
+    record holds such a response only if it contains both ends of it:
+
+    * a final value other than 0 (the levels 2 %, 50 % and 90 % are fractions of it);
+    * the onset: the first sample is below half the final value (sign-normalised), so that the
+      delay and rise times are crossings inside the record, not its first sample;
+    * a settled end: the response is inside the ±2 % band of the final value (COMTEST's own band)
+      at more than the last sample, so that the settling time is a sample before the end, not the
+      end of the record.
+
+    A 2-row file ``0, 1`` fails the third test: it rises and ends in one step.
+
+    Returns
+    -------
+    str or None
+        The first test failed, as a phrase (no file name).
+    """
+    y = record.com_x
+    final = float(y[-1])
+    if final == 0.0:
+        return "its final value is 0, and every raised-cosine level is a fraction of it"
+    y = y * math.copysign(1.0, final)
+    if y[0] >= 0.5 * abs(final):
+        return (
+            f"it starts at {record.com_x[0]:.4g}, already half its final value {final:.4g}: the "
+            "response's onset is not in the record"
+        )
+    outside = np.flatnonzero(np.abs(y - abs(final)) > 0.02 * abs(final))
+    if outside.size and outside[-1] + 1 >= y.size - 1:
+        return (
+            f"it enters the ±2 % band of its final value only at its last sample "
+            f"(t = {record.time_s[-1]:.4g} s): the response has not settled"
+        )
+    return None
+
+
 def _first_above(y: np.ndarray, level: float) -> int | None:
     above = np.flatnonzero(y > level)
     return int(above[0]) if above.size else None
@@ -910,9 +957,26 @@ def raised_cosine_indicators(record: ComtestRecord, *, mode: Mode = "comtest") -
     Returns
     -------
     RaisedCosineResult
+
+    Warns
+    -----
+    RaisedCosineWarning
+        If the record holds no whole response (:func:`raised_cosine_problem`).
     """
     _check_mode(mode)
     t, y = record.time_s, record.com_x
+    # A record without a whole response (too short, started late or ended early) is warned about,
+    # not refused: COMTEST computes its indicators, and COMTEST mode must print them as COMTEST
+    # does; corrected mode computes the same quantities and warns alike (it refuses only a final
+    # value of 0, where its indicators are undefined).
+    problem = raised_cosine_problem(record)
+    if problem is not None and not (mode == "corrected" and y[-1] == 0):
+        warnings.warn(
+            f"no whole raised-cosine response: {problem}; its indicators are COMTEST's arithmetic "
+            "on a partial response",
+            RaisedCosineWarning,
+            stacklevel=2,
+        )
     if mode == "corrected":
         if y[-1] == 0:
             raise ValueError("final value is 0: overshoot and the ±2 % band are undefined")

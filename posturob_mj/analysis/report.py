@@ -684,8 +684,17 @@ def analyze_trajectory(
             if record is not None
             else comtest.comtest_record(trajectory, start_s=_comtest_start_s(trajectory, info))
         )
-        rc = comtest.raised_cosine_indicators(rec, mode=mode)
+        rc = _raised_cosine(rec, mode, notes)
     return Analysis(source, kind, mode, info, frfs, predicted, prts, sine, rc, tuple(notes))
+
+
+def _raised_cosine(record: comtest.ComtestRecord, mode: str, notes: list[str]) -> comtest.RaisedCosineResult:
+    """COMTEST's raised-cosine indicators; a note (and a :class:`comtest.RaisedCosineWarning`) when
+    the record holds no whole response."""
+    problem = comtest.raised_cosine_problem(record)
+    if problem is not None:
+        notes.append(f"no whole raised-cosine response: {problem}")
+    return comtest.raised_cosine_indicators(record, mode=mode)
 
 
 def _analyze_record(
@@ -706,7 +715,7 @@ def _analyze_record(
             source,
             "raised_cosine",
             mode,
-            raised_cosine=comtest.raised_cosine_indicators(record, mode=mode),
+            raised_cosine=_raised_cosine(record, mode, notes),
             notes=tuple(notes),
         )
     raise ValueError(f"kind: expected 'auto', 'prts', 'sine' or 'raised_cosine', got {kind!r}")

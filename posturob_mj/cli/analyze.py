@@ -81,6 +81,7 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--response: no signal {name!r}; expected one of {', '.join(known)}")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", comtest.EmptyFieldWarning)
+        warnings.simplefilter("always", comtest.RaisedCosineWarning)
         if path.is_dir() or path.suffix == ".npz":
             found = results.read(path)
             if found.trajectory is None:
@@ -103,6 +104,8 @@ def run(args: argparse.Namespace) -> int:
     for w in caught:
         if issubclass(w.category, comtest.EmptyFieldWarning):
             print(f"posturob-mj analyze: warning: {w.message}", file=sys.stderr)
+        elif issubclass(w.category, comtest.RaisedCosineWarning):
+            print(f"posturob-mj analyze: warning: {path}: {w.message}", file=sys.stderr)
         else:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     out_dir = args.out if args.out is not None else (path if path.is_dir() else path.parent)
