@@ -290,10 +290,8 @@ class JointPD(Controller):
     effective inertia; a purely delayed joint PD cannot stabilize it for long delays: a search over
     ``kp, kd, gravity_compensation`` finds no stable gains beyond ~0.125 s of lumped delay, and even at
     50 ms the best tolerate only 29 ms more. Undelayed intrinsic damping removes that limit:
-    :meth:`delayed` gives the human-like configuration. It (73 ms of delay margin) follows the
-    platform and overshoots: with a contact foot (MuJoCo) it stands through sines to 2 deg, the 2 deg
-    PRTS, 10 cm translations and 100 N pushes, but its heel lifts on the 8 deg PRTS and it falls on
-    4 deg raised-cosine tilts; :class:`IndependentChannel` stands through all of them.
+    :meth:`delayed` gives the human-like configuration (its delay margin is checked in
+    ``tests/test_stability.py``; what it stands through in the experiments is in ``docs/controllers.md``).
     """
 
     kp: tuple[float, float] = (800.0, 400.0)
