@@ -28,28 +28,35 @@
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
 
   <!-- gravity = (0, 0, -g), g = 9.81 m/s^2 (Parameters.g).
-       RK4 with a 1 ms step: the analytic model is smooth, and the cross-check against it needs a 4th-order
-       integrator (local error ~ dt^5) rather than the default semi-implicit Euler (first order).
-       Contact settings (used only in contact mode), chosen to stop the creep of a standing foot:
-         cone="pyramidal"       exact in this planar model: with condim 3 the pyramid's edges lie along
-                                the contact tangents, which MuJoCo puts along the platform's x and y
-                                axes (observed), so |f_x| <= mu f_n holds without approximation;
-         noslip_iterations="10" post-processing that removes the residual slip of sticking contacts.
-                                MuJoCo's soft friction otherwise lets a loaded contact slide at a speed
-                                proportional to its regulariser. Measured from 10 s to 20 s, foot held
-                                upright on a 5 deg tilt: elliptic 8.8e-4 m/s (8.8e-5 with impratio 10),
-                                with or without noslip; pyramidal without noslip 1.8e-3 m/s; pyramidal
-                                with noslip 2e-17 m/s (and 5.5e-8 m/s on a flat platform);
-         impratio               left at 1: with noslip the creep is already nil;
+       RK4 with a 1 ms step: the analytic model is smooth, and the rigid-foot cross-check against it needs
+       a 4th-order integrator (local error ~ dt^5) rather than semi-implicit Euler (first order). The
+       contact foot runs with Euler by default (posturob_mj.simulation.mujoco_engine.DEFAULT_INTEGRATOR):
+       its agreement with the analytic model is set by the contacts' softness, not by the order.
+       Contact settings (used only in contact mode), chosen to stop the creep of a standing foot without
+       disturbing the normal forces at light load:
+         cone="elliptic"        with condim 3 the friction cone |f_t| <= mu f_n, the normal force its own
+                                constraint direction (the pyramidal cone's edges mix normal and friction);
+         impratio="10000"       friction impedance 1e4 x the normal's: MuJoCo's soft friction lets a loaded
+                                contact slide at a speed proportional to its regulariser, which impratio
+                                divides. Foot held on a 5 deg tilt, 5 s to 10 s: 1.4e-3 m (impratio 1),
+                                1.4e-4 (10), 1.5e-6 (1e3), 3e-7 m (1e4);
+         noslip_iterations      0 (MuJoCo's default). The earlier pyramidal cone with noslip 10 held the
+                                foot still (2e-17 m/s) but its post-processing of the pyramid's edges
+                                changed the normal forces: at light load (a 1.9 deg 0.5 Hz tilt sine,
+                                rigid model's minimum 16 N) toe and heel read 0 in 32 and 43 samples
+                                where the rigid model had more than 5 N, and the total normal force left
+                                the rigid model's by 11 %; with these settings 0 samples and 5e-5
+                                (docs/robot.md, tests/test_mujoco_sim.py);
          jacobian="dense"       tiny model; also avoids MuJoCo 4.0.0's sparse-Cholesky bug (fixed 4.0.1);
-         tolerance="1e-10"      Newton solver to near machine accuracy (the default is 1e-8).
+         tolerance="1e-10"      Newton solver to near machine accuracy (the default is 1e-8; with 1e-8 the
+                                total normal force leaves the rigid model's by 0.15 % at light load).
        Contact softness: solref = "0.005 1" on the two pairs (time constant 5 ms = 5 steps, MuJoCo's
        recommended minimum of 2 steps with margin; critically damped), 4x stiffer than MuJoCo's default
        0.02 s: the foot then rocks 16x less under a load shift, which keeps the contact-mode cross-check of
        angles within 1e-3 rad and forces within 1 % RMS (tests/test_crosscheck.py). Untuned otherwise:
        see models/README.md. -->
-  <option timestep="0.001" integrator="RK4" gravity="0 0 -9.81" cone="pyramidal"
-      noslip_iterations="10" jacobian="dense" solver="Newton" tolerance="1e-10"/>
+  <option timestep="0.001" integrator="RK4" gravity="0 0 -9.81" cone="elliptic" impratio="10000"
+      jacobian="dense" solver="Newton" tolerance="1e-10"/>
 
   <default>
     <default class="posturob2">

@@ -580,8 +580,10 @@ def test_contact_foot_forces(tilt_deg):
     # Moments about the ankle of the weight (N, Fs components at the COM) and of Ff, Fb, Fs at the sole.
     Fb_static = (N * (p.Df - xc) - W * math.sin(th1) * (zc + p.L1)) / (p.Df + p.Db)
     assert abs(Fb - Fb_static) <= 0.5
-    # The foot's force sensor carries nothing in contact mode: the load goes through the contacts.
-    assert np.max(np.abs(ix.read(d, "foot_force"))) <= 1e-6 * W
+    # The foot's force sensor carries nothing in contact mode: the load goes through the contacts. 3e-5 W:
+    # the residual of the elliptic cone's friction, regularized 1e4 times less than the normal force
+    # (impratio), is 5e-6 W flat and 1.2e-5 W (8 mN) on the tilt, measured.
+    assert np.max(np.abs(ix.read(d, "foot_force"))) <= 3e-5 * W
 
 
 def test_contact_force_matches_mj_contactForce():

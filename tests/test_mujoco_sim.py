@@ -9,6 +9,7 @@ import pytest
 
 from posturob_mj.control.controllers import JointPD
 from posturob_mj.simulation.analytic_engine import simulate as analytic_simulate
+from posturob_mj.simulation.crosscheck import analytic_run_of
 from posturob_mj.simulation.mujoco_engine import Engine, simulate
 from posturob_mj.simulation.trajectory import SIGNALS
 from posturob_mj.stimuli.disturbance import Disturbance
@@ -83,7 +84,7 @@ def test_gravity_compensation_inside_mujoco_equals_analytic_law():
 def test_standing_foot_does_not_creep_under_static_tilt():
     # Creep, measured: on a platform ramped to 5 deg toes down and held, the settled foot's position on
     # the platform over the last 5 s of 10 s. MuJoCo's soft friction alone creeps ~1e-4 m/s here
-    # (models/README.md); pyramidal cones with noslip hold it. Bound: 1e-6 m over 5 s (0.2 um/s).
+    # (models/README.md); the elliptic cone with impratio 1e4 holds it. Bound: 1e-6 m over 5 s (0.2 um/s).
     tilt = Disturbance(tilt=Ramp(amplitude=math.radians(5.0), t0=0.0, duration_s=2.0, edge_s=0.5))
     tr = simulate(disturbance=tilt, controller=JointPD(), duration_s=10.0, foot="contact")
     i5 = np.searchsorted(tr.time, 5.0)
@@ -158,3 +159,28 @@ def test_divergence_error_pickles():
 
     err = pickle.loads(pickle.dumps(DivergenceError(1.25, "detail")))
     assert err.time == 1.25 and "1.2500 s (detail)" in str(err)
+
+
+@pytest.mark.parametrize(
+    "disturbance, duration_s",
+    [
+        # 1.9 deg 0.5 Hz tilt sine: the rigid model's normal forces go down to 16 N (toe) and 19 N (heel)
+        (Disturbance(tilt=Sine(amplitude=math.radians(1.9), freq_hz=0.5, t0=1.0, fade_s=2.0)), 6.0),
+        # a 120 N push of 0.3 s on the torso: the rigid model's heel force goes down to 1.2 N
+        (Disturbance(push=PulseTrain(amplitude_N=120.0, t0=0.5, period_s=1.0, duration_s=0.3, count=1)), 3.0),
+    ],
+    ids=["tilt_sine_1.9deg_0.5Hz", "push_120N_heel_nearly_lifts"],
+)
+def test_contact_forces_at_light_load(disturbance, duration_s):
+    """Near lift-off, the contact foot's sensors never read 0 where the rigid model has more than 5 N,
+    and the total normal force stays within 2 % of the rigid model's at every sample while the foot is
+    flat (the pyramidal cone's noslip once zeroed single samples: models/README.md)."""
+    run = simulate(disturbance=disturbance, controller=JointPD(), duration_s=duration_s, foot="contact")
+    ref = analytic_run_of(run, disturbance, JointPD())
+    Ff, Fb = run.signal("Ff"), run.signal("Fb")
+    rf, rb = ref.signal("Ff"), ref.signal("Fb")
+    assert min(rf.min(), rb.min()) < 20.0  # the case is near lift-off: under 20 N somewhere
+    assert not np.any((Ff == 0) & (rf > 5.0)) and not np.any((Fb == 0) & (rb > 5.0))
+    flat = run.contact.all(1) & (rf > 0) & (rb > 0)
+    assert flat.mean() > 0.99
+    assert np.abs((Ff + Fb)[flat] / (rf + rb)[flat] - 1.0).max() < 0.02

@@ -120,7 +120,7 @@ def test_example_converts_to_si(example):
 def test_defaults(minimal):
     s = Scenario.from_dict(minimal)
     assert (s.engine, s.foot, s.dt_s) == ("mujoco", "contact", 1e-3)
-    assert (s.integrator, s.variant) == ("RK4", "physics")
+    assert (s.integrator, s.variant) == ("Euler", "physics")  # the contact foot's default
     assert s.x0 == (0.0, 0.0, 0.0, 0.0)
     c = s.controller.build()
     assert isinstance(c, JointPD) and c == JointPD()

@@ -1666,9 +1666,10 @@ TOP = Table(
         Key(
             "integrator",
             "string",
-            default=TOP_DEFAULT_INTEGRATOR,
+            default=None,
             choices=INTEGRATORS,
-            doc="MuJoCo's integrator (engines mujoco and both; the analytic model takes RK4 steps)",
+            doc="MuJoCo's integrator (engines mujoco and both; the analytic model takes RK4 steps) "
+            "[RK4 for the rigid foot, Euler for the contact foot]",
         ),
         Key(
             "variant",
@@ -1703,7 +1704,7 @@ def _read_top(data: dict, ctx: Context, name: str | None) -> dict:
             f"{ctx.where}: variant: chooses the analytic model's equations, which engine 'mujoco' does not "
             f"use; remove it, or use engine 'analytic' or 'both', got {v['variant']!r}"
         )
-    if v["engine"] == "analytic" and v["integrator"] != TOP_DEFAULT_INTEGRATOR:
+    if v["engine"] == "analytic" and v["integrator"] not in (None, TOP_DEFAULT_INTEGRATOR):
         raise ValueError(
             f"{ctx.where}: integrator: chooses MuJoCo's integrator, which engine 'analytic' does not use (it "
             f"takes RK4 steps); remove it, or use engine 'mujoco' or 'both', got {v['integrator']!r}"
@@ -1717,6 +1718,8 @@ def _read_top(data: dict, ctx: Context, name: str | None) -> dict:
         v["foot"] = "rigid"
     elif v["foot"] is None:
         v["foot"] = "contact"
+    if v["integrator"] is None:
+        v["integrator"] = mujoco_engine.DEFAULT_INTEGRATOR[v["foot"]]
     return v
 
 

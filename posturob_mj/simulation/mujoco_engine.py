@@ -63,9 +63,16 @@ from posturob_mj.simulation.sensors import SensorRun
 from posturob_mj.simulation.trajectory import DIVERGED_RAD, DivergenceError, Trajectory, run_description
 from posturob_mj.stimuli.disturbance import Disturbance
 
-__all__ = ["FOOT_MODES", "Engine", "StartStateError", "simulate", "build"]
+__all__ = ["FOOT_MODES", "DEFAULT_INTEGRATOR", "Engine", "StartStateError", "simulate", "build"]
 
 FOOT_MODES = ("rigid", "contact")
+
+#: MuJoCo's integrator unless one is chosen, per foot mode. Rigid foot: ``RK4``, the fourth order that the
+#: cross-check's 1e-6 rad needs. Contact foot: ``Euler`` (semi-implicit), one constraint solve per step
+#: instead of RK4's four; the contact foot's agreement with the analytic model is set by the contacts'
+#: softness (~1e-4 rad), not by the integrator's order, and stays within its tolerances (models/README.md
+#: has the figures).
+DEFAULT_INTEGRATOR = {"rigid": "RK4", "contact": "Euler"}
 
 
 def build(
@@ -73,7 +80,7 @@ def build(
     *,
     foot: str = "contact",
     inside: JointPD | None = None,
-    integrator: str = "RK4",
+    integrator: str | None = None,
     dt: float | None = None,
     robot: Robot | None = None,
 ) -> tuple[mujoco.MjModel, ModelIndex]:
@@ -125,6 +132,8 @@ def build(
                 j.actgravcomp = True
                 j.actfrclimited = True
                 j.actfrcrange = [-1e-9, 1e-9]
+    if integrator is None:
+        integrator = DEFAULT_INTEGRATOR[foot]
     if integrator not in ("RK4", "implicitfast", "Euler", "implicit"):
         raise ValueError(f"integrator: expected RK4, implicitfast, Euler or implicit, got {integrator!r}")
     spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
@@ -147,7 +156,7 @@ class Engine:
         *,
         foot: str = "contact",
         inside: JointPD | None = None,
-        integrator: str = "RK4",
+        integrator: str | None = None,
         dt: float | None = None,
         robot: Robot | None = None,
     ):
@@ -276,14 +285,26 @@ class Engine:
         t = np.arange(n + 1) * dt
         t_mid = t + 0.5 * dt
         command = disturbance.platform(t)
-        cmd_mid = disturbance.platform(t_mid)
-        drive = np.stack(
-            [
-                platform_ctrl(cmd_mid[:, 0], cmd_mid[:, 1], cmd_mid[:, 2]),
-                platform_ctrl(cmd_mid[:, 3], cmd_mid[:, 4], cmd_mid[:, 5]),
-            ],
-            1,
-        )
+        if m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER:
+            # Semi-implicit Euler (v += dt a; q += dt v) follows the commanded positions exactly when the
+            # drive is given their second difference and the backward difference as the velocity: the
+            # feedforward at mid-step (RK4's) would leave a first-order tracking error (~6e-5 rad on a
+            # 1 deg sine).
+            pos = disturbance.platform(np.arange(-1, n + 2) * dt)[:, [0, 3]]
+            vel = (pos[1:-1] - pos[:-2]) / dt
+            acc = (pos[2:] - 2.0 * pos[1:-1] + pos[:-2]) / dt**2
+            drive = platform_ctrl(pos[1:-1], vel, acc)
+            command = command.copy()  # the start state: the backward-difference velocity
+            command[0, [1, 4]] = vel[0]
+        else:
+            cmd_mid = disturbance.platform(t_mid)
+            drive = np.stack(
+                [
+                    platform_ctrl(cmd_mid[:, 0], cmd_mid[:, 1], cmd_mid[:, 2]),
+                    platform_ctrl(cmd_mid[:, 3], cmd_mid[:, 4], cmd_mid[:, 5]),
+                ],
+                1,
+            )
         Fe = disturbance.force_held(t, dt)
         ff = (
             np.zeros((n + 1, 2))
@@ -601,7 +622,7 @@ def simulate(
     dt: float | None = None,
     x0=(0.0, 0.0, 0.0, 0.0),
     torques: Callable | None = None,
-    integrator: str = "RK4",
+    integrator: str | None = None,
     inside: bool | None = None,
     meta: dict | None = None,
     progress: Callable[[float], None] | None = None,
@@ -626,8 +647,9 @@ def simulate(
     torques : callable, optional
         Open-loop torques ``t -> [Tl, Tt]`` [N m], sampled at mid-step and held; with a controller,
         added to its torques.
-    integrator : str
-        MuJoCo integrator (``RK4`` by default: the cross-check needs fourth order).
+    integrator : str, optional
+        MuJoCo integrator; default :data:`DEFAULT_INTEGRATOR` of the foot mode (``RK4`` rigid, ``Euler``
+        contact).
     inside : bool, optional
         Run ``controller`` (a :class:`JointPD` without delays) inside MuJoCo: the actuators' gains and
         MuJoCo's gravity compensation, evaluated at every integrator stage with no Python call per step.
