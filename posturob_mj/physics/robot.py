@@ -73,6 +73,7 @@ References
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -94,6 +95,8 @@ __all__ = [
     "muscle_tension",
     "muscle_torques",
     "allocate",
+    "allocate_step",
+    "allocator",
     "friction_torques",
     "robot_from_dict",
 ]
@@ -214,10 +217,18 @@ class Muscles:
 
     def coefficients(self, joint: int) -> tuple[float, float]:
         """``(c0, c1)`` of the linearized tension at joint 0 (ankle) or 1 (hip) [-, 1/m]."""
+        return _coefficients(self, joint)
+
+    def _coefficients(self, joint: int) -> tuple[float, float]:
         a, b = self.tondu_ab
         e = 1.0 - self.rest_contraction
         l0 = self.length_m[joint] / e
         return a * e * e - b, 2.0 * a * e / l0
+
+
+@functools.lru_cache(maxsize=64)
+def _coefficients(muscles: Muscles, joint: int) -> tuple[float, float]:
+    return muscles._coefficients(joint)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -482,6 +493,8 @@ def allocate(muscles: Muscles, levers: tuple[float, float], tau) -> np.ndarray:
         Ankle front, ankle back, hip front, hip back; each in ``[0, pressure_max_Pa]``.
     """
     tau = np.asarray(tau, dtype=float)
+    if tau.shape == (2,):  # one step of an engine's loop: plain floats are several times faster
+        return np.array(allocate_step(muscles, levers, float(tau[0]), float(tau[1])))
     out = np.empty(tau.shape[:-1] + (4,))
     Pc, Pmax = muscles.cocontraction_Pa, muscles.pressure_max_Pa
     for j in range(2):
@@ -494,6 +507,29 @@ def allocate(muscles: Muscles, levers: tuple[float, float], tau) -> np.ndarray:
         out[..., 2 * j] = np.clip(front, 0.0, Pmax)
         out[..., 2 * j + 1] = np.clip(back, 0.0, Pmax)
     return out
+
+
+def allocate_step(muscles: Muscles, levers: tuple[float, float], Tl: float, Tt: float) -> list[float]:
+    """:func:`allocate` of one torque command ``(Tl, Tt)`` [N m], on plain floats."""
+    return allocator(muscles, levers)(Tl, Tt)
+
+
+def allocator(muscles: Muscles, levers: tuple[float, float]):
+    """:func:`allocate` of one torque command as a function ``(Tl, Tt) -> [4 pressures]`` on plain floats,
+    its constants computed once (an engine's loop calls it every step)."""
+    Pc, Pmax = muscles.cocontraction_Pa, muscles.pressure_max_Pa
+    g0, g1 = (1.0 / (2.0 * levers[j] * muscles.area_m2 * muscles.coefficients(j)[0]) for j in range(2))
+
+    def allocate_one(Tl: float, Tt: float) -> list[float]:
+        out = []
+        for delta in (Tl * g0, Tt * g1):
+            mag = abs(delta)
+            win = min(max(Pc + mag, 2.0 * mag), Pmax)
+            lose = min(max(Pc - mag, 0.0), Pmax)
+            out.extend((win, lose) if delta >= 0 else (lose, win))
+        return out
+
+    return allocate_one
 
 
 def friction_torques(friction: Friction, q2_dot: float, q3_dot: float) -> tuple[float, float]:

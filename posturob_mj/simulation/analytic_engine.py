@@ -256,6 +256,7 @@ def _simulate_robot(
         PRESS = np.empty((n + 1, 4))
         PCMD = np.empty((n + 1, 4))
         inv_tv = 1.0 / mus.time_constant_s
+        alloc = robot_model.allocator(mus, levers)
 
     def joint_torques(xs, p_or_tau):
         if mus is not None:
@@ -302,7 +303,7 @@ def _simulate_robot(
             cmd = tuple(ff[k])
         pcmd = None
         if mus is not None:
-            pcmd = robot_model.allocate(mus, levers, cmd).tolist()
+            pcmd = alloc(cmd[0], cmd[1])
             PCMD[k] = pcmd
             PRESS[k] = xk[4:]
             TAU[k] = robot_model.muscle_torques(mus, levers, xk[0], xk[1], xk[4:])

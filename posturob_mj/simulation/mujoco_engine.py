@@ -462,6 +462,10 @@ class Engine:
         SD = np.empty((n + 1, m.nsensordata))
         ACT = np.empty((n + 1, m.na))
         mus, mact, levers = self._muscles, self._mact, self._levers
+        if mus is not None:
+            assert mact == list(range(mact[0], mact[0] + 4))  # added last, in order: a slice of ctrl
+            mslice = slice(mact[0], mact[0] + 4)
+            alloc = robot_model.allocator(mus, levers)
         a0, a1 = self._act[:2]
         dof = list(self._dof)
         tilt = self._pq[1]
@@ -476,8 +480,9 @@ class Engine:
             elif loop is not None:
                 tau = loop.torque(k)
                 if mus is not None:
-                    ctrl[k, mact] = robot_model.allocate(mus, levers, tau + ff[k])
-                    d.ctrl[mact] = ctrl[k, mact]
+                    pc = alloc(tau[0] + ff[k, 0], tau[1] + ff[k, 1])
+                    ctrl[k, mslice] = pc
+                    d.ctrl[mslice] = pc
                 else:
                     d.ctrl[a0], d.ctrl[a1] = tau[0] + ff[k, 0], tau[1] + ff[k, 1]
             if Fe[k] != 0.0 or (k and Fe[k - 1] != 0.0):
@@ -489,7 +494,7 @@ class Engine:
             SD[k] = d.sensordata
             if loop is not None:
                 y = self.outputs_from_sensordata(SD[k : k + 1], QPOS[k, tilt])[0]
-                loop.observe(k, sensors.measure(k, y) if sensors is not None else y, QPOS[k, tilt])
+                loop.observe(k, sensors.measure(k, y.tolist()) if sensors is not None else y, QPOS[k, tilt])
             if not math.isfinite(d.qpos[ix.qpos["ankle"]]) or abs(d.qpos[ix.qpos["ankle"]]) > DIVERGED_RAD:
                 raise DivergenceError((k + 1) * self.dt, "MuJoCo state not finite or out of range")
             if progress is not None and k % report == 0:

@@ -67,33 +67,43 @@ class SensorRun:
                 every[i] = round(m)
         self.bias, self.alpha, self.every = bias, alpha, every
         self.quant = quant
-        self._q = quant > 0
         self.noise = np.random.default_rng(sensors.seed).standard_normal((n_steps, 10)) * std
-        self.z = np.array(y_init, dtype=float)
-        self.held = self._finish(self.z.copy())
+        self.z = [float(v) for v in y_init]
+        self.held = self._finish(list(self.z))
         self.measured = np.empty((n_steps, 10))
-        self._lowpass = bool(np.any(alpha < 1.0))
-        self._sampled = bool(np.any(every > 1))
+        # the modelled channels, as plain floats: the per-step work of an engine's loop
+        self._channels = [
+            (i, float(alpha[i]), float(bias[i]), float(quant[i]), int(every[i]))
+            for i in range(10)
+            if std[i] or bias[i] or quant[i] or alpha[i] < 1.0 or every[i] > 1
+        ]
+        self._noise_rows = self.noise.tolist()
 
-    def _finish(self, v: np.ndarray) -> np.ndarray:
-        v = v + self.bias
-        if self._q.any():
-            v[self._q] = np.round(v[self._q] / self.quant[self._q]) * self.quant[self._q]
+    def _finish(self, v: list) -> list:
+        for i in range(10):
+            v[i] += self.bias[i]
+            q = self.quant[i]
+            if q > 0:
+                v[i] = round(v[i] / q) * q
         return v
 
     @property
     def initial(self) -> np.ndarray:
         """The reading before the run (filters at rest, bias and quantization, no noise), shape (10,)."""
-        return self.held.copy()
+        return np.array(self.held)
 
-    def measure(self, k: int, y) -> np.ndarray:
+    def measure(self, k: int, y) -> list[float]:
         """The reading of sample ``k`` from the true outputs ``y`` (10,); call once per sample, in order."""
-        y = np.asarray(y, dtype=float)
-        self.z = self.z + self.alpha * (y - self.z) if self._lowpass else y
-        reading = self._finish(self.z + self.noise[k])
-        if self._sampled:
-            take = (k % self.every) == 0
-            reading = np.where(take, reading, self.held)
+        reading = list(y)
+        noise = self._noise_rows[k]
+        z, held = self.z, self.held
+        for i, alpha, bias, q, every in self._channels:
+            z[i] += alpha * (reading[i] - z[i])
+            if k % every:
+                reading[i] = held[i]
+                continue
+            v = z[i] + bias + noise[i]
+            reading[i] = round(v / q) * q if q > 0 else v
         self.held = reading
         self.measured[k] = reading
         return reading

@@ -1,0 +1,115 @@
+"""Benchmark: the contact foot's speed-up, and the robot as built against the ideal robot.
+
+Trial: 60 s at 1 kHz, contact foot, platform tilt sine 1 deg 0.2 Hz, the default joint PD, recording
+included. Measured in this one run (best of ``--repeat``):
+
+* the ideal robot's contact-foot run with the contact settings and integrator of before 2026-12-15
+  (pyramidal cone, noslip 10, RK4; written into the same compiled model) against today's defaults
+  (elliptic cone, impratio 1e4, no noslip, Euler): the bare ``mj_step`` loop and the engine run with the PD
+  inside MuJoCo; target >= 2x faster;
+* the robot as built (``posturob2``: muscles, friction, stops, sensors; its controller sampled, since its
+  command goes through the valves and its input through the sensors) against the ideal robot with the same
+  sampled controller (a JointPD called from Python every step); target <= 1.5x the ideal robot's wall
+  time. The ideal robot's PD inside MuJoCo is printed beside it.
+
+The machine these run on is shared: other processes make single numbers noisy; the ratios of one run are
+what counts. Run: ``python bench/bench_robot.py [--duration 60] [--repeat 3]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import mujoco
+import numpy as np
+
+from posturob_mj.control.controllers import JointPD
+from posturob_mj.physics.robot import PRESETS
+from posturob_mj.simulation.mujoco_engine import Engine
+from posturob_mj.stimuli.disturbance import Disturbance
+from posturob_mj.stimuli.waveforms import Sine
+
+
+def _old_settings(engine: Engine) -> Engine:
+    """The contact settings and integrator of before: pyramidal cone, noslip 10, impratio 1, RK4."""
+    o = engine.model.opt
+    o.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+    o.noslip_iterations = 10
+    o.impratio = 1.0
+    o.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    return engine
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=60.0, help="trial length [s] (default 60)")
+    ap.add_argument("--repeat", type=int, default=3, help="best of N runs of each (default 3)")
+    args = ap.parse_args(argv)
+    T = args.duration
+    dist = Disturbance(tilt=Sine(amplitude=math.radians(1.0), freq_hz=0.2, fade_s=1.0))
+
+    def best(fn):
+        walls, out = [], None
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            out = fn()
+            walls.append(time.perf_counter() - t0)
+        return min(walls), out
+
+    def bare(engine: Engine):
+        m, d = engine.model, engine.data
+        n = round(T / engine.dt)
+
+        def loop():
+            mujoco.mj_resetData(m, d)
+            for _ in range(n):
+                mujoco.mj_step(m, d)
+
+        return loop
+
+    new_in, old_in = (
+        Engine(foot="contact", inside=JointPD()),
+        _old_settings(Engine(foot="contact", inside=JointPD())),
+    )
+    rows = {}
+    rows["bare mj_step, before"], _ = best(bare(old_in))
+    rows["bare mj_step, now"], _ = best(bare(new_in))
+    rows["ideal, PD inside MuJoCo, before"], _ = best(lambda: old_in.run(dist, duration_s=T))
+    rows["ideal, PD inside MuJoCo, now"], tr = best(lambda: new_in.run(dist, duration_s=T))
+    assert np.isfinite(tr.outputs).all()
+
+    ideal_py = Engine(foot="contact")
+    built = Engine(foot="contact", robot=PRESETS["posturob2"])
+    rows["ideal, sampled PD from Python"], _ = best(lambda: ideal_py.run(dist, JointPD(), duration_s=T))
+    rows["robot as built, sampled PD"], tb = best(lambda: built.run(dist, JointPD(), duration_s=T))
+    assert np.isfinite(tb.outputs).all() and "pressure" in tb.extra
+
+    print(
+        f"trial: {T:g} s at 1 kHz, contact foot, tilt sine 1 deg 0.2 Hz, default joint PD, recording included"
+    )
+    print("(measured on a shared machine loaded by other processes: compare the ratios of this one run)")
+    print(f"{'run':<36}{'wall [s]':>10}{'real-time x':>13}")
+    for name, w in rows.items():
+        print(f"{name:<36}{w:>10.3f}{T / w:>13.1f}")
+    speed_bare = rows["bare mj_step, before"] / rows["bare mj_step, now"]
+    speed_run = rows["ideal, PD inside MuJoCo, before"] / rows["ideal, PD inside MuJoCo, now"]
+    built_ratio = rows["robot as built, sampled PD"] / rows["ideal, sampled PD from Python"]
+    ok_speed, ok_built = speed_run >= 2.0, built_ratio <= 1.5
+    print(f"ideal robot, contact foot, bare mj_step loop: {speed_bare:.2f}x faster than before")
+    print(
+        f"ideal robot, contact foot, engine run: {speed_run:.2f}x faster than before (target >= 2x) "
+        f"{'PASS' if ok_speed else 'FAIL'}"
+    )
+    print(
+        f"robot as built: {built_ratio:.2f}x the ideal robot's wall time with the same sampled PD "
+        f"(target <= 1.5x) {'PASS' if ok_built else 'FAIL'}; "
+        f"{rows['robot as built, sampled PD'] / rows['ideal, PD inside MuJoCo, now']:.2f}x the PD inside "
+        "MuJoCo"
+    )
+    return 0 if ok_speed and ok_built else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
