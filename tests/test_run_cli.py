@@ -204,9 +204,10 @@ def test_divergence_is_one_line_exit_1_and_no_output(tmp_path, capsys):
 
 
 def test_contacts_too_stiff_for_the_step_are_refused_before_the_run(tmp_path, capsys):
-    """A 10 ms step is too coarse for the soft contacts: the foot cannot settle, exit 2."""
+    """A 10 ms RK4 step is too coarse for the soft contacts: the foot cannot settle, exit 2. (The contact
+    foot's default integrator, Euler, bounds the contacts' stiffness by the step and settles.)"""
     path = tmp_path / "coarse.toml"
-    path.write_text("duration_s = 1.0\ndt_s = 0.01\n")
+    path.write_text('duration_s = 1.0\ndt_s = 0.01\nintegrator = "RK4"\n')
     rc, stdout, stderr = run_cli(capsys, "run", path, "--out", tmp_path / "out")
     assert rc == 2 and stdout == ""
     assert stderr.count("\n") == 1 and "cannot be held by this controller" in stderr and "0.01 s" in stderr
