@@ -89,6 +89,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="end the run after this long without a command (default 2)",
     )
     parser.add_argument(
+        "--rt-priority",
+        metavar="N",
+        type=int,
+        default=None,
+        help="real-time scheduling (Linux SCHED_FIFO, priority 1-99; needs the privilege) for the live loop",
+    )
+    parser.add_argument(
         "--torque-limit",
         metavar="TL,TT",
         default="400,200",
@@ -125,6 +132,7 @@ def run(args: argparse.Namespace) -> int:
         fallback=args.fallback,
         timeout_s=args.timeout_s,
         torque_limit_Nm=limit,
+        rt_priority=args.rt_priority,
     )
     main_thread = threading.current_thread() is threading.main_thread()  # only it may take signals
     previous = signal.getsignal(signal.SIGINT)

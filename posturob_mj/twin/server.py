@@ -44,6 +44,7 @@ from __future__ import annotations
 import dataclasses
 import gc
 import math
+import os
 import select
 import socket
 import time
@@ -93,6 +94,10 @@ class ServeConfig:
         How long to wait for the controller's first datagram [s]; default: until stopped.
     torque_limit_Nm : (float, float)
         Ankle and hip torques are clipped to +- these [N m].
+    rt_priority : int, optional
+        Run the live loop under the kernel's real-time scheduling (Linux ``SCHED_FIFO`` at this
+        priority, 1 to 99; needs the privilege, e.g. ``CAP_SYS_NICE``), so that other processes do not
+        delay its steps. The loop sleeps between steps, so it takes little of a core.
     """
 
     bind: str = "127.0.0.1"
@@ -104,6 +109,7 @@ class ServeConfig:
     fallback: str = "gravity"
     timeout_s: float = 2.0
     wait_s: float | None = None
+    rt_priority: int | None = None
     torque_limit_Nm: tuple[float, float] = (400.0, 200.0)
 
     def __post_init__(self) -> None:
@@ -117,6 +123,8 @@ class ServeConfig:
             raise ValueError(f"window_s: expected a positive number of seconds, got {self.window_s!r}")
         if len(self.torque_limit_Nm) != 2 or not all(v > 0 for v in self.torque_limit_Nm):
             raise ValueError(f"torque_limit_Nm: expected two positive numbers, got {self.torque_limit_Nm!r}")
+        if self.rt_priority is not None and not 1 <= self.rt_priority <= 99:
+            raise ValueError(f"rt_priority: expected 1 to 99, got {self.rt_priority!r}")
         if not 0 <= self.port <= 65535:
             raise ValueError(f"port: expected 0 to 65535, got {self.port!r}")
 
@@ -169,6 +177,7 @@ class RemoteController(Controller, Law):
         self.config = config
         self.n_samples = n_samples
         self.program = np.asarray(platform_program, dtype=float)
+        self._program = self.program.tolist()
         self.peer = config.peer
         self._address = sock.getsockname()
         self.applied = np.zeros((n_samples, 2))
@@ -182,7 +191,7 @@ class RemoteController(Controller, Law):
         self.clipped = 0
         self.events: list[Event] = []
         self._k = -1
-        self._last = np.zeros(2)
+        self._last = (0.0, 0.0)
         self._missing = 0
         self._fallback = False
         self._stop: str | None = None
@@ -209,24 +218,50 @@ class RemoteController(Controller, Law):
                 return found
             except OSError:  # e.g. ICMP port unreachable reported on a later recv: not a datagram
                 continue
-            if self.peer is not None and sender != self.peer:
-                self.drops["foreign_sender"] += 1
-                continue
-            cmd = protocol.parse_command(data)
-            if isinstance(cmd, str):
-                self.drops[cmd] += 1
-                continue
-            if self.peer is None:
-                self.peer = sender
-            self._heard = time.perf_counter()
-            if cmd.seq == protocol.HELLO_SEQ:
-                continue
-            if cmd.seq == k and found is None:
+            cmd = self._classify(data, sender, k, found is not None)
+            if cmd is not None:
                 found = cmd
-            elif cmd.seq < k or (cmd.seq == k and found is not None):
-                self.drops["stale"] += 1
-            else:
-                self.drops["out_of_order"] += 1
+
+    def _classify(self, data: bytes, sender, k: int, have: bool) -> protocol.Command | None:
+        """The datagram if it is the command for step ``k`` (and ``have`` says none came yet), else
+        ``None``, counted by why it is dropped."""
+        if self.peer is not None and sender != self.peer:
+            self.drops["foreign_sender"] += 1
+            return None
+        cmd = protocol.parse_command(data)
+        if isinstance(cmd, str):
+            self.drops[cmd] += 1
+            return None
+        if self.peer is None:
+            self.peer = sender
+        self._heard = time.perf_counter()
+        if cmd.seq == protocol.HELLO_SEQ:
+            return None
+        if cmd.seq == k and not have:
+            return cmd
+        if cmd.seq <= k:
+            self.drops["stale"] += 1
+        else:
+            self.drops["out_of_order"] += 1
+        return None
+
+    def _await(self, k: int) -> protocol.Command:
+        """Lockstep: block until the command for step ``k`` comes (the socket has a timeout)."""
+        cfg = self.config
+        while True:
+            if self._stop is not None:
+                raise StopServing(k, self._stop)
+            if time.perf_counter() - self._heard > cfg.timeout_s:
+                raise StopServing(k, f"controller silent for {cfg.timeout_s:g} s")
+            try:
+                data, sender = self.sock.recvfrom(_RECV_BYTES)
+            except (TimeoutError, InterruptedError):
+                continue
+            except OSError:
+                continue
+            cmd = self._classify(data, sender, k, False)
+            if cmd is not None:
+                return cmd
 
     def _wait(self, timeout_s: float) -> bool:
         """Wait at most ``timeout_s`` for a datagram; True if one is waiting."""
@@ -250,6 +285,8 @@ class RemoteController(Controller, Law):
             self._wait(left)
             self._receive(-1)
         self.drops = dict.fromkeys(protocol.DROP_REASONS, 0)  # what came before the run is not its own
+        if self.config.lockstep:  # blocking reads, woken every _POLL_S to notice a stop request
+            self.sock.settimeout(_POLL_S)
 
     def send_final(self) -> None:
         """Tell the controller the run has ended (a state flagged :data:`protocol.FLAG_FINAL`)."""
@@ -292,22 +329,18 @@ class RemoteController(Controller, Law):
                     self._receive(k - 1)
         flags = protocol.FLAG_FALLBACK if self._fallback else 0
         j = max(k - 1, 0)
-        datagram = protocol.pack_state(k, flags, self.n_samples, k * dt, dt, y, theta1, self.program[j])
+        datagram = protocol.pack_state(
+            k, flags, self.n_samples, k * dt, dt, y.tolist(), theta1, self._program[j]
+        )
         sent = time.perf_counter()
         try:
             self.sock.sendto(datagram, self.peer)
         except OSError:
             pass  # the controller's port is gone: as if the datagram were lost
-        cmd = self._receive(k)
         if cfg.lockstep:
-            while cmd is None:
-                if self._stop is not None:
-                    raise StopServing(k, self._stop)
-                if time.perf_counter() - self._heard > cfg.timeout_s:
-                    raise StopServing(k, f"controller silent for {cfg.timeout_s:g} s")
-                if self._wait(cfg.timeout_s):
-                    cmd = self._receive(k)
+            cmd = self._await(k)
         else:
+            cmd = self._receive(k)
             end = tick + (cfg.window_s if cfg.window_s is not None else 0.6 * dt)
             while cmd is None and time.perf_counter() < end:
                 if self._wait(end - time.perf_counter()):
@@ -327,7 +360,8 @@ class RemoteController(Controller, Law):
                 self.events.append(Event(t, "resumed", "commands again: the controller's torques"))
             self._fallback = False
             self._missing = 0
-            tau = np.array([cmd.Tl_Nm, cmd.Tt_Nm])
+            tau = (cmd.Tl_Nm, cmd.Tt_Nm)
+            self._last = tau
         else:
             self._missing += 1
             if self._missing * self.dt < self.config.watchdog_s:
@@ -346,18 +380,18 @@ class RemoteController(Controller, Law):
                 self._fallback = True
                 self.status[k] = 2
                 if self.config.fallback == "zero":
-                    tau = np.zeros(2)
+                    tau = (0.0, 0.0)
                 else:
                     alpha = theta1 + y[0]
-                    tau = np.array(analytic.gravity_entries(self._coef, alpha, alpha + y[1], math.sin))
-        if cmd is not None or self.status[k] == 1:
-            self._last = tau
+                    tau = analytic.gravity_entries(self._coef, alpha, alpha + y[1], math.sin)
         lim = self.config.torque_limit_Nm
-        clipped = np.clip(tau, (-lim[0], -lim[1]), lim)
-        if np.any(clipped != tau):
+        Tl = min(max(float(tau[0]), -lim[0]), lim[0])
+        Tt = min(max(float(tau[1]), -lim[1]), lim[1])
+        if Tl != tau[0] or Tt != tau[1]:
             self.clipped += 1
-        self.applied[k] = clipped
-        return clipped.copy()
+        applied = self.applied[k]
+        applied[0], applied[1] = Tl, Tt
+        return applied.copy()
 
     # ---- after the run -------------------------------------------------------------------------------
     def replayer(self, steps: int) -> Controller:
@@ -425,6 +459,21 @@ class _ReplayedLaw(Law):
         return self.applied[round(t / self.dt)].copy()
 
 
+def _real_time(priority: int | None):
+    """Switch the calling thread to ``SCHED_FIFO`` at ``priority``; the previous (policy, param), or
+    ``None`` if ``priority`` is ``None``. ``ValueError`` if the kernel refuses."""
+    if priority is None:
+        return None
+    if not hasattr(os, "sched_setscheduler"):
+        raise ValueError("--rt-priority: real-time scheduling needs Linux")
+    before = (os.sched_getscheduler(0), os.sched_getparam(0))
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError as err:
+        raise ValueError(f"--rt-priority: the kernel refused real-time scheduling ({err.strerror})") from None
+    return before
+
+
 def serve(
     scenario: Scenario,
     config: ServeConfig = ServeConfig(),
@@ -473,6 +522,7 @@ def serve(
         stopped = None
         collecting = gc.isenabled()
         gc.disable()  # a collection can take milliseconds: none during the live run
+        scheduling = _real_time(config.rt_priority)
         try:
             remote.wait_for_hello()
             result = scenario.run(progress=progress, controller=controller)
@@ -482,6 +532,8 @@ def serve(
         finally:
             if collecting:
                 gc.enable()
+            if scheduling is not None:
+                os.sched_setscheduler(0, *scheduling)
         if stopped is not None:
             steps = stopped.k - 1
             if steps < 1:

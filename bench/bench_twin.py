@@ -1,0 +1,182 @@
+"""Benchmark: the twin in the loop (``posturob-mj serve``) with the Python client on loopback.
+
+The trial: a MuJoCo experiment at 1 kHz, contact foot, a 0.5 deg platform tilt sine at 0.5 Hz and a
+50 N push, served to :func:`posturob_mj.twin.client.drive` running the human-like joint PD (the gains,
+delays and intrinsic stiffness and damping of ``JointPD.delayed()``) in a separate process, as an
+outside controller would be. Printed together, from one run:
+
+* real time, over ``--duration`` s (60 by default): the share of steps whose work ended before the next
+  step's start (target >= 99.9 %), the histogram of how late the others were, and the round trip from
+  sending a state to receiving its command (median, p99);
+* the same with real-time scheduling (``--rt-priority``, Linux ``SCHED_FIFO``) for the twin and the
+  client, where the kernel allows it; the target counts as met if either trial meets it;
+* lockstep against ``run``: the same experiment served with ``--lockstep`` (waiting for each command)
+  against ``Scenario.run`` with the same controller in-process; throughput is simulated seconds per
+  wall second, and the ratio lockstep / run has a target of >= 0.5.
+
+The machine may be shared: other processes compete for the cores, and a real-time loop in Python on a
+time-shared kernel sees their scheduling as late steps. Load averages are printed with the figures.
+
+Run: ``python bench/bench_twin.py [--duration 60]``; exit code 1 on FAIL.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+from posturob_mj.experiments.scenario import Scenario
+from posturob_mj.twin import server
+
+TARGET_MET = 0.999
+TARGET_LOCKSTEP = 0.5
+#: SCHED_FIFO priority of the second real-time trial (if the kernel allows it).
+RT_PRIORITY = 50
+
+EXPERIMENT = textwrap.dedent("""\
+    name = "bench_twin"
+    duration_s = {duration}
+    [stimulus.tilt]
+    type = "sine"
+    amplitude_deg = 0.5
+    freq_hz = 0.5
+    fade_s = 1.0
+    [[stimulus.push]]
+    type = "push_pulse"
+    amplitude_N = 50.0
+    t0_s = 2.0
+    duration_s = 0.2
+    [controller]
+    type = "joint_pd"
+    sensory_delay_s = 0.1
+    motor_delay_s = 0.05
+    kp = [40.0, 90.0]
+    kd = [150.0, 7.0]
+    passive_stiffness = [60.0, 12.0]
+    passive_damping = [80.0, 20.0]
+    """)
+
+CLIENT = textwrap.dedent("""\
+    import os, sys
+    if sys.argv[3] != "none":
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(sys.argv[3])))
+    from posturob_mj.experiments.scenario import Scenario
+    from posturob_mj.twin.client import drive
+    scenario = Scenario.from_toml(sys.argv[1])
+    drive(scenario.controller.build(), scenario.params, ("127.0.0.1", int(sys.argv[2])), timeout_s=60)
+    """)
+
+
+def _serve(scenario: Scenario, config: server.ServeConfig, path: Path):
+    """Serve ``scenario`` with the client in a child process; (result, twin figures, wall time [s])."""
+    box, ready = {}, threading.Event()
+
+    def on_ready(remote):
+        box["port"] = remote.address[1]
+        ready.set()
+
+    def target():
+        box["out"] = server.serve(scenario, config, on_ready=on_ready)
+
+    th = threading.Thread(target=target)
+    th.start()
+    ready.wait()
+    priority = "none" if config.rt_priority is None else str(config.rt_priority)
+    child = subprocess.Popen([sys.executable, "-c", CLIENT, str(path), str(box["port"]), priority])
+    th.join()
+    child.wait()
+    result, twin = box["out"]
+    return result, twin, result.wall_time_s
+
+
+def _report(title: str, rt: dict) -> bool:
+    """Print one real-time trial's figures; True if it met the target."""
+    d, r = rt["deadline"], rt["round_trip_ms"]
+    print(title)
+    print(
+        f"  steps meeting the 1 ms deadline: {100 * d['met_share']:.3f} % of {d['steps_timed']} "
+        f"(target >= {100 * TARGET_MET:.1f} %); {d['misses']} late, worst {d['worst_late_ms']:.2f} ms"
+    )
+    bins = d["late_ms_bins"]
+    hist = ", ".join(
+        f"{bins[i]:g}-{bins[i + 1] if bins[i + 1] is not None else 'inf'} ms: {c}"
+        for i, c in enumerate(d["late_ms_counts"])
+        if c
+    )
+    print(f"  late steps by lateness: {hist or 'none'}")
+    print(
+        f"  round trip state -> command: median {r['median']:.3f} ms, p99 {r['p99']:.3f} ms, "
+        f"max {r['max']:.2f} ms; commands held {rt['steps_held']}, fallback {rt['steps_fallback']}, "
+        f"stale {rt['dropped']['stale']}"
+    )
+    return d["met_share"] >= TARGET_MET
+
+
+def _may_run_real_time() -> bool:
+    try:
+        before = (os.sched_getscheduler(0), os.sched_getparam(0))
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RT_PRIORITY))
+    except (AttributeError, OSError):
+        return False
+    os.sched_setscheduler(0, *before)
+    return True
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=60.0, help="simulated seconds per trial")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bench_twin.toml"
+        path.write_text(EXPERIMENT.format(duration=args.duration))
+        scenario = Scenario.from_toml(path)
+        loads = [os.getloadavg()[0]]
+        _, plain, _ = _serve(scenario, server.ServeConfig(port=0, timeout_s=10), path)
+        loads.append(os.getloadavg()[0])
+        fifo = None
+        if _may_run_real_time():
+            config = server.ServeConfig(port=0, timeout_s=10, rt_priority=RT_PRIORITY)
+            _, fifo, _ = _serve(scenario, config, path)
+            loads.append(os.getloadavg()[0])
+        t0 = time.perf_counter()
+        ref = scenario.run()
+        run_s = time.perf_counter() - t0
+        _, _, lock_s = _serve(scenario, server.ServeConfig(port=0, lockstep=True, timeout_s=10), path)
+        loads.append(os.getloadavg()[0])
+    print(
+        f"machine: {os.cpu_count()} cores shared with other users' processes; 1-minute load average "
+        f"{', '.join(f'{v:.2f}' for v in loads)} (before and after each trial)"
+    )
+    ok = _report(
+        f"real time, {args.duration:g} s at 1 kHz, Python client in its own process on loopback, "
+        f"ordinary scheduling:",
+        plain,
+    )
+    if fifo is not None:
+        ok_fifo = _report(
+            f"the same with --rt-priority {RT_PRIORITY} (SCHED_FIFO) for twin and client:", fifo
+        )
+        ok = ok or ok_fifo
+    else:
+        print("(real-time scheduling not permitted here: no SCHED_FIFO trial)")
+    sim_s = ref.simulated_s
+    ratio = (sim_s / lock_s) / (sim_s / run_s)
+    print(
+        f"lockstep against run ({sim_s:g} s simulated): run {run_s:.2f} s ({sim_s / run_s:.1f}x real time), "
+        f"lockstep {lock_s:.2f} s ({sim_s / lock_s:.1f}x real time): ratio {ratio:.2f} "
+        f"(target >= {TARGET_LOCKSTEP})"
+    )
+    ok = ok and ratio >= TARGET_LOCKSTEP
+    print("PASS" if ok else "FAIL")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
