@@ -298,6 +298,7 @@ class Scenario:
         progress: Callable[[float], None] | None = None,
         *,
         controller: Callable[[], Controller] | None = None,
+        watch: Callable[[Trajectory], None] | None = None,
     ) -> RunResult:
         """Run the experiment.
 
@@ -308,6 +309,8 @@ class Scenario:
         controller : callable, optional
             Builds each simulation's controller in place of the file's (``posturob-mj serve`` leaves
             the file's out this way); called once per simulation.
+        watch : callable, optional
+            Shown MuJoCo's samples while it runs (a live view: ``Engine.run``'s ``watch``).
 
         Returns
         -------
@@ -326,7 +329,7 @@ class Scenario:
         else:
             share = 1.0 if self.engine == "mujoco" else 0.8
             report = None if progress is None else (lambda f: progress(share * f))
-            tm = self._stopping(lambda d: self._mujoco(d, report, build))
+            tm = self._stopping(lambda d: self._mujoco(d, report, build, watch))
             if self.engine == "mujoco":
                 result = RunResult(self, tm)
             else:
@@ -373,6 +376,7 @@ class Scenario:
         duration_s: float,
         progress: Callable[[float], None] | None,
         build: Callable[[], Controller] | None = None,
+        watch: Callable[[Trajectory], None] | None = None,
     ) -> Trajectory:
         controller = (build or self.controller.build)()
         sampled = self.robot.muscles is not None or self.robot.sensors.active
@@ -393,6 +397,7 @@ class Scenario:
             x0=self.x0,
             meta=self._meta(),
             progress=progress,
+            watch=watch,
         )
 
     def _stopping(self, simulate: Callable[[float], Trajectory]) -> Trajectory:

@@ -63,8 +63,11 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import json
+import multiprocessing
 import os
+import queue
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -80,6 +83,8 @@ from posturob_mj.simulation.trajectory import Trajectory
 
 __all__ = [
     "record",
+    "LiveStream",
+    "DEFAULT_VIEWER_URL",
     "default_blueprint",
     "body_poses",
     "forward_kinematics",
@@ -363,7 +368,7 @@ def body_poses(trajectory: Trajectory, *, stride: int = 1) -> Poses:
     """
     stride = _stride(stride)
     tr = trajectory
-    model = build_model(tr.params, foot=_foot_mode(tr))
+    model = _model(tr.params, _foot_mode(tr))
     ix = ModelIndex.from_model(model)
     index = _sample_index(len(tr), stride)
     qpos = np.zeros((len(index), model.nq))
@@ -390,6 +395,12 @@ def body_poses(trajectory: Trajectory, *, stride: int = 1) -> Poses:
         quat={k: xquat[:, b] for k, b in body.items()},
         model=model,
     )
+
+
+@functools.lru_cache(maxsize=4)
+def _model(params, foot: str) -> mujoco.MjModel:
+    """The compiled model of ``params`` and ``foot`` (a live stream draws many pieces of one run)."""
+    return build_model(params, foot=foot)
 
 
 def _xyzw(wxyz: np.ndarray) -> np.ndarray:
@@ -1027,3 +1038,99 @@ def record_frfs(
                     columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)),
                 )
     return path
+
+
+# ---- the live stream --------------------------------------------------------------------------------
+#: Where ``--connect`` streams without an address: the viewer's default gRPC proxy.
+DEFAULT_VIEWER_URL = "rerun+http://127.0.0.1:9876/proxy"
+
+
+class LiveStream:
+    """A run streamed to a rerun viewer while it runs, with the entity layout and blueprint of
+    :func:`record`.
+
+    Called with pieces of the run's record (``Engine.run``'s ``watch``: every few samples, a few times a
+    second); a process of its own turns them into rerun data and sends them, so the simulation only
+    hands them over. A piece that finds the hand-over queue full is dropped (counted in
+    :attr:`dropped`): the stream never slows the run.
+
+    Parameters
+    ----------
+    url : str, optional
+        A viewer's or server's gRPC address (``rerun+http://HOST:PORT/proxy``); default
+        :data:`DEFAULT_VIEWER_URL`.
+    spawn : bool
+        Start a viewer (``rerun``) and stream to it instead.
+    labels : sequence of str
+        The runs' labels, as :func:`engine_labels` gives them (the blueprint's).
+    name : str, optional
+        The recording's name in the viewer.
+    """
+
+    #: Pieces waiting for the stream's process at most.
+    QUEUE_SIZE = 32
+
+    def __init__(
+        self,
+        url: str | None = None,
+        *,
+        spawn: bool = False,
+        labels: Sequence[str] = ("mujoco",),
+        name: str | None = None,
+        application_id: str = "posturob-mj",
+    ):
+        url = url or DEFAULT_VIEWER_URL
+        if not spawn and not url.startswith(("rerun://", "rerun+http://", "rerun+https://")):
+            raise ValueError(f"--connect: expected rerun+http://HOST:PORT/proxy or HOST:PORT, got {url!r}")
+        ctx = multiprocessing.get_context("spawn")  # never fork a process that runs MuJoCo and threads
+        self._queue = ctx.Queue(maxsize=self.QUEUE_SIZE)
+        self._process = ctx.Process(
+            target=_stream, args=(self._queue, url, spawn, list(labels), name, application_id), daemon=True
+        )
+        self._process.start()
+        self.dropped = 0
+        self.sent = 0
+
+    def __call__(self, piece: Trajectory) -> None:
+        try:
+            self._queue.put_nowait(piece)
+            self.sent += 1
+        except queue.Full:
+            self.dropped += 1
+
+    def close(self, timeout_s: float = 60.0) -> None:
+        """Send what is queued, then end the stream (waits at most ``timeout_s``)."""
+        try:
+            self._queue.put(None, timeout=timeout_s)
+        except queue.Full:
+            pass
+        self._process.join(timeout_s)
+        if self._process.is_alive():
+            self._process.terminate()
+
+    def __enter__(self) -> LiveStream:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _stream(pieces, url: str, spawn: bool, labels: list[str], name, application_id: str) -> None:
+    """The live stream's process: pieces of a run from ``pieces`` to the viewer, until ``None``."""
+    rec = rr.RecordingStream(application_id)
+    rec.set_log_time_enabled(False)  # the simulation's time only, as in a recording
+    rec.set_log_tick_enabled(False)
+    blueprint = default_blueprint(labels)
+    if spawn:
+        rec.spawn(default_blueprint=blueprint)
+    else:
+        rec.connect_grpc(url, default_blueprint=blueprint)
+    if name:
+        rec.send_recording_name(str(name))
+    while True:
+        piece = pieces.get()
+        if piece is None:
+            break
+        _write(rec, [piece], labels, 1)
+    rec.flush()
+    rec.disconnect()

@@ -47,6 +47,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+import time
 from collections.abc import Callable
 
 import mujoco
@@ -238,11 +239,16 @@ class Engine:
         torques: Callable | None = None,
         meta: dict | None = None,
         progress: Callable[[float], None] | None = None,
+        watch: Callable[[Trajectory], None] | None = None,
     ) -> Trajectory:
         """Run from ``x0`` and return the trajectory record (see :func:`simulate`).
 
         MuJoCo's warnings (it resets a NaN or huge state and carries on) are collected instead of
         printed, and any warning fails the run: :class:`DivergenceError` at the warning's time.
+
+        ``watch``, if given, is called while the run goes, about every :attr:`WATCH_EVERY_S` of wall
+        time, with a record of the samples since its last call, every :attr:`WATCH_STRIDE`-th (a live
+        view: the robot's motion, forces and outputs; the run's own record is unaffected).
         """
         messages: list[str] = []
         previous = mujoco.get_mju_user_warning()
@@ -256,6 +262,7 @@ class Engine:
                 torques=torques,
                 meta=meta,
                 progress=progress,
+                watch=watch,
             )
         except DivergenceError:
             if not messages:
@@ -269,7 +276,7 @@ class Engine:
             raise DivergenceError(at, f"MuJoCo: {messages[0].split(' Time =')[0].strip()}")
         return traj
 
-    def _run(self, disturbance, controller, *, duration_s, x0, torques, meta, progress) -> Trajectory:
+    def _run(self, disturbance, controller, *, duration_s, x0, torques, meta, progress, watch) -> Trajectory:
         m, d, dt, ix = self.model, self.data, self.dt, self.ix
         n = round(duration_s / dt)
         if not (math.isfinite(duration_s) and n >= 1):
@@ -355,10 +362,22 @@ class Engine:
             first = loop.first + ff[0] if loop is not None else ff[0]
             d.act[:] = robot_model.allocate(self._muscles, self._levers, first)
             mujoco.mj_forward(m, d)
+        emit = None
+        if watch is not None:
+
+            def emit(first, QPOS, QVEL, SD):
+                k = first + np.arange(len(QPOS)) * self.WATCH_STRIDE
+                TAU = SD[:, [self._sensor["ankle_torque_applied"], self._sensor["hip_torque_applied"]]]
+                if self.inside is not None:
+                    TAU = TAU + ff[k]
+                COM = SD[:, self._sensor["com"] : self._sensor["com"] + 3]
+                stride_dt = dt * self.WATCH_STRIDE
+                watch(self._record(t[k], QPOS, QVEL, SD, TAU, COM, command[k], Fe[k], stride_dt, meta))
+
         if loop is None and not np.any(Fe):
-            QPOS, QVEL, SD, ACT = self._rollout(ctrl, ff if self.inside is not None else None, progress)
+            QPOS, QVEL, SD, ACT = self._rollout(ctrl, ff if self.inside is not None else None, progress, emit)
         else:
-            QPOS, QVEL, SD, ACT = self._loop(ctrl, ff, Fe, loop, progress, sensors)
+            QPOS, QVEL, SD, ACT = self._loop(ctrl, ff, Fe, loop, progress, sensors, emit)
         bad = ~np.isfinite(QPOS).all(1) | (np.abs(QPOS[:, ix.qpos["ankle"]]) > DIVERGED_RAD)
         if bad.any():
             raise DivergenceError(np.argmax(bad) * dt, "MuJoCo state not finite or out of range")
@@ -398,8 +417,14 @@ class Engine:
 
     #: Steps per call of MuJoCo's rollout: the progress callback is told between calls.
     ROLLOUT_CHUNK = 5000
+    #: Steps per call of the rollout while a live view watches (it is told after each call).
+    WATCH_CHUNK = 100
+    #: The live view is told about this often [s of wall time].
+    WATCH_EVERY_S = 0.05
+    #: The live view sees every this many samples.
+    WATCH_STRIDE = 10
 
-    def _rollout(self, ctrl, qfrc, progress=None):
+    def _rollout(self, ctrl, qfrc, progress=None, emit=None):
         """Open-loop run in MuJoCo's C rollout (no Python per step): controls and applied joint forces
         precomputed. Returns qpos (n+1, nq), qvel (n+1, nv), sensordata (n+1, nsensordata).
 
@@ -419,8 +444,9 @@ class Engine:
             q[:, list(self._dof)] = qfrc[:n]
             control = np.concatenate([control, q], 1)
         states, sensors = [], []
-        for start in range(0, n, self.ROLLOUT_CHUNK):
-            stop = min(n, start + self.ROLLOUT_CHUNK)
+        chunk = self.ROLLOUT_CHUNK if emit is None else self.WATCH_CHUNK
+        for start in range(0, n, chunk):
+            stop = min(n, start + chunk)
             state, sensordata = rollout.rollout(
                 m,
                 d,
@@ -431,6 +457,14 @@ class Engine:
             )
             states.append(state[0])
             sensors.append(sensordata[0])
+            if emit is not None:  # samples start .. stop - 1: the state before each step, its sensors
+                before = np.concatenate([x[None], state[0, :-1]])[:: self.WATCH_STRIDE]
+                emit(
+                    start,
+                    before[:, 1 : 1 + m.nq],
+                    before[:, 1 + m.nq : 1 + m.nq + m.nv],
+                    sensordata[0][:: self.WATCH_STRIDE],
+                )
             x = state[0, -1]
             if progress is not None:
                 progress(stop / n)
@@ -449,7 +483,7 @@ class Engine:
         SD = np.concatenate(sensors + [d.sensordata[None]])
         return QPOS, QVEL, SD, ACT
 
-    def _loop(self, ctrl, ff, Fe, loop, progress, sensors=None):
+    def _loop(self, ctrl, ff, Fe, loop, progress, sensors=None, emit=None):
         """Step by step from Python: a sampled controller, or a push (whose arm follows the torso).
 
         With muscles, the torque command of each step goes through
@@ -470,6 +504,7 @@ class Engine:
         dof = list(self._dof)
         tilt = self._pq[1]
         report = max(1, (n + 1) // 100)
+        told, next_tell = 0, time.perf_counter() + self.WATCH_EVERY_S
         for k in range(n + 1):
             QPOS[k] = d.qpos
             QVEL[k] = d.qvel
@@ -499,6 +534,11 @@ class Engine:
                 raise DivergenceError((k + 1) * self.dt, "MuJoCo state not finite or out of range")
             if progress is not None and k % report == 0:
                 progress(k / n)
+            if emit is not None and (k == n or time.perf_counter() >= next_tell):
+                rows = slice(told, k + 1, self.WATCH_STRIDE)
+                emit(told, QPOS[rows], QVEL[rows], SD[rows])
+                told += len(range(told, k + 1, self.WATCH_STRIDE)) * self.WATCH_STRIDE
+                next_tell = time.perf_counter() + self.WATCH_EVERY_S
         return QPOS, QVEL, SD, ACT
 
     def _apply_push(self, Fe: float) -> None:
