@@ -4,17 +4,24 @@ lockstep against ``run`` bit for bit, the result folder, and the faults of a rea
 from __future__ import annotations
 
 import json
+import signal
 import socket
 import struct
+import subprocess
+import sys
 import textwrap
 import threading
+import time
+import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from posturob_mj import cli
 from posturob_mj.experiments.scenario import Scenario
-from posturob_mj.simulation.trajectory import SIGNALS
+from posturob_mj.physics.analytic import OUTPUT_NAMES
+from posturob_mj.simulation.trajectory import SIGNALS, Trajectory
 from posturob_mj.twin import client, protocol, server
 
 SHORT = textwrap.dedent("""\
@@ -210,3 +217,79 @@ def test_faults_are_dropped_counted_and_logged(tmp_path):
     assert np.max(np.abs(Tl)) <= 300.0 and np.isclose(np.max(np.abs(Tl)), 300.0)
     # the run ended 0.1 s after the last command (step 299), give or take the steps a late wake-up costs
     assert 0.39 <= traj.time[-1] <= 0.42 and twin["stopped"].startswith("controller silent")
+
+
+def _saving_viewer_server(port: int, path):
+    """``rerun --serve-grpc`` (rerun-sdk's own server) on ``port``, saving what it receives to ``path``;
+    returned once it listens."""
+    exe = Path(sys.executable).with_name("rerun")
+    proc = subprocess.Popen(
+        [str(exe), "--serve-grpc", "--port", str(port), "--save", str(path)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return proc
+        time.sleep(0.1)
+    proc.kill()
+    pytest.fail("rerun --serve-grpc did not start listening")
+
+
+def _stored(path) -> dict:
+    """entity path -> (times [ns], scalars or None) of the temporal chunks of a saved stream."""
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+
+    out: dict = {}
+    with warnings.catch_warnings():  # a saved live stream has no footer: rerun reads it by scanning
+        warnings.simplefilter("ignore")
+        chunks = list(RrdReader(path).stream())
+    for chunk in chunks:
+        path = chunk.entity_path.lstrip("/")
+        if chunk.is_static:
+            out.setdefault(path, (np.zeros(0, np.int64), None))
+            continue
+        batch = chunk.to_record_batch()
+        t = batch.column("sim_time").cast(pa.int64()).to_numpy()
+        names = [f.name for f in batch.schema]
+        v = batch.column("Scalars:scalars").flatten().to_numpy() if "Scalars:scalars" in names else None
+        old_t, old_v = out.get(path, (np.zeros(0, np.int64), None))
+        out[path] = (
+            np.concatenate([old_t, t]),
+            v if old_v is None else (old_v if v is None else np.concatenate([old_v, v])),
+        )
+    return out
+
+
+@pytest.mark.slow
+def test_live_stream_reaches_a_rerun_server(short, tmp_path, capsys):
+    """``run --connect`` streams the run to a rerun gRPC server while it runs: the recording's entity
+    layout, every 10th sample of the outputs exactly, the robot's poses."""
+    port, saved, out = free_port(), tmp_path / "live.rrd", tmp_path / "run"
+    server_proc = _saving_viewer_server(port, saved)
+    try:
+        code = cli.main(["run", str(short), "--connect", f"127.0.0.1:{port}", "--out", str(out)])
+        assert code == 0, capsys.readouterr().err
+        time.sleep(1.0)  # the server writes what it received
+    finally:
+        server_proc.send_signal(signal.SIGINT)
+        server_proc.wait(30)
+    stored = _stored(saved)
+    traj = Trajectory.load_npz(out / "trajectory.npz")
+    for path in (
+        "world/mujoco/torso",
+        "world/mujoco/foot/forces",
+        "world/mujoco/torso/push",
+        "torques/Tl/mujoco",
+    ):
+        assert path in stored, path
+    for j, name in enumerate(OUTPUT_NAMES):
+        t_ns, values = stored[f"outputs/{name}/mujoco"]
+        k = np.round(t_ns / 1e6).astype(int)  # 1 ms steps
+        assert len(k) >= 20 and np.all(k % 10 == 0)
+        np.testing.assert_array_equal(values, traj.outputs[k, j])
+    t_ns, _ = stored["world/mujoco/torso"]
+    assert len(t_ns) >= 20

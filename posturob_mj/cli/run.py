@@ -39,6 +39,45 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--rrd", action="store_true", help="also write a rerun recording, replay.rrd")
     parser.add_argument("--force", action="store_true", help="replace an existing result")
+    add_live_arguments(parser)
+
+
+def add_live_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--connect [ADDR]`` and ``--spawn``: a live view of the run in a rerun viewer."""
+    parser.add_argument(
+        "--connect",
+        metavar="ADDR",
+        nargs="?",
+        const="127.0.0.1:9876",
+        default=None,
+        help="stream the run to a rerun viewer while it runs (HOST:PORT or rerun+http://HOST:PORT/proxy; "
+        "default 127.0.0.1:9876, a viewer started with `rerun`)",
+    )
+    parser.add_argument(
+        "--spawn", action="store_true", help="start a rerun viewer and stream the run to it while it runs"
+    )
+
+
+def live_stream(args: argparse.Namespace, scenario):
+    """The live view ``--connect`` / ``--spawn`` ask for (a ``LiveStream``), or ``None``."""
+    if args.connect is None and not args.spawn:
+        return None
+    option = "--spawn" if args.spawn else "--connect"
+    if args.connect is not None and args.spawn:
+        raise ValueError("--connect, --spawn: expected one of the two")
+    if scenario.engine == "analytic":
+        raise ValueError(
+            f"{option}: the live view shows MuJoCo's run; {scenario.source} runs the analytic model"
+        )
+    url = args.connect
+    if url is not None and not url.startswith(("rerun://", "rerun+http://", "rerun+https://")):
+        host, sep, port = url.rpartition(":")
+        if not (sep and host and port.isdigit()):
+            raise ValueError(f"--connect: expected HOST:PORT or rerun+http://HOST:PORT/proxy, got {url!r}")
+        url = f"rerun+http://{host}:{port}/proxy"
+    from posturob_mj.replay.recording import LiveStream  # rerun: only when a live view is asked for
+
+    return LiveStream(url, spawn=args.spawn, labels=["mujoco"], name=scenario.name)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -54,6 +93,7 @@ def run(args: argparse.Namespace) -> int:
     record = None
     if args.rrd:
         from posturob_mj.replay.recording import record  # rerun: only when a recording is asked for
+    live = live_stream(args, scenario)
 
     bar = tqdm(
         total=100,
@@ -70,12 +110,14 @@ def run(args: argparse.Namespace) -> int:
         bar.update(round(100 * fraction) - bar.n)
 
     try:
-        result = scenario.run(progress=progress)
+        result = scenario.run(progress=progress, watch=live)
     except DivergenceError as err:
         print(f"posturob-mj run: error: {scenario.source}: {str(err).splitlines()[0]}", file=sys.stderr)
         return 1
     finally:
         bar.close()
+        if live is not None:
+            live.close()
     written = results.write(result, out_dir, force=args.force, record=record)
     events = result.trajectory.events
     kinds = sorted({e.kind for e in events})

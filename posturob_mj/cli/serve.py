@@ -22,6 +22,8 @@ import sys
 import threading
 from pathlib import Path
 
+from posturob_mj.cli.run import add_live_arguments, live_stream
+
 NAME = "serve"
 HELP = "serve an experiment in real time to an outside controller over UDP (the twin in the loop)"
 
@@ -48,6 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--rrd", action="store_true", help="also write a rerun recording, replay.rrd")
     parser.add_argument("--force", action="store_true", help="replace an existing result")
+    add_live_arguments(parser)
     parser.add_argument(
         "--bind",
         metavar="ADDR",
@@ -149,11 +152,14 @@ def run(args: argparse.Namespace) -> int:
             flush=True,
         )
 
+    live = live_stream(args, scenario)
     try:
-        result, twin = serve(scenario, config, on_ready=ready)
+        result, twin = serve(scenario, config, on_ready=ready, watch=live)
     finally:
         if main_thread:
             signal.signal(signal.SIGINT, previous)
+        if live is not None:
+            live.close()
     written = results.write(result, out_dir, force=args.force, record=record)
     d = twin["deadline"]
     timing = (

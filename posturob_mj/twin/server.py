@@ -481,6 +481,7 @@ def serve(
     sock: socket.socket | None = None,
     on_ready: Callable[[RemoteController], None] | None = None,
     progress: Callable[[float], None] | None = None,
+    watch: Callable | None = None,
 ) -> tuple[RunResult, dict]:
     """Serve ``scenario`` to an outside controller and return the run and the twin's figures.
 
@@ -494,8 +495,9 @@ def serve(
     on_ready : callable, optional
         Called with the :class:`RemoteController` once the socket is bound, before waiting for the
         controller (to learn the port, or to hook a stop request).
-    progress : callable, optional
-        As for :meth:`Scenario.run`.
+    progress, watch : callable, optional
+        As for :meth:`Scenario.run` (``watch``: a live view, e.g.
+        :class:`posturob_mj.replay.recording.LiveStream`).
 
     Returns
     -------
@@ -525,7 +527,7 @@ def serve(
         scheduling = _real_time(config.rt_priority)
         try:
             remote.wait_for_hello()
-            result = scenario.run(progress=progress, controller=controller)
+            result = scenario.run(progress=progress, controller=controller, watch=watch)
             steps = n
         except StopServing as stop:
             stopped = stop
