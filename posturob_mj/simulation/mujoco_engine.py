@@ -374,7 +374,9 @@ class Engine:
                 stride_dt = dt * self.WATCH_STRIDE
                 watch(self._record(t[k], QPOS, QVEL, SD, TAU, COM, command[k], Fe[k], stride_dt, meta))
 
-        if loop is None and not np.any(Fe):
+        if loop is None and not np.any(Fe) and emit is None:
+            QPOS, QVEL, SD, ACT = self._rollout(ctrl, ff if self.inside is not None else None, progress)
+        elif loop is None and not np.any(Fe):
             QPOS, QVEL, SD, ACT = self._rollout(ctrl, ff if self.inside is not None else None, progress, emit)
         else:
             QPOS, QVEL, SD, ACT = self._loop(ctrl, ff, Fe, loop, progress, sensors, emit)
