@@ -319,7 +319,8 @@ def test_forces_push_cop_com(recording, runs):
 
         push = ents[f"/world/{eng}/torso/push"]
         np.testing.assert_allclose(push.static["Arrows3D:origins"], [[0, 0, p.Le]], atol=F32_ATOL)
-        expected = rot_y(-beta, np.stack([s * tr.inputs[:, 6], np.zeros(n), np.zeros(n)], -1))
+        sp = replay.PUSH_SCALE_M_PER_N
+        expected = rot_y(-beta, np.stack([sp * tr.inputs[:, 6], np.zeros(n), np.zeros(n)], -1))
         np.testing.assert_allclose(push.values["Arrows3D:vectors"], expected, rtol=0, atol=F32_ATOL)
 
         cop = ents[f"/world/{eng}/foot/cop"]
@@ -390,14 +391,17 @@ def test_blueprint_is_stored(recording):
         if "TimePanelBlueprint:timeline" in names:
             timeline = batch.column("TimePanelBlueprint:timeline").to_pylist()[0][0]
     assert ("3D", "robot") in views
+    titles = [name for kind, name in views if kind == "TimeSeries"]
+    # a plot's title is its group, then its signals and their colours
     for group in (
         *replay.PLOT_GROUPS,
         "torques [N m]",
         "platform tilt [rad]",
+        "platform translation [m]",
         "push Fe [N]",
         "angles: mujoco - analytic",
     ):
-        assert ("TimeSeries", group) in views, group
+        assert any(t.startswith(group + ":") for t in titles), group
     assert ("TextLog", "events") in views
     assert timeline == replay.TIMELINE
 

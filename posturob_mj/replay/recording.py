@@ -93,6 +93,9 @@ __all__ = [
     "TIMELINE",
     "PLOT_GROUPS",
     "FORCE_SCALE_M_PER_N",
+    "PUSH_SCALE_M_PER_N",
+    "UNUSED_RANGES",
+    "unused_channels",
     "ENGINE_SPACING_M",
     "record_frfs",
     "recording_id_of",
@@ -101,8 +104,11 @@ __all__ = [
 
 #: The timeline: simulation time, a duration [s].
 TIMELINE = "sim_time"
-#: Length of a force arrow per newton [m/N]: 1 mm per N.
+#: Length of a ground-reaction arrow per newton [m/N]: 1 mm per N (the standing weight, ~350 N per
+#: sole point, is 35 cm).
 FORCE_SCALE_M_PER_N = 1e-3
+#: Length of the push arrow per newton [m/N]: 5 mm per N, so that a 40 N push is 20 cm long.
+PUSH_SCALE_M_PER_N = 5e-3
 #: Distance along +X between the robots of successive runs [m] (the platform is 1 m long).
 ENGINE_SPACING_M = 1.5
 #: The output plots of the blueprint: group name -> outputs, from
@@ -124,6 +130,12 @@ _FORCE_ARROWS = (
     ("-Fs (friction)", "sole", _PALETTE[PLOT_GROUPS["forces"].index("Fs")]),
 )
 _PUSH_COLOUR = (200, 40, 200)
+#: How :data:`_PALETTE`'s first colours are called in the plots' titles.
+_PALETTE_NAMES = ("blue", "orange", "green")
+#: Event markers: bright on the viewer's dark background.
+_EVENT_COLOUR = (255, 215, 0)
+#: The fixed axes of stimulus channels without a stimulus: 0.5 deg, 1 cm, 10 N either way.
+UNUSED_RANGES = {"tilt": (-0.00873, 0.00873), "translation": (-0.01, 0.01), "push": (-10.0, 10.0)}
 _COMMAND_COLOUR = (90, 90, 90)
 _DIFFERENCE_WIDTH = 1.5
 _EVENT_LEVEL = {
@@ -460,45 +472,72 @@ def _geom_archetype(model: mujoco.MjModel, g: int):
 
 
 # ---- the blueprint ----------------------------------------------------------------------------------
-def default_blueprint(labels: Sequence[str]) -> rrb.Blueprint:
-    """The layout stored in the file: the 3D view (and events, run info) beside the grouped plots.
+def default_blueprint(labels: Sequence[str], *, unused: Sequence[str] = ()) -> rrb.Blueprint:
+    """The layout stored in the file: the robot big on the left (events and run info below it), the
+    plots beside it.
 
-    Plots: ``angles``, ``rates``, ``vestibular``, ``forces`` (:data:`PLOT_GROUPS`), ``stimulus`` (tilt,
-    translation, push) and ``torques``, each with the event markers; with two runs a second tab holds the
-    differences, grouped the same way.
+    Plots: ``angles``, ``rates``, ``vestibular``, ``forces`` (:data:`PLOT_GROUPS`), the three stimulus
+    channels (platform tilt, translation, push) and ``torques``, each with the event markers, two to a
+    row; with two runs a second tab holds the differences, grouped the same way. A plot's title names
+    its signals and their colours (the legend would cover the curves). A stimulus channel in ``unused``
+    (``"tilt"``, ``"translation"``, ``"push"``: nothing commanded) gets a fixed axis of
+    :data:`UNUSED_RANGES`, so that tracking noise of 1e-8 is not autoscaled into what looks like
+    motion.
     """
     labels = list(labels)
     markers = [f"+ events/{lab}/markers" for lab in labels]
+    runs = "" if len(labels) < 2 else f" ({labels[1]} lighter)"
+    no_legend = rrb.PlotLegend(visible=False)
 
     def series(names):
         return [f"+ outputs/{n}/{lab}" for n in names for lab in labels] + markers
 
+    def coloured(names):
+        return ", ".join(f"{n} {c}" for n, c in zip(names, _PALETTE_NAMES))
+
     plots = [
-        rrb.TimeSeriesView(name=group, origin="/", contents=series(names))
+        rrb.TimeSeriesView(
+            name=f"{group}: {coloured(names)}{runs}",
+            origin="/",
+            contents=series(names),
+            plot_legend=no_legend,
+        )
         for group, names in PLOT_GROUPS.items()
     ]
+    for channel, title in (
+        ("tilt", "platform tilt [rad]"),
+        ("translation", "platform translation [m]"),
+        ("push", "push Fe [N]"),
+    ):
+        axis = rrb.ScalarAxis(range=UNUSED_RANGES[channel]) if channel in unused else None
+        command = ", command grey"
+        plots.append(
+            rrb.TimeSeriesView(
+                name=f"{title}: " + ("magenta" if channel == "push" else f"realized blue{command}"),
+                origin="/",
+                contents=[f"+ stimulus/{channel}/**"] + markers,
+                axis_y=axis,
+                plot_legend=no_legend,
+            )
+        )
     plots.append(
-        rrb.Vertical(
-            rrb.TimeSeriesView(
-                name="platform tilt [rad]", origin="/", contents=["+ stimulus/tilt/**"] + markers
-            ),
-            rrb.TimeSeriesView(
-                name="platform translation [m]", origin="/", contents=["+ stimulus/translation/**"] + markers
-            ),
-            rrb.TimeSeriesView(name="push Fe [N]", origin="/", contents=["+ stimulus/push/**"] + markers),
-            name="stimulus",
+        rrb.TimeSeriesView(
+            name=f"torques [N m]: {coloured(('Tl', 'Tt'))}{runs}",
+            origin="/",
+            contents=["+ torques/**"] + markers,
+            plot_legend=no_legend,
         )
     )
-    plots.append(rrb.TimeSeriesView(name="torques [N m]", origin="/", contents=["+ torques/**"] + markers))
     tabs = [rrb.Grid(*plots, grid_columns=2, name="outputs")]
     if len(labels) == 2:
         tabs.append(
             rrb.Grid(
                 *[
                     rrb.TimeSeriesView(
-                        name=f"{group}: {labels[0]} - {labels[1]}",
+                        name=f"{group}: {labels[0]} - {labels[1]}: {coloured(names)}",
                         origin="/",
                         contents=[f"+ outputs/{n}/difference" for n in names],
+                        plot_legend=no_legend,
                     )
                     for group, names in PLOT_GROUPS.items()
                 ],
@@ -510,9 +549,10 @@ def default_blueprint(labels: Sequence[str]) -> rrb.Blueprint:
     view3d = rrb.Spatial3DView(
         name="robot",
         origin="world",
-        # Looking along +Y like the MJCF's "side" camera: X to the right, Z up.
+        # Looking along +Y like the MJCF's "side" camera: X to the right, Z up; close enough that the
+        # robot (1.8 m with the platform) fills the view's height.
         eye_controls=rrb.EyeControls3D(
-            position=[x_mid, -3.5 - 1.5 * x_mid, 0.6], look_target=[x_mid, 0.0, 0.5], eye_up=[0.0, 0.0, 1.0]
+            position=[x_mid, -2.2 - 1.3 * x_mid, 0.9], look_target=[x_mid, 0.0, 0.75], eye_up=[0.0, 0.0, 1.0]
         ),
     )
     left = rrb.Vertical(
@@ -520,15 +560,29 @@ def default_blueprint(labels: Sequence[str]) -> rrb.Blueprint:
         rrb.Tabs(
             rrb.TextLogView(name="events", origin="events"), rrb.TextDocumentView(name="run", origin="run")
         ),
-        row_shares=[3, 1],
+        row_shares=[5, 1],
     )
     return rrb.Blueprint(
         rrb.Horizontal(left, rrb.Tabs(*tabs), column_shares=[2, 3]),
-        rrb.TimePanel(timeline=TIMELINE),
+        rrb.TimePanel(timeline=TIMELINE, state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"),
         collapse_panels=False,
     )
+
+
+def unused_channels(trajectories: Sequence[Trajectory]) -> tuple[str, ...]:
+    """The stimulus channels nothing was commanded on in any of ``trajectories`` (see
+    :func:`default_blueprint`)."""
+    out = []
+    for channel, get in (
+        ("tilt", lambda tr: tr.platform_command[:, 3]),
+        ("translation", lambda tr: tr.platform_command[:, 0]),
+        ("push", lambda tr: tr.inputs[:, 6]),
+    ):
+        if all(not np.any(np.asarray(get(tr))) for tr in trajectories):
+            out.append(channel)
+    return tuple(out)
 
 
 # ---- logging ----------------------------------------------------------------------------------------
@@ -711,13 +765,13 @@ def _log_robot(rec, tr: Trajectory, lab: str, i: int, poses: Poses) -> None:
 
     # The push Fe: horizontal (world X), at the push site, in the torso frame.
     push = np.zeros((m, 3))
-    push[:, 0] = np.asarray(tr.inputs)[idx, 6] * s
+    push[:, 0] = np.asarray(tr.inputs)[idx, 6] * PUSH_SCALE_M_PER_N
     rec.log(
         f"{root}/torso/push",
         rr.Arrows3D.from_fields(
             origins=_f32([site("push")]),
             colors=[_PUSH_COLOUR],
-            radii=[0.006],
+            radii=[0.012],
             labels=["Fe"],
             show_labels=False,
         ),
@@ -832,7 +886,7 @@ def _log_events(rec, tr: Trajectory, lab: str, second: bool) -> None:
     rec.log(
         path,
         rr.SeriesPoints(
-            names=f"events {lab}", colors=_lighter((0, 0, 0), second), markers="Cross", marker_sizes=6.0
+            names=f"events {lab}", colors=_lighter(_EVENT_COLOUR, second), markers="Cross", marker_sizes=10.0
         ),
         static=True,
     )
@@ -946,7 +1000,8 @@ def record(
         _foot_mode(tr)
     labels = engine_labels(runs)
 
-    with _rrd_file(path, application_id, default_blueprint(labels), overwrite=overwrite) as rec:
+    blueprint = default_blueprint(labels, unused=unused_channels(runs))
+    with _rrd_file(path, application_id, blueprint, overwrite=overwrite) as rec:
         name = runs[0].meta.get("scenario") or runs[0].meta.get("name")
         rec.send_recording_name(str(name) if name else " + ".join(labels))
         _write(rec, runs, labels, stride)
