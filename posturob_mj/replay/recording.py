@@ -145,6 +145,9 @@ _EVENT_LEVEL = {
     "toe_liftoff": "WARN",
     "heel_liftoff": "WARN",
     "touchdown": "INFO",
+    "watchdog": "WARN",
+    "resumed": "INFO",
+    "stopped": "WARN",
 }
 
 
