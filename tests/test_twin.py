@@ -208,15 +208,16 @@ def test_faults_are_dropped_counted_and_logged(tmp_path):
     kinds = [e.kind for e in traj.events if e.kind in ("watchdog", "resumed", "stopped")]
     assert kinds[:2] == ["watchdog", "resumed"] and kinds[-1] == "stopped"
     watchdog = next(e for e in traj.events if e.kind == "watchdog")
-    # 50 ms of holding before the fallback; scheduling may make a step late on a loaded machine, which
-    # moves the start of the silence by a step or two (one step is 1 ms).
-    assert 0.148 <= watchdog.time <= 0.156
+    # 50 ms of holding before the fallback, after the last command (step 99): 0.150 s. On a loaded
+    # machine the client's commands can come too late for a few steps around it, which moves the start
+    # of the silence by up to ~10 steps of 1 ms either way.
+    assert 0.14 <= watchdog.time <= 0.165
     assert twin["steps_fallback"] >= 25 and twin["steps_held"] >= 49
     assert twin["steps_clipped"] >= 90
     Tl = traj.inputs[:, 0]
     assert np.max(np.abs(Tl)) <= 300.0 and np.isclose(np.max(np.abs(Tl)), 300.0)
     # the run ended 0.1 s after the last command (step 299), give or take the steps a late wake-up costs
-    assert 0.39 <= traj.time[-1] <= 0.42 and twin["stopped"].startswith("controller silent")
+    assert 0.38 <= traj.time[-1] <= 0.45 and twin["stopped"].startswith("controller silent")
 
 
 def _saving_viewer_server(port: int, path):

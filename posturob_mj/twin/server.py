@@ -208,8 +208,10 @@ class RemoteController(Controller, Law):
         self._stop = reason
 
     # ---- datagrams ---------------------------------------------------------------------------------
-    def _receive(self, k: int) -> protocol.Command | None:
-        """Read every waiting datagram; the command for step ``k`` if one came (others are counted)."""
+    def _receive(self, k: int, expecting: bool = True) -> protocol.Command | None:
+        """Read every waiting datagram; the command for step ``k`` if one came and ``expecting`` (others
+        are counted: before step ``k``'s state is sent nothing is expected, and a command for ``k`` is
+        out of order)."""
         found = None
         while True:
             try:
@@ -218,13 +220,14 @@ class RemoteController(Controller, Law):
                 return found
             except OSError:  # e.g. ICMP port unreachable reported on a later recv: not a datagram
                 continue
-            cmd = self._classify(data, sender, k, found is not None)
+            cmd = self._classify(data, sender, k, expecting, found is not None)
             if cmd is not None:
                 found = cmd
 
-    def _classify(self, data: bytes, sender, k: int, have: bool) -> protocol.Command | None:
-        """The datagram if it is the command for step ``k`` (and ``have`` says none came yet), else
-        ``None``, counted by why it is dropped."""
+    def _classify(self, data: bytes, sender, k: int, expecting: bool, have: bool) -> protocol.Command | None:
+        """The datagram if it is the awaited command for step ``k`` (``expecting``: step ``k``'s state
+        is out; ``have``: its command came already), else ``None``, counted by why it is dropped: an
+        earlier step or a repeat is stale, a later step (or ``k`` before its state) out of order."""
         if self.peer is not None and sender != self.peer:
             self.drops["foreign_sender"] += 1
             return None
@@ -237,9 +240,9 @@ class RemoteController(Controller, Law):
         self._heard = time.perf_counter()
         if cmd.seq == protocol.HELLO_SEQ:
             return None
-        if cmd.seq == k and not have:
+        if cmd.seq == k and expecting and not have:
             return cmd
-        if cmd.seq <= k:
+        if cmd.seq < k or (cmd.seq == k and have):
             self.drops["stale"] += 1
         else:
             self.drops["out_of_order"] += 1
@@ -259,7 +262,7 @@ class RemoteController(Controller, Law):
                 continue
             except OSError:
                 continue
-            cmd = self._classify(data, sender, k, False)
+            cmd = self._classify(data, sender, k, True, False)
             if cmd is not None:
                 return cmd
 
@@ -326,7 +329,7 @@ class RemoteController(Controller, Law):
         if not cfg.lockstep:
             while time.perf_counter() < tick:  # wait for the step's start, reading what comes
                 if self._wait(tick - time.perf_counter()):
-                    self._receive(k - 1)
+                    self._receive(k, expecting=False)
         flags = protocol.FLAG_FALLBACK if self._fallback else 0
         j = max(k - 1, 0)
         datagram = protocol.pack_state(
