@@ -36,11 +36,23 @@ import numpy as np
 
 AMPLITUDES_DEG = (0.5, 1.0, 2.0, 4.0, 8.0)
 CONTROLLERS = ("joint_pd_delayed", "independent_channel")
+#: COMTEST's PRTS ramps: 0.446 deg/s at 1.00446 deg peak to peak, i.e. 4/9 deg/s per deg.
+PRTS_RAMP_DEG_S_PER_DEG = 4.0 / 9.0
 
 
 def _controller_table(name: str) -> dict:
-    """The scenario's [controller] table of a controller, every field explicit."""
+    """The scenario's [controller] table of a controller, every field explicit; ``dec`` is the DEC with
+    its defaults, a name ending in ``.toml`` the ``[controller]`` of that experiment file (e.g. the
+    ``fitted.toml`` of ``posturob-mj fit``)."""
+    import tomllib
+
     from posturob_mj.control.controllers import IndependentChannel, JointPD
+
+    if name.endswith(".toml"):
+        with open(name, "rb") as fh:
+            return dict(tomllib.load(fh)["controller"])
+    if name == "dec":
+        return {"type": "dec"}
 
     ctrl = JointPD.delayed() if name == "joint_pd_delayed" else IndependentChannel()
     kind = "joint_pd" if name == "joint_pd_delayed" else "independent_channel"
@@ -56,7 +68,7 @@ def _scenario(controller: str, engine: str, amplitude_deg: float):
     from posturob_mj.experiments.scenario import Scenario
 
     data = {
-        "name": f"hl_{controller}_{engine}_{amplitude_deg:g}",
+        "name": f"hl_{Path(controller).stem}_{engine}_{amplitude_deg:g}",
         "duration_s": 64.0,
         "dt_s": 0.001,
         "engine": engine,
@@ -132,7 +144,10 @@ def one_run(job: tuple[str, str, float]) -> dict:
     # The run's own FRF against the linear model's, at COMTEST's bins.
     info = stimulus_info(scen.disturbance.tilt, "tilt")
     est = analysis.trajectory_frf(traj, "com_angle", info=info)
-    loop = prediction.closed_loop(scen.controller.build(), traj.params, dt=traj.dt)
+    ctrl = scen.controller.build()
+    if hasattr(ctrl, "for_ramp_velocity"):  # the DEC's thresholds as this PRTS's ramps see them
+        ctrl = ctrl.for_ramp_velocity(math.radians(amp * PRTS_RAMP_DEG_S_PER_DEG))
+    loop = prediction.closed_loop(ctrl, traj.params, dt=traj.dt)
     pred = analysis.predicted_frf(traj, "com_angle", info=info, loop=loop)
     agree = prediction.compare(est, pred)
     out.update(
@@ -205,7 +220,7 @@ def _figure(rows: list[dict], path: Path, ref: np.ndarray, freq: np.ndarray, *, 
     from matplotlib.figure import Figure
 
     engines = sorted({r["engine"] for r in rows})
-    ctrls = [c for c in CONTROLLERS if any(r["controller"] == c for r in rows)]
+    ctrls = list(dict.fromkeys(r["controller"] for r in rows))
     fig = Figure(figsize=(4.2 * len(ctrls), 6.4), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, len(ctrls), sharex=True, squeeze=False)
@@ -228,7 +243,7 @@ def _figure(rows: list[dict], path: Path, ref: np.ndarray, freq: np.ndarray, *, 
             hp = np.array([complex(*v) if isinstance(v, (list, tuple)) else v for v in pred[0]["pred_h"]])
             ag.plot(freq, np.abs(hp), "k:", lw=1.5, label="linear model")
             ap.plot(freq, np.degrees(np.unwrap(np.angle(hp))), "k:", lw=1.5)
-        ag.set(xscale="log", yscale="log", title=ctrl.replace("_", " "), ylabel="gain [deg/deg]")
+        ag.set(xscale="log", yscale="log", title=Path(ctrl).stem.replace("_", " "), ylabel="gain [deg/deg]")
         ap.set(xlabel="frequency [Hz]", ylabel="phase [deg]")
         for ax in (ag, ap):
             ax.grid(True, which="both", alpha=0.3)
@@ -265,10 +280,16 @@ def prediction_figure(path: Path, *, controller: str = "joint_pd_delayed", ampli
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--engines", nargs="+", default=["analytic", "mujoco"], choices=["analytic", "mujoco"])
-    ap.add_argument("--controllers", nargs="+", default=list(CONTROLLERS), choices=list(CONTROLLERS))
+    ap.add_argument(
+        "--controllers",
+        nargs="+",
+        default=list(CONTROLLERS),
+        help=f"{', '.join(CONTROLLERS)}, dec, or an experiment file whose [controller] to use",
+    )
     ap.add_argument("--amplitudes", nargs="+", type=float, default=list(AMPLITUDES_DEG))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--figures", type=Path, default=None, help="write bode_human_likeness_<engine>.png here")
+    ap.add_argument("--figure-stem", default="bode_human_likeness", help="file name stem of the figures")
     args = ap.parse_args(argv)
 
     from posturob_mj.analysis import comtest
@@ -302,7 +323,7 @@ def main(argv=None) -> int:
         freq = np.array(next((r["freq_hz"] for r in rows if "freq_hz" in r), np.zeros(11)))
         for e in args.engines:
             sel = [r for r in rows if r["engine"] == e]
-            path = args.figures / f"bode_human_likeness_{e}.png"
+            path = args.figures / f"{args.figure_stem}_{e}.png"
             _figure(
                 sel,
                 path,
@@ -312,7 +333,7 @@ def main(argv=None) -> int:
                 f"({'contact' if e == 'mujoco' else 'rigid'} foot)",
             )
             print(f"wrote {path} ({path.stat().st_size / 1024:.0f} kB)")
-        if "mujoco" in args.engines:
+        if "mujoco" in args.engines and args.figure_stem == "bode_human_likeness":
             print(prediction_figure(args.figures / "bode_prediction_contact_8deg.png"))
     return 0
 

@@ -189,3 +189,14 @@ def test_stays_upright_under_tilt_and_push():
     s = _prts("mujoco", 2.0, {"type": "dec"}, duration_s=30.0, push=push)
     kinds = {e.kind for e in s.run().trajectory.events}
     assert not kinds & {"fall", "toe_liftoff", "heel_liftoff"}, kinds
+
+
+def test_ramp_velocity_equivalent_passes_the_dead_zones_share():
+    """A PRTS ramp of 2 v0 passes half of the tilt rate: tilt_gain halves, threshold 0; below v0
+    nothing passes."""
+    d = DEC(tilt_threshold_rad_s=0.01, tilt_gain=0.8)
+    assert d.for_ramp_velocity(0.02).tilt_gain == pytest.approx(0.4, rel=1e-12)
+    assert d.for_ramp_velocity(0.02).tilt_threshold_rad_s == 0.0
+    assert d.for_ramp_velocity(0.005).tilt_gain == 0.0
+    with pytest.raises(ValueError, match="velocity_rad_s"):
+        d.for_ramp_velocity(0.0)

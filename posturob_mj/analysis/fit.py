@@ -212,8 +212,13 @@ class FitResult:
         }
 
 
-#: The fitted loop's poles must lie left of ``-STABILITY_FLOOR`` [1/s] (a slowest mode of 50 s at most).
-STABILITY_FLOOR = 0.02
+#: Default decay rate that the fitted loop's oscillating modes must exceed [1/s]: 0.5, a time constant
+#: of 2 s, so that a mode the stimulus's onset excites has died out (by e^-10) in the cycle the analysis
+#: drops; a loop that rings for longer adds its ringing to the estimated FRF.
+STABILITY_FLOOR = 0.5
+#: A mode oscillates above 0.02 Hz [rad/s]; slower (real) modes need only decay at 0.02 1/s.
+_OSCILLATING_RAD_S = 2 * math.pi * 0.02
+_REAL_MODE_FLOOR = 0.02
 #: Weight of the stability penalty against residuals of order 1 [s].
 _PENALTY = 100.0
 #: Padé sections of the stability check [s]: coarser than the margins' (10 ms), exact enough below
@@ -251,6 +256,8 @@ def fit(
     weights: np.ndarray | None = None,
     dt: float = 1e-3,
     min_delay_margin_s: float = 0.0,
+    also_stable: Callable[[Mapping[str, float]], Sequence[Controller]] | None = None,
+    min_decay_rate: float = STABILITY_FLOOR,
 ) -> FitResult:
     """Fit the free parameters ``bounds`` of the controller ``make(values)`` to ``target``.
 
@@ -272,6 +279,12 @@ def fit(
         The loop must stay stable with this much more delay [s] (its delay margin at least this):
         a penalty on the closed-loop poles' largest real part (Padé, :data:`STABILITY_FLOOR`) keeps the
         search among stable controllers, where the predicted FRF means something.
+    min_decay_rate : float
+        The closed loop's oscillating modes must decay faster than this [1/s] (:data:`STABILITY_FLOOR`);
+        its real modes faster than 0.02 1/s.
+    also_stable : callable, optional
+        Further controllers from the same values that must be stable too (a nonlinear law's other
+        regimes: the DEC's estimates on, :meth:`~posturob_mj.control.dec.DEC.without_thresholds`).
     """
     if method not in ("wls", "score"):
         raise ValueError(f"method: expected 'wls' or 'score', got {method!r}")
@@ -303,12 +316,23 @@ def fit(
         return target.predict(prediction.closed_loop(make(values), params, dt=dt))
 
     def instability(z) -> float:
-        """How far the loop with ``min_delay_margin_s`` more delay is from stable [1/s], >= 0."""
-        form = make(dict(zip(names, z * scale))).linear_form(params)
-        poles = stability.closed_loop_poles(
-            form, plant, dt=dt, extra_delay_s=min_delay_margin_s, section_s=_PADE_SECTION_S
-        )
-        return max(0.0, float(poles[0].real) + STABILITY_FLOOR)
+        """How far the loop with ``min_delay_margin_s`` more delay is from stable [1/s], >= 0 (the
+        worst of the fitted controller and the ``also_stable`` ones)."""
+        values = dict(zip(names, z * scale))
+        worst = 0.0
+        for ctrl in (make(values), *(also_stable(values) if also_stable is not None else ())):
+            poles = stability.closed_loop_poles(
+                ctrl.linear_form(params),
+                plant,
+                dt=dt,
+                extra_delay_s=min_delay_margin_s,
+                section_s=_PADE_SECTION_S,
+            )
+            # Oscillating modes must decay at min_decay_rate; slow real ones (a filter's, a leak's) are
+            # excited little by the stimulus and need only be stable.
+            floor = np.where(np.abs(poles.imag) > _OSCILLATING_RAD_S, min_decay_rate, _REAL_MODE_FLOOR)
+            worst = max(worst, float(np.max(poles.real + floor)))
+        return worst
 
     n_res = 22 if method == "score" else 2 * H.size
 

@@ -50,6 +50,9 @@ DEFAULT_FREE = {
         "gravity_compensation": (0.0, 1.0),
         "kp.0": (0.0, 1500.0),
         "kd.0": (0.0, 1500.0),
+        "ki.0": (0.0, 1000.0),
+        "kp.1": (0.0, 500.0),
+        "kd.1": (0.0, 200.0),
         "passive_stiffness.0": (0.0, 600.0),
         "passive_damping.0": (0.0, 600.0),
         "sensory_delay_s": (0.0, 0.3),
@@ -61,6 +64,9 @@ DEFAULT_FREE = {
         "sensory_delay_s": (0.0, 0.3),
     },
 }
+#: Tilt velocity of COMTEST's PRTS per deg peak to peak [rad/s]: its ramps are 0.446 deg/s at
+#: 1.00446 deg peak to peak.
+_PRTS_RAMP_RAD_S_PER_DEG = math.radians(0.446428571 / 1.004464286)
 OUTPUTS = ("fitted.toml", "fit.json", "bode_fit.png", "replay.rrd", "fit.rrd")
 
 
@@ -83,6 +89,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--amplitude-deg", type=float, default=1.0, help="a COMTEST file's tilt, peak to peak"
+    )
+    parser.add_argument(
+        "--min-decay-rate",
+        type=float,
+        default=0.5,
+        metavar="PER_S",
+        help="the closed loop's oscillating modes must decay faster than this [1/s] (default 0.5)",
     )
     parser.add_argument(
         "--min-delay-margin-ms",
@@ -203,8 +216,9 @@ def _target(args):
     from posturob_mj.analysis import report as analysis
     from posturob_mj.experiments import results
 
+    per_deg = _PRTS_RAMP_RAD_S_PER_DEG
     if args.target == "reference":
-        return fit.reference_target()
+        return fit.reference_target(), per_deg
     path = Path(args.target)
     if path.is_dir():
         traj = results.read(path).trajectory
@@ -213,9 +227,11 @@ def _target(args):
         info = analysis.trajectory_stimuli(traj).get("tilt")
         if info is None:
             raise ValueError(f"{path}: the run has no tilt stimulus")
-        return fit.run_target(traj, info, label=str(path))
+        theta1 = traj.signal("theta1")
+        ramp = float(np.max(np.abs(np.diff(theta1)))) / traj.dt
+        return fit.run_target(traj, info, label=str(path)), ramp
     if path.is_file():
-        return fit.comtest_file_target(path, amplitude_deg=args.amplitude_deg)
+        return fit.comtest_file_target(path, amplitude_deg=args.amplitude_deg), per_deg * args.amplitude_deg
     raise ValueError(f"{path}: no such COMTEST file or results folder (or 'reference')")
 
 
@@ -269,7 +285,7 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--set {item}: expected NAME=VALUE")
         _assign(base, name, _number(value, f"--set {name}"), "--set")
     params, dt = Parameters(), 1e-3
-    target = _target(args)
+    target, ramp_rad_s = _target(args)
     print(f"target: {target.label} ({target.h.size} bins)")
 
     if args.method == "lab":
@@ -315,7 +331,19 @@ def run(args: argparse.Namespace) -> int:
             kw = dict(base)
             for n, v in values.items():
                 _assign(kw, n, float(v), "--free")
-            return cls(**kw)
+            ctrl_ = cls(**kw)
+            # The DEC's thresholds as the PRTS's constant velocities see them (its linear form alone
+            # would be the response below threshold).
+            return ctrl_.for_ramp_velocity(ramp_rad_s) if hasattr(ctrl_, "for_ramp_velocity") else ctrl_
+
+        def regimes(values):
+            """A DEC must also be stable below and far above its thresholds (its dead zones' slopes
+            are 0 or 1, whatever their average over a stimulus)."""
+            kw = dict(base)
+            for n, v in values.items():
+                _assign(kw, n, float(v), "--free")
+            ctrl_ = cls(**kw)
+            return (ctrl_, ctrl_.without_thresholds()) if hasattr(ctrl_, "without_thresholds") else ()
 
         res = fit.fit(
             target,
@@ -326,6 +354,8 @@ def run(args: argparse.Namespace) -> int:
             method=args.method,
             dt=dt,
             min_delay_margin_s=args.min_delay_margin_ms * 1e-3,
+            also_stable=regimes,
+            min_decay_rate=args.min_decay_rate,
         )
         kwargs = dict(base)
         for n, v in zip(res.names, res.values):
@@ -365,19 +395,24 @@ def run(args: argparse.Namespace) -> int:
             run_res = scen.run()
             sim_traj = run_res.trajectory
             events = sorted({e.kind for e in sim_traj.events})
-            with tempfile.TemporaryDirectory() as tmp:
-                csv = Path(tmp) / "com.csv"
-                csv.write_text(comtest.comtest_csv(sim_traj))
-                ind = analysis.prts_indicators(
-                    comtest.read_comtest_csv(csv), mode="comtest", amplitude_deg=1.0
-                )
-            report["simulated_score"] = ind.score
+            fell = next((e.time for e in sim_traj.events if e.kind == "fall"), None)
             report["simulated_events"] = events
-            report["simulated_frf"] = {"re": ind.result.h.real.tolist(), "im": ind.result.h.imag.tolist()}
-            print(
-                f"simulated (MuJoCo, contact foot, 1 deg PRTS): score {ind.score:.3f} "
-                f"(predicted {predicted:.3f}); events: {', '.join(events) or 'none'}"
-            )
+            if fell is not None:
+                report["simulated_fall_s"] = fell
+                print(f"simulated (MuJoCo, contact foot, 1 deg PRTS): fell at {fell:.2f} s; no score")
+            else:
+                with tempfile.TemporaryDirectory() as tmp:
+                    csv = Path(tmp) / "com.csv"
+                    csv.write_text(comtest.comtest_csv(sim_traj))
+                    ind = analysis.prts_indicators(
+                        comtest.read_comtest_csv(csv), mode="comtest", amplitude_deg=1.0
+                    )
+                report["simulated_score"] = ind.score
+                report["simulated_frf"] = {"re": ind.result.h.real.tolist(), "im": ind.result.h.imag.tolist()}
+                print(
+                    f"simulated (MuJoCo, contact foot, 1 deg PRTS): score {ind.score:.3f} "
+                    f"(predicted {predicted:.3f}); events: {', '.join(events) or 'none'}"
+                )
     out.mkdir(parents=True, exist_ok=True)
     written = [atomic.write_file(out / "fitted.toml", experiment_toml(data), overwrite=args.force)]
     written.append(

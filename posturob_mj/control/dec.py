@@ -246,6 +246,16 @@ class DEC(Controller):
             push_threshold_N_m=0.0,
         )
 
+    def for_ramp_velocity(self, velocity_rad_s: float) -> DEC:
+        r"""The linear DEC equivalent to this one under a tilt of piecewise constant velocity
+        :math:`\pm v` (a PRTS): the tilt dead zone passes exactly :math:`\max(0, 1 - v_0/v)` of it, so
+        its threshold becomes that factor on :attr:`tilt_gain`. The other thresholds stay (their
+        signals in a tilt test are the estimators' errors, small)."""
+        if not (_real(velocity_rad_s) and velocity_rad_s > 0.0):
+            raise ValueError(f"velocity_rad_s: expected > 0 rad/s, got {velocity_rad_s!r}")
+        share = max(0.0, 1.0 - self.tilt_threshold_rad_s / velocity_rad_s)
+        return dataclasses.replace(self, tilt_gain=self.tilt_gain * share, tilt_threshold_rad_s=0.0)
+
     # ---- the law, as pure functions of (states, outputs) ------------------------------------------
     def _model(self, params: Parameters) -> dict:
         """Constants of the internal model at upright (computed once per run)."""
