@@ -68,6 +68,7 @@ def test_linear_form_is_the_laws_linearization_without_thresholds():
     assert np.max(np.abs((T - T0) - lin)) <= 1e-4 * np.max(np.abs(lin))
 
 
+@pytest.mark.slow
 def test_thresholds_switch_the_estimates_off_in_the_linear_form():
     """Below threshold the tilt estimate never moves (its state is dropped) and the loop is the
     proprioceptive one; without thresholds it is compensated. Both are stable with 150 ms."""

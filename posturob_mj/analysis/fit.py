@@ -48,6 +48,7 @@ from scipy import optimize, stats
 from posturob_mj.analysis import comtest, prediction
 from posturob_mj.analysis import report as analysis
 from posturob_mj.analysis.frf import COMTEST_PRTS_BINS, FRF
+from posturob_mj.control import loop as control_loop
 from posturob_mj.control import stability
 from posturob_mj.control.controllers import Controller
 from posturob_mj.physics import analytic
@@ -212,10 +213,10 @@ class FitResult:
         }
 
 
-#: Default decay rate that the fitted loop's oscillating modes must exceed [1/s]: 0.5, a time constant
-#: of 2 s, so that a mode the stimulus's onset excites has died out (by e^-10) in the cycle the analysis
-#: drops; a loop that rings for longer adds its ringing to the estimated FRF.
-STABILITY_FLOOR = 0.5
+#: Default decay rate that the fitted loop's oscillating modes must exceed [1/s]: 0.25, a time constant
+#: of 4 s, so that a mode the stimulus's onset excites has died out (by e^-5) in the 20 s cycle that
+#: COMTEST's analysis drops; a loop that rings for longer adds its ringing to the estimated FRF.
+STABILITY_FLOOR = 0.25
 #: A mode oscillates above 0.02 Hz [rad/s]; slower (real) modes need only decay at 0.02 1/s.
 _OSCILLATING_RAD_S = 2 * math.pi * 0.02
 _REAL_MODE_FLOOR = 0.02
@@ -309,15 +310,15 @@ def fit(
         else:
             wk = 1.0 / np.maximum(np.abs(H), 1e-12)
 
-    plant = stability.plant(params)
+    plant = control_loop.plant(params)
 
     def model(z):
         values = dict(zip(names, z * scale))
         return target.predict(prediction.closed_loop(make(values), params, dt=dt))
 
-    def instability(z) -> float:
-        """How far the loop with ``min_delay_margin_s`` more delay is from stable [1/s], >= 0 (the
-        worst of the fitted controller and the ``also_stable`` ones)."""
+    def instability(z, decay: float, extra_delay_s: float) -> float:
+        """How far the loop with ``extra_delay_s`` more delay is from the required decay [1/s], >= 0
+        (the worst of the fitted controller and the ``also_stable`` ones)."""
         values = dict(zip(names, z * scale))
         worst = 0.0
         for ctrl in (make(values), *(also_stable(values) if also_stable is not None else ())):
@@ -325,21 +326,21 @@ def fit(
                 ctrl.linear_form(params),
                 plant,
                 dt=dt,
-                extra_delay_s=min_delay_margin_s,
+                extra_delay_s=extra_delay_s,
                 section_s=_PADE_SECTION_S,
             )
-            # Oscillating modes must decay at min_decay_rate; slow real ones (a filter's, a leak's) are
+            # Oscillating modes must decay at ``decay``; slow real ones (a filter's, a leak's) are
             # excited little by the stimulus and need only be stable.
-            floor = np.where(np.abs(poles.imag) > _OSCILLATING_RAD_S, min_decay_rate, _REAL_MODE_FLOOR)
+            floor = np.where(np.abs(poles.imag) > _OSCILLATING_RAD_S, decay, _REAL_MODE_FLOOR)
             worst = max(worst, float(np.max(poles.real + floor)))
         return worst
 
     n_res = 22 if method == "score" else 2 * H.size
 
-    def residual(z):
+    def residual(z, decay, extra_delay_s):
         try:
             h = model(z)
-            penalty = _PENALTY * instability(z)
+            penalty = _PENALTY * instability(z, decay, extra_delay_s)
         except (ValueError, np.linalg.LinAlgError):
             return np.full(n_res + 1, 1e3)
         if method == "score":
@@ -350,13 +351,30 @@ def fit(
             r = np.concatenate([r.real, r.imag])
         return np.append(r, penalty)
 
-    res = optimize.least_squares(residual, x0 / scale, bounds=(lo / scale, hi / scale), x_scale="jac")
+    def solve(z0, decay, extra_delay_s):
+        return optimize.least_squares(
+            residual,
+            z0,
+            bounds=(lo / scale, hi / scale),
+            x_scale="jac",
+            args=(decay, extra_delay_s),
+        )
+
+    # From the start with the constraints, and by continuation: first with stability alone, then
+    # the constraints from there (a start outside them can stall on the penalty's edge). The lower
+    # cost wins; the penalty makes a feasible one lower.
+    direct = solve(x0 / scale, min_decay_rate, min_delay_margin_s)
+    relaxed = solve(x0 / scale, _REAL_MODE_FLOOR, 0.0)
+    continued = solve(np.clip(relaxed.x, lo / scale, hi / scale), min_decay_rate, min_delay_margin_s)
+    res = min((direct, continued), key=lambda r: r.cost)
     values = res.x * scale
-    dof = max(res.fun.size - 1 - len(names), 1)
-    s2 = 2.0 * res.cost / dof
+    # The intervals from the FRF's residuals alone (the penalty row is a constraint, not data).
+    fun, jac = res.fun[:-1], res.jac[:-1]
+    dof = max(fun.size - len(names), 1)
+    s2 = float(fun @ fun) / dof
     if absolute:  # the weights are the estimate's own errors: scale up only if the misfit is larger
         s2 = max(s2, 1.0)
-    J = res.jac / scale[None, :]
+    J = jac / scale[None, :]
     try:
         cov = s2 * np.linalg.pinv(J.T @ J)
         half = stats.t.ppf(0.975, dof) * np.sqrt(np.clip(np.diag(cov), 0.0, None))

@@ -47,7 +47,7 @@ DEFAULT_FREE = {
         "sensory_delay_s": (0.0, 0.3),
     },
     "dec": {
-        "gravity_compensation": (0.0, 1.0),
+        "gravity_compensation.0": (0.0, 1.0),
         "kp.0": (0.0, 1500.0),
         "kd.0": (0.0, 1500.0),
         "ki.0": (0.0, 1000.0),
@@ -93,9 +93,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--min-decay-rate",
         type=float,
-        default=0.5,
+        default=0.25,
         metavar="PER_S",
-        help="the closed loop's oscillating modes must decay faster than this [1/s] (default 0.5)",
+        help="the closed loop's oscillating modes must decay faster than this [1/s] (default 0.25)",
     )
     parser.add_argument(
         "--min-delay-margin-ms",

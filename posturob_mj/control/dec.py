@@ -45,7 +45,7 @@ The law, in each module :math:`i` (ankle :math:`a`, hip :math:`h`), with the dea
 .. math::
 
     T_i = -K_{P,i} e_i - K_{D,i}\dot e_i - K_{I,i}\!\int\! e_i\,dt
-          + \gamma\,G_i(\mathrm{dz}(\alpha_v, g_0), \mathrm{dz}(\beta_v, g_0))
+          + \gamma_i\,G_i(\mathrm{dz}(\alpha_v, g_0), \mathrm{dz}(\beta_v, g_0))
           + k_x P_i\,\mathrm{dz}(\hat{\ddot x}, x_0) - [i = a]\,k_F\,\mathrm{dz}(\hat T_e, F_0)
 
 delayed as a whole by ``sensory_delay_s + motor_delay_s``, plus the undelayed intrinsic stiffness and
@@ -156,8 +156,11 @@ class DEC(Controller):
     kp, kd, ki : (float, float)
         Servo gains of the ankle module (on the body's sway in space) and the hip module (on the torso
         in space): :math:`K_P` [N m/rad], :math:`K_D` [N m s/rad], :math:`K_I` [N m/(rad s)].
-    gravity_compensation : float
-        :math:`\gamma`, the fraction of the estimated gravity torque compensated, 0 to 1.
+    gravity_compensation : (float, float)
+        :math:`\gamma_a, \gamma_h`, the fraction of the estimated gravity torque each module
+        compensates, 0 to 1. Below 1 at the hip, the servo holds the rest of the torso's weight and
+        the torso leans (10.7 deg at 0.83 with the default hip gains): away from the upright posture
+        that :meth:`linear_form` assumes.
     tilt_gain, translation_gain, push_gain : float
         :math:`k_\theta, k_x, k_F`: how much of each estimate is compensated, 0 to 1.5.
     tilt_threshold_rad_s : float
@@ -191,7 +194,7 @@ class DEC(Controller):
     kp: tuple[float, float] = (130.0, 25.0)
     kd: tuple[float, float] = (360.0, 23.0)
     ki: tuple[float, float] = (0.0, 0.0)
-    gravity_compensation: float = 1.0
+    gravity_compensation: tuple[float, float] = (1.0, 1.0)
     tilt_gain: float = 1.0
     translation_gain: float = 1.0
     push_gain: float = 0.5
@@ -215,8 +218,11 @@ class DEC(Controller):
             _check_pair(self, name)
         for name in ("passive_stiffness", "passive_damping"):
             _check_pair(self, name, nonnegative=True)
-        if not (_real(self.gravity_compensation) and 0.0 <= self.gravity_compensation <= 1.0):
-            raise ValueError(f"gravity_compensation: expected 0 to 1, got {self.gravity_compensation!r}")
+        _check_pair(self, "gravity_compensation", nonnegative=True)
+        if max(self.gravity_compensation) > 1.0:
+            raise ValueError(
+                f"gravity_compensation: expected two fractions 0 to 1, got {self.gravity_compensation!r}"
+            )
         for name in ("tilt_gain", "translation_gain", "push_gain"):
             v = getattr(self, name)
             if not (_real(v) and 0.0 <= v <= 1.5):
@@ -340,17 +346,17 @@ class DEC(Controller):
         s = self._signals(m, xi, y, linear)
         e, ed, g = s["e"], s["e_d"], s["g"]
         P = m["P"]
-        gc, kx, kf = self.gravity_compensation, self.translation_gain, self.push_gain
+        (ga, gh), kx, kf = self.gravity_compensation, self.translation_gain, self.push_gain
         ankle = (
             -self.kp[0] * e[0]
             - self.kd[0] * ed[0]
             - self.ki[0] * xi[6]
-            + gc * g[0]
+            + ga * g[0]
             + kx * P[0] * s["x_ddot"]
             - kf * s["contact"]
         )
         hip = (
-            -self.kp[1] * e[1] - self.kd[1] * ed[1] - self.ki[1] * xi[7] + gc * g[1] + kx * P[1] * s["x_ddot"]
+            -self.kp[1] * e[1] - self.kd[1] * ed[1] - self.ki[1] * xi[7] + gh * g[1] + kx * P[1] * s["x_ddot"]
         )
         return np.array([ankle, hip])
 
