@@ -463,3 +463,25 @@ def test_a_small_sweep_is_checked_variant_by_variant():
     grid = sweep.Grid.from_sets(["duration_s=10,10.001", "dt_s=0.001,0.002"])
     with pytest.raises(ValueError, match="duration_s"):
         sweep.Sweep(base, grid).validate()
+
+
+def test_analyze_refuses_an_out_it_cannot_write_before_analysing(
+    results_folder, tmp_path, capsys, monkeypatch
+):
+    from posturob_mj.analysis import report
+
+    def refuse(*a, **k):
+        raise AssertionError("analysed before the output folder was checked")
+
+    monkeypatch.setattr(report, "analyze_trajectory", refuse)
+    (tmp_path / "afile").write_text("x")
+    rc, _, err = run_cli(capsys, "analyze", results_folder, "--out", tmp_path / "afile" / "a")
+    one_line_error(rc, err, tmp_path / "afile", "is a file")
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o555)
+    try:
+        rc, _, err = run_cli(capsys, "analyze", results_folder, "--out", locked)
+        one_line_error(rc, err, locked, "read-only")
+    finally:
+        locked.chmod(0o755)

@@ -79,6 +79,8 @@ def run(args: argparse.Namespace) -> int:
     for name in responses:
         if name not in known:
             raise ValueError(f"--response: no signal {name!r}; expected one of {', '.join(known)}")
+    out_dir = args.out if args.out is not None else (path if path.is_dir() else path.parent)
+    results.check_target(out_dir, force=True, files=())  # a folder that can be written, before the work
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", comtest.EmptyFieldWarning)
         warnings.simplefilter("always", comtest.RaisedCosineWarning)
@@ -108,7 +110,6 @@ def run(args: argparse.Namespace) -> int:
             print(f"posturob-mj analyze: warning: {path}: {w.message}", file=sys.stderr)
         else:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-    out_dir = args.out if args.out is not None else (path if path.is_dir() else path.parent)
     # The FRF curves also go into the run's rerun recording, when it has one: a file of their own with
     # the run's recording id, so that `rerun replay.rrd analysis.rrd` shows them in the one recording.
     run_rrd = path / "replay.rrd" if path.is_dir() else None
