@@ -113,3 +113,23 @@ def test_every_writer_gives_ordinary_modes(writer, tmp_path, tiny_frf):
         os.umask(old)
     assert _mode(path) == 0o644
     assert os.listdir(tmp_path) == [path.name]  # no temporary file left
+
+
+@pytest.mark.slow
+def test_a_run_and_its_analysis_give_ordinary_modes(tmp_path):
+    """The whole chain under umask 022: the results folder 0755, every file in it 0644 (no chmod pass)."""
+    from posturob_mj import cli
+    from posturob_mj.experiments.catalog import shipped
+
+    short = tmp_path / "short.toml"
+    short.write_text(shipped()["tilt_sine"].read_text().replace("duration_s = 36.0", "duration_s = 22.0", 1))
+    old = os.umask(0o022)
+    try:
+        assert cli.main(["run", str(short), "--out", str(tmp_path / "res"), "--rrd"]) == 0
+        assert cli.main(["analyze", str(tmp_path / "res"), "--no-prediction"]) == 0
+    finally:
+        os.umask(old)
+    assert _mode(tmp_path / "res") == 0o755
+    files = sorted(os.listdir(tmp_path / "res"))
+    assert {"trajectory.npz", "summary.json", "replay.rrd", "analysis.json", "analysis.rrd"} <= set(files)
+    assert {f: _mode(tmp_path / "res" / f) for f in files} == dict.fromkeys(files, 0o644)
