@@ -452,3 +452,111 @@ def test_cli_analyze_two_row_raised_cosine_is_scored_as_comtest_does_with_a_warn
     )
     notes = json.loads((tmp_path / "o" / "analysis.json").read_text())["notes"]
     assert any("has not settled" in n for n in notes)
+
+
+# =============================================================================
+# Push runs, and runs with nothing to analyse
+# =============================================================================
+
+SCENARIO_PUSH = """
+name = "push_analytic"
+duration_s = 6.0
+engine = "analytic"
+[[stimulus.push]]
+type = "push_pulse"
+amplitude_N = 50.0
+t0_s = 0.2
+duration_s = 0.2
+"""
+
+SCENARIO_TILT_STEP = """
+name = "tilt_step_analytic"
+duration_s = 0.5
+engine = "analytic"
+[stimulus.tilt]
+type = "step"
+amplitude_deg = 1.0
+t0_s = 0.2
+"""
+
+
+def _pushed(sway_deg: np.ndarray, Fe: np.ndarray, dt: float) -> Trajectory:
+    """A record with a given centre-of-mass angle [deg] and applied push [N], pushed by pulses only."""
+    traj = _synthetic(np.zeros(sway_deg.size), np.zeros(sway_deg.size), dt)
+    inputs = np.array(traj.inputs)
+    inputs[:, 6] = Fe
+    theta = np.radians(sway_deg)
+    info = stimulus_info(stimuli.PushPulse(10.0, t0=1.0, duration_s=0.2), "push")
+    return Trajectory(
+        **{
+            **{f: getattr(traj, f) for f in ("time", "state", "outputs", "platform", "platform_command")},
+            **{f: getattr(traj, f) for f in ("cop", "contact", "foot")},
+            "inputs": inputs,
+            "com": np.column_stack([np.sin(theta), np.cos(theta)]),
+            "meta": {"dt": dt, "stimuli": {"push": info.as_dict()}},
+        }
+    )
+
+
+def test_push_responses_are_peak_sway_time_to_peak_and_recovery_per_push():
+    """Two pushes on a hand-made record: the sway about the posture before each push, its peak and
+    the time it takes to return within 2 % of the peak; a response still moving at the end has none."""
+    dt, n = 0.01, 600
+    i = np.arange(n)
+    Fe = np.where((i >= 100) & (i < 120), 10.0, 0.0) + np.where((i >= 400) & (i < 410), -20.0, 0.0)
+    # 0.5 deg before; a half sine of 2 deg over 1 s after the first push (peak at 0.5 s; above 2 % of
+    # the peak up to the 99th sample, sin(pi/100) = 0.031 > 0.02, so recovered at 1.0 s); a ramp of
+    # -1 deg/s after the second, still moving at the end.
+    sway = 0.5 + np.where((i >= 100) & (i < 200), 2.0 * np.sin(np.pi * (i - 100) / 100), 0.0)
+    sway = sway + np.where(i >= 400, -0.01 * (i - 400), 0.0)
+    first, second = analysis.push_responses(_pushed(sway, Fe, dt))
+    # Times are sample times, exact up to the rounding of i * dt (1e-12); angles go through sin, cos,
+    # atan2 and degrees (1e-12 deg).
+    tol = dict(abs=1e-12)
+    assert first.onset_s == pytest.approx(1.0, **tol) and first.duration_s == pytest.approx(0.2, **tol)
+    assert first.peak_force_N == 10.0 and first.impulse_N_s == pytest.approx(2.0, **tol)
+    assert first.peak_sway_deg == pytest.approx(2.0, **tol)
+    assert first.time_to_peak_s == pytest.approx(0.5, **tol)
+    assert first.recovery_time_s == pytest.approx(1.0, **tol)
+    assert first.response_s == pytest.approx(3.0, **tol)
+    assert second.peak_force_N == -20.0 and second.impulse_N_s == pytest.approx(-2.0, **tol)
+    assert second.peak_sway_deg == pytest.approx(-1.99, **tol)
+    assert second.time_to_peak_s == pytest.approx(1.99, **tol)
+    assert second.recovery_time_s is None
+    result = analysis.analyze_trajectory(_pushed(sway, Fe, dt), predict=False)
+    assert result.push == (first, second)
+    pushes = result.as_dict()["push_response"]["pushes"]
+    assert pushes[1]["recovery_time_s"] is None and pushes[0]["recovery_time_s"] == pytest.approx(1.0, **tol)
+    text = analysis.format_report(result)
+    assert "nan" not in text.lower() and "push responses" in text
+
+
+def test_cli_analyze_push_run_reports_each_push_response(tmp_path, capsys):
+    """A run pushed by one pulse: its response in analysis.json and the table, never a nan."""
+    scenario = tmp_path / "push.toml"
+    scenario.write_text(SCENARIO_PUSH)
+    assert cli.main(["run", str(scenario), "--out", str(tmp_path / "run")]) == 0
+    capsys.readouterr()
+    assert cli.main(["analyze", str(tmp_path / "run")]) == 0
+    out = capsys.readouterr().out
+    assert "nan" not in out.lower() and "push responses" in out
+    (push,) = json.loads((tmp_path / "run" / "analysis.json").read_text())["push_response"]["pushes"]
+    # Forward push of 50 N for 0.2 s (impulse 5 N s, exact: the push is held at its mean over each
+    # step): the body sways forward, peaks and recovers before the record ends (in about 3.8 s).
+    assert push["impulse_N_s"] == pytest.approx(5.0, rel=1e-9)
+    assert push["peak_sway_deg"] > 0 and 0 < push["time_to_peak_s"] < push["recovery_time_s"] < 5.8
+
+
+def test_cli_analyze_refuses_a_run_with_nothing_to_analyse(tmp_path, capsys):
+    """A tilt step is not periodic and no COMTEST protocol: one line naming the folder, exit 2, and no
+    analysis.json (it was written nearly empty)."""
+    scenario = tmp_path / "step.toml"
+    scenario.write_text(SCENARIO_TILT_STEP)
+    assert cli.main(["run", str(scenario), "--out", str(tmp_path / "run")]) == 0
+    before = sorted(p.name for p in (tmp_path / "run").iterdir())
+    capsys.readouterr()
+    assert cli.main(["analyze", str(tmp_path / "run")]) == 2
+    captured = capsys.readouterr()
+    assert captured.err.count("\n") == 1 and str(tmp_path / "run") in captured.err
+    assert "no analysis" in captured.err and captured.out == ""
+    assert sorted(p.name for p in (tmp_path / "run").iterdir()) == before

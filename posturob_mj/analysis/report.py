@@ -69,6 +69,9 @@ __all__ = [
     "COMTEST_ONSET_S",
     "COMTEST_PRTS_PEAK_TO_PEAK",
     "PrtsIndicators",
+    "PUSH_RECOVERY_BAND",
+    "PushResponse",
+    "push_responses",
     "Analysis",
     "trajectory_stimuli",
     "trajectory_controller",
@@ -468,6 +471,90 @@ def typical_human_score(quantiles=(0.05, 0.5, 0.95), *, n: int = 200_000, seed: 
 
 
 # =============================================================================
+# Push responses
+# =============================================================================
+
+#: The band a push response has recovered into, as a fraction of its peak sway: COMTEST's ±2 %
+#: settling band (``RCinfo.m``), applied to the excursion from the posture before the push.
+PUSH_RECOVERY_BAND = 0.02
+
+
+@dataclasses.dataclass(frozen=True)
+class PushResponse:
+    """The centre-of-mass sway after one push: a stretch of samples with nonzero applied force ``Fe``.
+
+    The response is the excursion of :attr:`Trajectory.com_angle` (forward positive) from its value at
+    the sample before the push, from the push's first sample until the next push or the end of the
+    record.
+
+    Attributes
+    ----------
+    onset_s : float
+        Time of the push's first sample [s].
+    duration_s : float
+        Time the applied force is nonzero [s] (whole steps).
+    peak_force_N : float
+        The largest applied force, signed (forward positive) [N].
+    impulse_N_s : float
+        The push's impulse, ``sum(Fe) dt`` [N s] (exact: ``Fe`` is the push's mean over each step).
+    peak_sway_deg : float
+        The largest excursion of the centre-of-mass angle, signed [deg].
+    time_to_peak_s : float
+        From the onset to the peak sway [s].
+    recovery_time_s : float or None
+        From the onset to the first sample from which the excursion stays within
+        :data:`PUSH_RECOVERY_BAND` of the peak sway until the response ends [s]; None if it has not
+        recovered by then (it must stay in the band at more than the response's last sample, as a
+        raised cosine's settling, :func:`posturob_mj.analysis.comtest.raised_cosine_problem`).
+    response_s : float
+        Length of the response analysed: to the next push or the end of the record [s].
+    """
+
+    onset_s: float
+    duration_s: float
+    peak_force_N: float
+    impulse_N_s: float
+    peak_sway_deg: float
+    time_to_peak_s: float
+    recovery_time_s: float | None
+    response_s: float
+
+
+def push_responses(trajectory: Trajectory) -> tuple[PushResponse, ...]:
+    """The :class:`PushResponse` of each push in a run, in time order; empty if ``Fe`` is 0 throughout."""
+    t = np.asarray(trajectory.time, dtype=float)
+    dt = trajectory.dt
+    force = np.asarray(trajectory.signal("Fe"), dtype=float)
+    on = np.r_[False, force != 0.0, False]
+    starts = np.flatnonzero(on[1:-1] & ~on[:-2])
+    ends = np.flatnonzero(on[1:-1] & ~on[2:]) + 1  # exclusive
+    sway_deg = np.degrees(np.asarray(trajectory.com_angle, dtype=float))
+    out = []
+    for k, (a, b) in enumerate(zip(starts.tolist(), ends.tolist())):
+        stop = int(starts[k + 1]) if k + 1 < starts.size else t.size
+        excursion = sway_deg[a:stop] - sway_deg[max(a - 1, 0)]
+        i_peak = int(np.argmax(np.abs(excursion)))
+        peak = float(excursion[i_peak])
+        outside = np.flatnonzero(np.abs(excursion) > PUSH_RECOVERY_BAND * abs(peak))
+        last = int(outside[-1]) if outside.size else -1
+        recovered = last + 1 < excursion.size - 1
+        pulse = force[a:b]
+        out.append(
+            PushResponse(
+                onset_s=float(t[a]),
+                duration_s=(b - a) * dt,
+                peak_force_N=float(pulse[np.argmax(np.abs(pulse))]),
+                impulse_N_s=float(np.sum(pulse) * dt),
+                peak_sway_deg=peak,
+                time_to_peak_s=float(t[a + i_peak] - t[a]),
+                recovery_time_s=float(t[a + last + 1] - t[a]) if recovered else None,
+                response_s=(stop - a) * dt,
+            )
+        )
+    return tuple(out)
+
+
+# =============================================================================
 # Everything at once
 # =============================================================================
 
@@ -492,6 +579,8 @@ class Analysis:
         COMTEST's FRF and score (tilt PRTS only).
     sine : posturob_mj.analysis.comtest.SineResult or None
     raised_cosine : posturob_mj.analysis.comtest.RaisedCosineResult or None
+    push : tuple of PushResponse
+        The response to each push of a run pushed by non-periodic pulses only.
     notes : tuple of str
         What was skipped and why.
     """
@@ -506,6 +595,7 @@ class Analysis:
     sine: comtest.SineResult | None = None
     raised_cosine: comtest.RaisedCosineResult | None = None
     notes: tuple[str, ...] = ()
+    push: tuple[PushResponse, ...] = ()
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready (NaN as null; complex as ``[re, im]``; phases in degrees)."""
@@ -538,6 +628,15 @@ class Analysis:
             out["comtest_raised_cosine"] = {
                 k: _num(v) if isinstance(v, float) else v
                 for k, v in dataclasses.asdict(self.raised_cosine).items()
+            }
+        if self.push:
+            out["push_response"] = {
+                "response": "com_angle",
+                "recovery_band": PUSH_RECOVERY_BAND,
+                "pushes": [
+                    {k: _num(v) if isinstance(v, float) or v is None else v for k, v in d.items()}
+                    for d in map(dataclasses.asdict, self.push)
+                ],
             }
         out["notes"] = list(self.notes)
         return out
@@ -685,7 +784,22 @@ def analyze_trajectory(
             else comtest.comtest_record(trajectory, start_s=_comtest_start_s(trajectory, info))
         )
         rc = _raised_cosine(rec, mode, notes)
-    return Analysis(source, kind, mode, info, frfs, predicted, prts, sine, rc, tuple(notes))
+    push: tuple[PushResponse, ...] = ()
+    if info.channel == "push" and not info.periodic:
+        # Pushed by pulses only (no tilt or translation, no periodic push): the sway after each push.
+        push = push_responses(trajectory)
+        if not push:
+            notes.append("the applied push Fe is 0 throughout the record")
+    if not (frfs or prts or sine or rc or push):
+        # Nothing to show: one line saying why, and nothing written, rather than an empty analysis.
+        why = (
+            notes[0]
+            if notes
+            else "it is not periodic (for an FRF), not COMTEST's PRTS, sine or raised cosine, and not "
+            "a push alone"
+        )
+        raise ValueError(f"{source}: no analysis for this run's {info.channel} stimulus ({info.kind}): {why}")
+    return Analysis(source, kind, mode, info, frfs, predicted, prts, sine, rc, tuple(notes), push)
 
 
 def _raised_cosine(record: comtest.ComtestRecord, mode: str, notes: list[str]) -> comtest.RaisedCosineResult:
@@ -777,12 +891,14 @@ def format_report(analysis: Analysis) -> str:
     if analysis.stimulus is not None:
         s = analysis.stimulus
         amp = (
-            f"{math.degrees(s.amplitude):g} deg"
+            ""
+            if not math.isfinite(s.amplitude)
+            else f", {math.degrees(s.amplitude):g} deg"
             if s.channel == "tilt"
-            else f"{s.amplitude:g} {UNITS[s.channel]}"
+            else f", {s.amplitude:g} {UNITS[s.channel]}"
         )
         per = f", period {s.period_s:g} s" if s.period_s else ""
-        out.append(f"stimulus: {s.channel} {s.kind}{' (COMTEST preset)' if s.comtest else ''}, {amp}{per}")
+        out.append(f"stimulus: {s.channel} {s.kind}{' (COMTEST preset)' if s.comtest else ''}{amp}{per}")
     unit = {"tilt": "rad/rad", "translation": "rad/m", "push": "rad/N"}.get(
         analysis.stimulus.channel if analysis.stimulus else "", ""
     )
@@ -830,6 +946,22 @@ def format_report(analysis: Analysis) -> str:
             f"{r.settling_max:.4g}   min {r.settling_min:.4g}   overshoot {r.overshoot_pct:.4g} %",
             f"  rise time {_g4(r.rise_time_s)} s   delay time {_g4(r.delay_time_s)} s",
         ]
+    if analysis.push:
+        out += [
+            "",
+            f"push responses (centre-of-mass sway from the posture before each push; recovered: within "
+            f"{PUSH_RECOVERY_BAND:.0%} of the peak)",
+            f"{'onset [s]':>9} {'dur [s]':>7} {'peak [N]':>8} {'impulse [N s]':>13} {'peak sway [deg]':>15} "
+            f"{'to peak [s]':>11} {'recovery [s]':>12}",
+        ]
+        for p in analysis.push:
+            recovery = "-" if p.recovery_time_s is None else f"{p.recovery_time_s:.3f}"
+            out.append(
+                f"{p.onset_s:9.3f} {p.duration_s:7.3f} {p.peak_force_N:8.4g} {p.impulse_N_s:13.4g} "
+                f"{p.peak_sway_deg:15.4g} {p.time_to_peak_s:11.3f} {recovery:>12}"
+            )
+        if any(p.recovery_time_s is None for p in analysis.push):
+            out.append("recovery -: still outside the band at the next push or the end of the record")
     for n in analysis.notes:
         out.append(f"note: {n}")
     return "\n".join(out)
