@@ -479,6 +479,12 @@ amplitude_deg = 1.0
 t0_s = 0.2
 """
 
+SCENARIO_QUIET = """
+name = "quiet_analytic"
+duration_s = 0.5
+engine = "analytic"
+"""
+
 
 def _pushed(sway_deg: np.ndarray, Fe: np.ndarray, dt: float) -> Trajectory:
     """A record with a given centre-of-mass angle [deg] and applied push [N], pushed by pulses only."""
@@ -547,11 +553,13 @@ def test_cli_analyze_push_run_reports_each_push_response(tmp_path, capsys):
     assert push["peak_sway_deg"] > 0 and 0 < push["time_to_peak_s"] < push["recovery_time_s"] < 5.8
 
 
-def test_cli_analyze_refuses_a_run_with_nothing_to_analyse(tmp_path, capsys):
-    """A tilt step is not periodic and no COMTEST protocol: one line naming the folder, exit 2, and no
-    analysis.json (it was written nearly empty)."""
+@pytest.mark.parametrize("text", [SCENARIO_TILT_STEP, SCENARIO_QUIET], ids=["tilt-step", "no-stimulus"])
+def test_cli_analyze_refuses_a_run_with_nothing_to_analyse(tmp_path, capsys, text):
+    """A tilt step is not periodic and no COMTEST protocol, quiet stance has no stimulus: one line
+    naming the folder, exit 2, and no analysis.json (it was written nearly empty, or the run was taken
+    for a COMTEST file of unknown protocol)."""
     scenario = tmp_path / "step.toml"
-    scenario.write_text(SCENARIO_TILT_STEP)
+    scenario.write_text(text)
     assert cli.main(["run", str(scenario), "--out", str(tmp_path / "run")]) == 0
     before = sorted(p.name for p in (tmp_path / "run").iterdir())
     capsys.readouterr()

@@ -719,6 +719,11 @@ def analyze_trajectory(
         raise ValueError(f"mode: expected 'comtest' or 'corrected', got {mode!r}")
     infos = trajectory_stimuli(trajectory)
     notes: list[str] = []
+    if not infos and "stimuli" in trajectory.meta:
+        raise ValueError(
+            f"{source}: no analysis for a run without a stimulus: FRFs, COMTEST's indicators and push "
+            "responses need a tilt, a translation or a push"
+        )
     if not infos:
         notes.append(
             "the run's record does not describe its stimulus: no FRF; COMTEST's indicators of its "

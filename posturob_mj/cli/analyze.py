@@ -5,7 +5,10 @@
 response, column 3 the input of a sine; empty fields are 0, with a warning saying how many). Prints the
 indicators as tables (:func:`posturob_mj.analysis.report.format_report`): per frequency bin the FRF's gain,
 phase, coherence and 95 % confidence limits, with the linear model's prediction for a run; for
-COMTEST's PRTS its FRF and the human-likeness score; for sine and raised-cosine runs their indicators.
+COMTEST's PRTS its FRF and the human-likeness score; for sine and raised-cosine runs their indicators
+(a raised-cosine record without a whole response is warned about, in one line); for a run pushed by
+pulses only, each push's response (:func:`posturob_mj.analysis.report.push_responses`). A run with
+nothing to analyse (no stimulus, a step) is an error.
 Writes ``analysis.json``, COMTEST's YAML files (``pi_prts_frf.yaml``, ``pi_prts_sway.yaml``,
 ``pi_sinsway.yaml``, ``pi_rcsway.yaml``) and Bode plots (``bode_<response>.png``, ``bode_comtest.png``)
 into ``--out`` (default: the results folder, or the CSV's folder). Existing files are kept unless
