@@ -238,8 +238,32 @@ class _ZeroLaw(Law):
         return np.zeros(x.shape[:-1] + (2,))
 
 
+class _IntrinsicJoints:
+    """The passive path of a configuration with intrinsic joint stiffness and damping (fields
+    ``passive_stiffness``, ``passive_damping``, ankle and hip): ``-K_pas q - B_pas q_dot``."""
+
+    @property
+    def has_passive(self) -> bool:
+        """A passive part if either intrinsic stiffness or damping is not zero."""
+        return bool(any(self.passive_stiffness) or any(self.passive_damping))
+
+    def passive_matrix(self) -> np.ndarray:
+        """The passive law as a (2, 11) matrix on the measurements (no encoder column)."""
+        return _passive_matrix(self.passive_stiffness, self.passive_damping)
+
+
+class _IntrinsicLaw(Law):
+    """A law whose passive path is its configuration's (:attr:`config`) intrinsic stiffness and damping."""
+
+    config: _IntrinsicJoints
+
+    def passive_torques(self, t, y):
+        """The intrinsic stiffness and damping, ``-K_pas q - B_pas q_dot`` (no neural delay)."""
+        return _passive(self.config.passive_stiffness, self.config.passive_damping, y)
+
+
 @dataclasses.dataclass(frozen=True)
-class JointPD(Controller):
+class JointPD(_IntrinsicJoints, Controller):
     r"""Joint PD with gravity compensation, optionally delayed, with an optional undelayed passive part.
 
     .. math::
@@ -342,11 +366,6 @@ class JointPD(Controller):
             and not any(self.passive_damping)
         )
 
-    @property
-    def has_passive(self) -> bool:  # type: ignore[override]
-        """A passive part if either intrinsic stiffness or damping is not zero."""
-        return bool(any(self.passive_stiffness) or any(self.passive_damping))
-
     def law(self, params: Parameters, dt: float) -> Law:
         return _JointPDLaw(self, analytic.coefficients(params))
 
@@ -365,19 +384,19 @@ class JointPD(Controller):
             D,
             self.sensory_delay_s,
             self.motor_delay_s,
-            _passive_matrix(self.passive_stiffness, self.passive_damping),
+            self.passive_matrix(),
         )
 
 
-class _JointPDLaw(Law):
+class _JointPDLaw(_IntrinsicLaw):
     """:class:`JointPD` on a robot: its gravity model's coefficients; no state."""
 
     def __init__(self, pd: JointPD, coef):
-        self.pd = pd
+        self.config = pd
         self.coef = coef
 
     def _law(self, th2, th3, th2d, th3d, theta1, sin):
-        pd = self.pd
+        pd = self.config
         g1, g2 = analytic.gravity_entries(self.coef, theta1 + th2, theta1 + th2 + th3, sin)
         gc = pd.gravity_compensation
         return (
@@ -389,10 +408,6 @@ class _JointPDLaw(Law):
         return np.array(
             self._law(float(y[0]), float(y[1]), float(y[2]), float(y[3]), float(theta1), math.sin)
         )
-
-    def passive_torques(self, t, y):
-        """The intrinsic stiffness and damping, ``-K_pas q - B_pas q_dot`` (about ``q = 0``)."""
-        return _passive(self.pd.passive_stiffness, self.pd.passive_damping, y)
 
     def continuous_torques(self, x, theta1):
         if isinstance(x, tuple):  # the simulator's scalar fast path
@@ -421,7 +436,7 @@ def _passive_matrix(stiffness, damping) -> np.ndarray:
 
 
 @dataclasses.dataclass(frozen=True)
-class IndependentChannel(Controller):
+class IndependentChannel(_IntrinsicJoints, Controller):
     r"""Body-in-space feedback after Peterka's independent-channel model (2002), for two segments.
 
     The controller estimates the orientation in space of the leg, :math:`\alpha = \theta_1 + \theta_2`,
@@ -547,11 +562,6 @@ class IndependentChannel(Controller):
         ka, kb = _gravity_stiffness(params)
         return ka / (ka + kb), kb / (ka + kb)
 
-    @property
-    def has_passive(self) -> bool:  # type: ignore[override]
-        """A passive part if either intrinsic stiffness or damping is not zero."""
-        return bool(any(self.passive_stiffness) or any(self.passive_damping))
-
     def law(self, params: Parameters, dt: float) -> Law:
         return _IndependentChannelLaw(self, params)
 
@@ -601,7 +611,7 @@ class IndependentChannel(Controller):
         )
         for j in integrals:
             A[1 + integrals.index(j)], B[1 + integrals.index(j)] = e[j]
-        Dp = _passive_matrix(self.passive_stiffness, self.passive_damping)
+        Dp = self.passive_matrix()
         return LinearForm(
             A,
             B,
@@ -613,12 +623,12 @@ class IndependentChannel(Controller):
         )
 
 
-class _IndependentChannelLaw(Law):
+class _IndependentChannelLaw(_IntrinsicLaw):
     """:class:`IndependentChannel` on a robot, with its run's state: the filter's :math:`\\beta_v` and the
     integrals of :math:`e`, set by the first call."""
 
     def __init__(self, ic: IndependentChannel, params: Parameters):
-        self.ic = ic
+        self.config = ic
         self._coef = analytic.coefficients(params)
         self._ab = ic.sway_weights(params)
         self._state = None  # (t_last, beta_v, integrals of e, inputs of the last call)
@@ -626,7 +636,7 @@ class _IndependentChannelLaw(Law):
     def _errors(self, y, beta_v):
         """``e = [s, beta]``, ``e_dot`` (sensory-weighted) and ``(alpha_v, beta_v)`` from ``y[:5]``."""
         th2, th3, th2d, th3d, om = y[0], y[1], y[2], y[3], y[4]
-        wv, wp = self.ic.w_vest, 1.0 - self.ic.w_vest
+        wv, wp = self.config.w_vest, 1.0 - self.config.w_vest
         alpha_v = beta_v - th3
         alpha = wp * th2 + wv * alpha_v
         beta = wp * (th2 + th3) + wv * beta_v
@@ -636,7 +646,7 @@ class _IndependentChannelLaw(Law):
         return (a * alpha + b * beta, beta), (a * alpha_d + b * beta_d, beta_d), alpha_v
 
     def torques(self, t, y, theta1):
-        ic = self.ic
+        ic = self.config
         y = [float(v) for v in y[:7]]
         if self._state is None:
             self._state = (float(t), math.atan2(-y[5], y[6]), (0.0, 0.0), y)
@@ -674,10 +684,6 @@ class _IndependentChannelLaw(Law):
                 + gc * g2,
             ]
         )
-
-    def passive_torques(self, t, y):
-        """The intrinsic stiffness and damping, ``-K_pas q - B_pas q_dot`` (no neural delay)."""
-        return _passive(self.ic.passive_stiffness, self.ic.passive_damping, y)
 
 
 def _gain_matrix(name: str, value) -> tuple[tuple[float, float], tuple[float, float]]:

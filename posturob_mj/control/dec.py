@@ -101,8 +101,8 @@ from posturob_mj.control.controllers import (
     Law,
     _check_delays,
     _check_pair,
-    _passive,
-    _passive_matrix,
+    _IntrinsicJoints,
+    _IntrinsicLaw,
 )
 from posturob_mj.control.linear_form import MEASUREMENT_NAMES, LinearForm
 from posturob_mj.physics import analytic, linear
@@ -148,7 +148,7 @@ def ankle_torque_from_sensors(params: Parameters, Fs: float, Ff: float, Fb: floa
 
 
 @dataclasses.dataclass(frozen=True)
-class DEC(Controller):
+class DEC(_IntrinsicJoints, Controller):
     r"""Mergner's disturbance estimation and compensation, an ankle and a hip module (module docstring).
 
     Parameters
@@ -370,11 +370,6 @@ class DEC(Controller):
         return xi
 
     # ---- the sampled controller -------------------------------------------------------------------
-    @property
-    def has_passive(self) -> bool:  # type: ignore[override]
-        """A passive part if either intrinsic stiffness or damping is not zero."""
-        return bool(any(self.passive_stiffness) or any(self.passive_damping))
-
     def law(self, params: Parameters, dt: float) -> Law:
         return _DECLaw(self, params)
 
@@ -416,22 +411,22 @@ class DEC(Controller):
             D,
             self.sensory_delay_s,
             self.motor_delay_s,
-            _passive_matrix(self.passive_stiffness, self.passive_damping),
+            self.passive_matrix(),
         )
 
 
-class _DECLaw(Law):
+class _DECLaw(_IntrinsicLaw):
     """:class:`DEC` on a robot, with its run's state: the estimators' filters and the integrals, set on
     the first call's outputs."""
 
     def __init__(self, dec: DEC, params: Parameters):
-        self.dec = dec
+        self.config = dec
         self._m = dec._model(params)
         self._state = None  # (t_last, states, outputs of the last call)
 
     def torques(self, t, y, theta1):
         """The delayed command from the outputs ``y`` (10,); ``theta1`` is ignored (no such sensor)."""
-        dec = self.dec
+        dec = self.config
         y = np.array(y[:10], dtype=float)
         if self._state is None:
             self._state = (float(t), dec._initial_state(self._m, y), y)
@@ -441,10 +436,6 @@ class _DECLaw(Law):
             xi = xi + h * dec._derivative(self._m, xi, y_last, False)
         self._state = (float(t), xi, y)
         return dec._output(self._m, xi, y, False)
-
-    def passive_torques(self, t, y):
-        """The intrinsic stiffness and damping, ``-K_pas q - B_pas q_dot``."""
-        return _passive(self.dec.passive_stiffness, self.dec.passive_damping, y)
 
 
 def _real(v) -> bool:

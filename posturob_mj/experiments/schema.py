@@ -84,7 +84,7 @@ __all__ = [
 
 ENGINES = ("mujoco", "analytic", "both")
 FOOT_MODES = mujoco_engine.FOOT_MODES
-INTEGRATORS = ("RK4", "implicitfast", "Euler", "implicit")
+INTEGRATORS = mujoco_engine.INTEGRATORS
 
 _DEG = math.pi / 180.0
 #: Stimulus channels: the units their amounts may be given in (suffix -> factor to SI), and the largest
@@ -1154,7 +1154,7 @@ class ControllerSpec:
     kwargs: Mapping[str, Any] = dataclasses.field(default_factory=lambda: MappingProxyType({}))
 
     def build(self) -> Controller:
-        """A fresh controller (controllers keep state during a run, so every run builds its own)."""
+        """The controller's configuration (immutable: each run makes its own law, with its own state)."""
         return CONTROLLERS[self.type].cls(**self.kwargs)
 
 

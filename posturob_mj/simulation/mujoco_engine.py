@@ -57,16 +57,25 @@ from mujoco import rollout
 from posturob_mj.control.controllers import Controller, JointPD, SampledLoop, ZeroTorque
 from posturob_mj.physics import analytic
 from posturob_mj.physics import robot as robot_model
-from posturob_mj.physics.mjcf import ModelIndex, build_spec, platform_ctrl
+from posturob_mj.physics.mjcf import FOOT_MODES, ModelIndex, build_spec, platform_ctrl
 from posturob_mj.physics.parameters import Parameters
 from posturob_mj.physics.robot import Robot
 from posturob_mj.simulation.sensors import SensorRun
 from posturob_mj.simulation.trajectory import DIVERGED_RAD, DivergenceError, Trajectory, run_description
 from posturob_mj.stimuli.disturbance import Disturbance
 
-__all__ = ["FOOT_MODES", "DEFAULT_INTEGRATOR", "Engine", "StartStateError", "simulate", "build"]
+__all__ = [
+    "FOOT_MODES",
+    "INTEGRATORS",
+    "DEFAULT_INTEGRATOR",
+    "Engine",
+    "StartStateError",
+    "simulate",
+    "build",
+]
 
-FOOT_MODES = ("rigid", "contact")
+#: MuJoCo's integrators a run may use (``mjINT_`` + the name in upper case).
+INTEGRATORS = ("RK4", "implicitfast", "Euler", "implicit")
 
 #: MuJoCo's integrator unless one is chosen, per foot mode. Rigid foot: ``RK4``, the fourth order that the
 #: cross-check's 1e-6 rad needs. Contact foot: ``Euler`` (semi-implicit), one constraint solve per step
@@ -135,8 +144,8 @@ def build(
                 j.actfrcrange = [-1e-9, 1e-9]
     if integrator is None:
         integrator = DEFAULT_INTEGRATOR[foot]
-    if integrator not in ("RK4", "implicitfast", "Euler", "implicit"):
-        raise ValueError(f"integrator: expected RK4, implicitfast, Euler or implicit, got {integrator!r}")
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"integrator: expected one of {', '.join(INTEGRATORS)}, got {integrator!r}")
     spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
     if dt is not None:
         spec.option.timestep = dt

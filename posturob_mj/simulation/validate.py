@@ -31,6 +31,7 @@ import numpy as np
 
 from posturob_mj.control.controllers import JointPD
 from posturob_mj.physics import analytic
+from posturob_mj.physics.mjcf import FOOT_MODES
 from posturob_mj.physics.parameters import Parameters
 from posturob_mj.physics.robot import PRESETS, Friction, Robot
 from posturob_mj.simulation.crosscheck import ChannelError, analytic_run_of, compare
@@ -158,7 +159,7 @@ def run_scenario(
     sc: ValidationScenario,
     params: Parameters = Parameters(),
     *,
-    modes=("rigid", "contact"),
+    modes=FOOT_MODES,
     seed: bool = True,
 ) -> list[Check]:
     """Run one scenario in MuJoCo and the analytic model and compare them channel by channel."""
@@ -257,7 +258,7 @@ def validate(
     params: Parameters = Parameters(),
     *,
     scenarios=SCENARIOS,
-    modes=("rigid", "contact"),
+    modes=FOOT_MODES,
     seed: bool = True,
     robot: bool = True,
     progress: Callable[[str], None] | None = None,
