@@ -218,7 +218,11 @@ def test_outputs_and_difference(recording, runs, name):
         assert_series(e, tr.time, tr.outputs[:, k])
         assert len(e.time_ns) == len(tr)  # no output is constant in this run
         assert e.static["SeriesLines:names"] == [f"{name} [{analytic.OUTPUT_UNITS[k]}] {eng}"]
-    assert_series(ents[f"/outputs/{name}/difference"], mj.time, mj.outputs[:, k] - an.outputs[:, k])
+    group = next(g for g, names in replay.PLOT_GROUPS.items() if name in names)
+    factor, prefix = replay.difference_scales(mj, an)[group]  # in SI units with a prefix
+    e = ents[f"/outputs/{name}/difference"]
+    assert_series(e, mj.time, (mj.outputs[:, k] - an.outputs[:, k]) * factor)
+    assert f"[{prefix}{analytic.OUTPUT_UNITS[k]}]" in e.static["SeriesLines:names"][0]
 
 
 def test_stimulus_and_torques(recording, runs):
@@ -443,7 +447,8 @@ def test_difference_on_different_grids(runs, tmp_path):
     keep = mj.time <= short.time[-1]
     np.testing.assert_array_equal(diff.time_ns, ns(mj.time[keep]))
     expected = mj.outputs[keep, 0] - np.interp(mj.time[keep], short.time, short.outputs[:, 0])
-    np.testing.assert_array_equal(diff.values["Scalars:scalars"], expected)
+    factor, _ = replay.difference_scales(mj, short)["angles"]
+    np.testing.assert_array_equal(diff.values["Scalars:scalars"], expected * factor)
 
 
 def test_forward_kinematics_is_mj_kinematics():

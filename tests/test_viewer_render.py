@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -52,14 +53,18 @@ def render(display: str, rrd: Path, png: Path) -> np.ndarray:
     import matplotlib.image
 
     env = {**os.environ, "DISPLAY": display}
+    with socket.socket() as s:  # a port of its own: on rerun's default port another viewer may run,
+        s.bind(("127.0.0.1", 0))  # and rerun would hand the file to it instead of opening a window
+        port = s.getsockname()[1]
     subprocess.run(
-        [str(RERUN), "--window-size", "1600x900", "--screenshot-to", str(png), str(rrd)],
+        [str(RERUN), "--port", str(port), "--window-size", "1600x900", "--screenshot-to", str(png), str(rrd)],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         timeout=300,
         check=True,
     )
+    assert png.is_file(), "the viewer wrote no screenshot"
     return matplotlib.image.imread(png)[..., :3]
 
 

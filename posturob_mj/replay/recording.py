@@ -96,6 +96,7 @@ __all__ = [
     "PUSH_SCALE_M_PER_N",
     "UNUSED_RANGES",
     "unused_channels",
+    "difference_scales",
     "ENGINE_SPACING_M",
     "record_frfs",
     "recording_id_of",
@@ -475,7 +476,9 @@ def _geom_archetype(model: mujoco.MjModel, g: int):
 
 
 # ---- the blueprint ----------------------------------------------------------------------------------
-def default_blueprint(labels: Sequence[str], *, unused: Sequence[str] = ()) -> rrb.Blueprint:
+def default_blueprint(
+    labels: Sequence[str], *, unused: Sequence[str] = (), difference_prefixes: dict | None = None
+) -> rrb.Blueprint:
     """The layout stored in the file: the robot big on the left (events and run info below it), the
     plots beside it.
 
@@ -485,9 +488,11 @@ def default_blueprint(labels: Sequence[str], *, unused: Sequence[str] = ()) -> r
     its signals and their colours (the legend would cover the curves). A stimulus channel in ``unused``
     (``"tilt"``, ``"translation"``, ``"push"``: nothing commanded) gets a fixed axis of
     :data:`UNUSED_RANGES`, so that tracking noise of 1e-8 is not autoscaled into what looks like
-    motion.
+    motion. ``difference_prefixes`` (group -> SI prefix, :func:`difference_scales`) names the units of
+    the difference plots.
     """
     labels = list(labels)
+    prefixes = difference_prefixes or {}
     markers = [f"+ events/{lab}/markers" for lab in labels]
     runs = "" if len(labels) < 2 else f" ({labels[1]} lighter)"
     no_legend = rrb.PlotLegend(visible=False)
@@ -537,7 +542,10 @@ def default_blueprint(labels: Sequence[str], *, unused: Sequence[str] = ()) -> r
             rrb.Grid(
                 *[
                     rrb.TimeSeriesView(
-                        name=f"{group}: {labels[0]} - {labels[1]}: {coloured(names)}",
+                        name=f"{group}: {labels[0]} - {labels[1]}: {coloured(names)}"
+                        + " ["
+                        + ", ".join(dict.fromkeys(prefixes.get(group, "") + _UNIT[n] for n in names))
+                        + "]",
                         origin="/",
                         contents=[f"+ outputs/{n}/difference" for n in names],
                         plot_legend=no_legend,
@@ -896,25 +904,63 @@ def _log_events(rec, tr: Trajectory, lab: str, second: bool) -> None:
     rec.send_columns(path, indexes=[tcol], columns=rr.Scalars.columns(scalars=np.zeros(len(tr.events))))
 
 
-def _log_difference(rec, a: Trajectory, b: Trajectory, labels) -> None:
-    """Output differences ``a - b`` on ``a``'s samples that ``b`` covers (``b`` interpolated if needed)."""
+def _differences(a: Trajectory, b: Trajectory):
+    """``(t, {output: a - b})`` on ``a``'s samples that ``b`` covers (``b`` interpolated if needed), or
+    ``None`` if they do not overlap."""
     ta, tb = np.asarray(a.time), np.asarray(b.time)
     same = ta.shape == tb.shape and np.array_equal(ta, tb)
     keep = slice(None) if same else (ta >= tb[0]) & (ta <= tb[-1])
     t = ta[keep]
     if t.size == 0:
+        return None
+    out = {}
+    for c, name in enumerate(OUTPUT_NAMES):
+        yb = b.outputs[:, c] if same else np.interp(t, tb, b.outputs[:, c])
+        out[name] = a.outputs[keep, c] - yb
+    return t, out
+
+
+#: SI prefixes the difference plots are drawn in (the viewer's axis labels show a few significant
+#: digits only: a difference of 1e-7 rad would be a single "0" tick).
+_PREFIXES = ((1.0, ""), (1e3, "m"), (1e6, "µ"), (1e9, "n"))
+
+
+def difference_scales(a: Trajectory, b: Trajectory) -> dict[str, tuple[float, str]]:
+    """Per plot group of :data:`PLOT_GROUPS`: the factor and SI prefix its differences ``a - b`` are
+    recorded in, the largest that keeps the group's largest difference at or above 1 (factor 1 if it
+    is 0 or already >= 1)."""
+    found = _differences(a, b)
+    scales = {}
+    for group, names in PLOT_GROUPS.items():
+        peak = 0.0 if found is None else max(float(np.max(np.abs(found[1][n]), initial=0.0)) for n in names)
+        factor, prefix = 1.0, ""
+        for f, p in _PREFIXES:
+            if peak > 0.0 and peak * f < 1000.0:
+                factor, prefix = f, p
+                if peak * f >= 1.0:
+                    break
+        scales[group] = (factor, prefix)
+    return scales
+
+
+def _log_difference(rec, a: Trajectory, b: Trajectory, labels) -> None:
+    """Output differences ``a - b`` (see :func:`_differences`), in the units of
+    :func:`difference_scales`."""
+    found = _differences(a, b)
+    if found is None:
         return
+    t, diff = found
     grid = _Grid(t)
-    for names in PLOT_GROUPS.values():
+    scales = difference_scales(a, b)
+    for group, names in PLOT_GROUPS.items():
+        factor, prefix = scales[group]
         for j, name in enumerate(names):
-            c = OUTPUT_NAMES.index(name)
-            yb = b.outputs[:, c] if same else np.interp(t, tb, b.outputs[:, c])
             _scalars(
                 rec,
                 f"outputs/{name}/difference",
                 grid,
-                a.outputs[keep, c] - yb,
-                name=f"{name} [{_UNIT[name]}] {labels[0]} - {labels[1]}",
+                diff[name] * factor,
+                name=f"{name} [{prefix}{_UNIT[name]}] {labels[0]} - {labels[1]}",
                 colour=_PALETTE[j],
                 width=_DIFFERENCE_WIDTH,
             )
@@ -1003,7 +1049,10 @@ def record(
         _foot_mode(tr)
     labels = engine_labels(runs)
 
-    blueprint = default_blueprint(labels, unused=unused_channels(runs))
+    prefixes = None
+    if len(runs) == 2:
+        prefixes = {g: p for g, (_, p) in difference_scales(runs[0], runs[1]).items()}
+    blueprint = default_blueprint(labels, unused=unused_channels(runs), difference_prefixes=prefixes)
     with _rrd_file(path, application_id, blueprint, overwrite=overwrite) as rec:
         name = runs[0].meta.get("scenario") or runs[0].meta.get("name")
         rec.send_recording_name(str(name) if name else " + ".join(labels))
