@@ -12,9 +12,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from comtest_octave import shared_comtest_dir
 
-from posturob_mj.analysis import fit
+from posturob_mj.analysis import comtest, fit
+from posturob_mj.analysis import report as analysis
 from posturob_mj.cli import main
+from posturob_mj.control import stability
 from posturob_mj.control.controllers import IndependentChannel
 from posturob_mj.experiments import scenario
 from posturob_mj.stimuli.description import stimulus_info
@@ -150,3 +153,40 @@ def test_cli_refuses_bad_input(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "--controller" in err and "missing.csv" in err and "--free" in err
     assert not (tmp_path / "x").exists()
+
+
+def test_comtest_file_target_is_comtests_frf_per_deg():
+    """A COMTEST PRTS file's target is COMTEST's own FRF times 1.00446 / amplitude (deg/deg)."""
+    path = shared_comtest_dir() / "prts" / "com_PRTS_Sample_np_PF_110208_a1_1_c_z.csv"
+    if not path.is_file():
+        pytest.skip(f"COMTEST's PRTS sample not found at {path} (set POSTUROB_SHARED)")
+    target = fit.comtest_file_target(path, amplitude_deg=2.0)
+    h = comtest.prts_indicators(comtest.read_comtest_csv(path)).h
+    assert np.allclose(target.h, h * analysis.COMTEST_PRTS_PEAK_TO_PEAK / 2.0, rtol=1e-15, atol=0.0)
+    with pytest.raises(ValueError, match="amplitude_deg"):
+        fit.comtest_file_target(path, amplitude_deg=0.0)
+
+
+DEC_FIT = Path(__file__).resolve().parents[1] / "docs" / "fits" / "dec_reference.toml"
+
+
+@pytest.mark.slow
+def test_the_fitted_dec_is_as_human_as_docs_say(tmp_path):
+    """docs/fits/dec_reference.toml (``posturob-mj fit``'s DEC fitted to COMTEST's reference): in
+    MuJoCo with the standing foot, COMTEST's 1 deg PRTS, score <= 1.0 with the foot flat (no lift-off,
+    slip or fall), and at least 30 ms of delay margin in both regimes of its dead zones."""
+    s = scenario.Scenario.from_toml(DEC_FIT)
+    traj = s.run().trajectory
+    assert not {e.kind for e in traj.events}, traj.events
+    ind = analysis.prts_indicators(_record(traj, tmp_path), amplitude_deg=1.0)
+    assert ind.score <= 1.0
+    ctrl = s.controller.build()
+    for c in (ctrl, ctrl.without_thresholds()):
+        assert stability.analyze(c, traj.params).delay_margin_s >= 0.03
+
+
+def _record(traj, folder: Path):
+    """The run's COM sway as COMTEST reads it, through its file."""
+    path = folder / "com.csv"
+    path.write_text(comtest.comtest_csv(traj))
+    return comtest.read_comtest_csv(path)
