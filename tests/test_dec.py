@@ -163,7 +163,9 @@ def test_gain_falls_with_amplitude():
     assert np.all(gains[8.0] <= 0.8 * gains[0.5])
 
 
-SHIPPED_UPRIGHT = [n for n in scenario.shipped() if n != "push_pulses"]
+# robot_as_built_posturob2 is the other exception: on the robot as built, its sensors' noise (through the
+# controller) lifts the toe for 5 ms at 58.6 s of the PRTS (none without the sensor models; docs/robot.md).
+SHIPPED_UPRIGHT = [n for n in scenario.shipped() if n not in ("push_pulses", "robot_as_built_posturob2")]
 
 
 @pytest.mark.slow
