@@ -208,9 +208,10 @@ def coulomb_tolerance(
     analytic model's :math:`F_c \tanh(\dot q / v_c)` lets it creep instead. Where a joint rests, the two
     may therefore stop anywhere in the deadband in which the joint PD's torque ``kp dq`` is below ``Fc``:
     the angles may differ by ``Fc / kp`` and the rates, which relax through the PD's damping, by
-    ``Fc / kd``. The friction torques themselves may differ by up to ``2 Fc`` at each joint; the
-    accelerometer and the foot's forces respond to that at once: the bound is their response
-    (:func:`posturob_mj.physics.analytic.outputs`, upright at rest) to torques ``2 Fc`` off at both joints,
+    ``Fc / kd``. The torques on each joint may then differ by up to ``4 Fc``: ``2 Fc`` of friction (each law
+    within ``+-Fc``) and the PD's response to those angle and rate differences (``kp Fc / kp + kd Fc / kd``).
+    The accelerometer and the foot's forces respond to a torque at once: their bound is their response
+    (:func:`posturob_mj.physics.analytic.outputs`, upright at rest) to torques ``4 Fc`` off at both joints,
     the worst of the four sign combinations (``ay``, whose response is of second order upright, gets
     ``ax``'s).
     """
@@ -223,7 +224,7 @@ def coulomb_tolerance(
     worst = np.zeros(10)
     for sa in (-1.0, 1.0):
         for sh in (-1.0, 1.0):
-            u = [hold[0] + 2.0 * sa * Fa, hold[1] + 2.0 * sh * Fh, 0, 0, 0, 0, 0]
+            u = [hold[0] + 4.0 * sa * Fa, hold[1] + 4.0 * sh * Fh, 0, 0, 0, 0, 0]
             worst = np.maximum(worst, np.abs(analytic.outputs(params, np.zeros(4), u) - y0))
     at = dict(zip(analytic.OUTPUT_NAMES, worst.tolist()))
     return {
