@@ -106,7 +106,8 @@ def main(argv=None) -> int:
     ap.add_argument("--dt", type=float, default=1e-3, help="RK4 step of ours [s] (default 1 ms)")
     args = ap.parse_args(argv)
     p = Parameters()
-    ctrl = JointPD().law(p, args.dt)  # the law of one run: its continuous_torques
+    controller = JointPD()
+    ctrl = controller.law(p, args.dt)  # the law of one run: its continuous_torques
     tilt = Sine(amplitude=math.radians(1.0), freq_hz=0.2)
     T = args.duration
     t_eval = np.arange(0, T + 1e-9, 0.1)
@@ -122,7 +123,7 @@ def main(argv=None) -> int:
     err_naive = np.abs(sol.y.T[:, :2] - ref[:, :2]).max()
 
     t0 = time.perf_counter()
-    tr = simulate(p, Disturbance(tilt=tilt), ctrl, duration_s=T, dt=args.dt)
+    tr = simulate(p, Disturbance(tilt=tilt), controller, duration_s=T, dt=args.dt)
     wall_single = time.perf_counter() - t0
     stride = round(0.1 / args.dt)
     err_single = np.abs(tr.state[::stride, :2] - ref[:, :2]).max()
