@@ -113,6 +113,21 @@ COMTEST_PRTS_BINS: Bins = (
 )
 
 
+#: The per-bin arrays of an :class:`FRF`, stored read-only, all of shape (nbin,).
+_FRF_ARRAYS = (
+    "freq_hz",
+    "h",
+    "gain",
+    "phase_rad",
+    "coherence",
+    "gain_lo",
+    "gain_hi",
+    "phase_lo_rad",
+    "phase_hi_rad",
+    "n_points",
+)
+
+
 @dataclass(frozen=True)
 class FRF:
     """A binned frequency-response function with coherence and confidence limits.
@@ -157,36 +172,11 @@ class FRF:
     confidence: float
 
     def __post_init__(self) -> None:
-        for name in (
-            "freq_hz",
-            "h",
-            "gain",
-            "phase_rad",
-            "coherence",
-            "gain_lo",
-            "gain_hi",
-            "phase_lo_rad",
-            "phase_hi_rad",
-            "n_points",
-        ):
+        for name in _FRF_ARRAYS:
             value = np.array(getattr(self, name))
             value.setflags(write=False)
             object.__setattr__(self, name, value)
-        shapes = {
-            np.shape(getattr(self, name))
-            for name in (
-                "freq_hz",
-                "h",
-                "gain",
-                "phase_rad",
-                "coherence",
-                "gain_lo",
-                "gain_hi",
-                "phase_lo_rad",
-                "phase_hi_rad",
-                "n_points",
-            )
-        }
+        shapes = {np.shape(getattr(self, name)) for name in _FRF_ARRAYS}
         if len(shapes) != 1 or len(next(iter(shapes))) != 1:
             raise ValueError(f"FRF fields must all have one shape (nbin,), got {sorted(shapes)}")
 
