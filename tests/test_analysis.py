@@ -226,6 +226,7 @@ def test_stimulus_info(stimulus, kind, period_s, start_s, comtest_preset):
         assert info.start_s == pytest.approx(start_s, abs=1e-12)
 
 
+@pytest.mark.slow
 def test_stimulus_from_the_record(prts_run):
     """The stimulus of a run is read back from its record (the engines describe it in meta)."""
     traj, _ = prts_run
@@ -239,6 +240,7 @@ def test_stimulus_from_the_record(prts_run):
 # =============================================================================
 
 
+@pytest.mark.slow
 def test_comtest_record_matches_com_csv(prts_results, prts_run):
     """comtest_record rebuilds the run's com.csv exactly: 100 Hz COM sway in degrees about the initial
     posture from t = 0, the baseline stated in summary.json."""
@@ -254,6 +256,7 @@ def test_comtest_record_matches_com_csv(prts_results, prts_run):
     assert (prts_results / "com.csv").read_text().splitlines()[0] == "time_s,COM_x_sway_deg"
 
 
+@pytest.mark.slow
 def test_comtest_frf_is_the_runs_deg_per_deg_frf(prts_run):
     """COMTEST's FRF of a PostuRob run, amplitude divided out, equals the run's own FRF (deg/deg).
 
@@ -290,6 +293,7 @@ def test_comtest_record_bad_step():
         comtest.comtest_record(_synthetic(t, t, 0.003), start_s=0.0)
 
 
+@pytest.mark.slow
 def test_typical_human_score():
     """The score of a reference human: its mean square is tr(S Sigma^-1 S Sigma) = 4.05 (exact); the
     Monte Carlo median must lie below the root mean square (a sum of chi-squares is right-skewed)."""
@@ -304,6 +308,7 @@ def test_typical_human_score():
 # =============================================================================
 
 
+@pytest.mark.slow
 def test_analysis_needs_nothing_but_the_record(prts_results, tmp_path):
     """Moving the experiment file away changes nothing: the same FRFs and the same files, byte for byte
     (the record describes its stimulus and controller; the analysis never reads the file again)."""
@@ -324,6 +329,7 @@ def test_analysis_needs_nothing_but_the_record(prts_results, tmp_path):
         assert (with_file / name).read_bytes() == (without / name).read_bytes(), name
 
 
+@pytest.mark.slow
 def test_cli_analyze_results_folder(prts_results, capsys):
     """Tables on stdout, analysis.json, COMTEST's YAML (score as in-process) and Bode plots written."""
     capsys.readouterr()
@@ -351,6 +357,7 @@ def test_cli_analyze_results_folder(prts_results, capsys):
     np.testing.assert_allclose(h, pred, rtol=1e-3)
 
 
+@pytest.mark.slow
 def test_cli_analyze_keeps_files_without_force(prts_results, capsys):
     """A second analysis without --force changes nothing and exits 2 with one line; --force replaces."""
     if not (prts_results / "analysis.json").exists():
@@ -364,6 +371,7 @@ def test_cli_analyze_keeps_files_without_force(prts_results, capsys):
     assert cli.main(["analyze", str(prts_results), "--force", "--no-prediction"]) == 0
 
 
+@pytest.mark.slow
 def test_cli_analyze_sine_run(sine_results, tmp_path, capsys):
     """Sine run: COMTEST's sine indicators (corrected mode) agree with the run's FRF at 0.2 Hz.
 
@@ -381,6 +389,7 @@ def test_cli_analyze_sine_run(sine_results, tmp_path, capsys):
     assert (out / "pi_sinsway.yaml").is_file()
 
 
+@pytest.mark.slow
 def test_cli_analyze_comtest_reference_csv(prts_csv, tmp_path, capsys):
     """COMTEST's reference recording through the CLI keeps COMTEST's stored score (4.49261, %g)."""
     shutil_copy = tmp_path / PRTS_CSV
@@ -537,6 +546,7 @@ def test_push_responses_are_peak_sway_time_to_peak_and_recovery_per_push():
     assert "nan" not in text.lower() and "push responses" in text
 
 
+@pytest.mark.slow
 def test_cli_analyze_push_run_reports_each_push_response(tmp_path, capsys):
     """A run pushed by one pulse: its response in analysis.json and the table, never a nan."""
     scenario = tmp_path / "push.toml"

@@ -80,6 +80,7 @@ def test_outputs_conventions_standing_still():
     assert np.allclose(analytic.derivatives(P, np.zeros(4), [G[0], G[1], 0, 0, 0, 0, 0]), 0, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_simulator_matches_a_tight_reference():
     # Fixed-step RK4 at 1 ms against DOP853 at rtol 1e-12: ~(lambda dt)^4 ~ 1e-10 relative; 1e-8 rad.
     from scipy.integrate import solve_ivp
@@ -100,6 +101,7 @@ def test_simulator_matches_a_tight_reference():
     assert np.abs(tr.state[::100] - ref).max() < 1e-8
 
 
+@pytest.mark.slow
 def test_batch_integrator_equals_single_runs():
     # rk4_batch and simulate take the same steps: the same numbers to rounding (1e-12 rad).
     ctrl = JointPD()
@@ -121,6 +123,7 @@ def test_batch_integrator_equals_single_runs():
     assert np.abs(X[:, 2] - tr.state).max() < 1e-12
 
 
+@pytest.mark.slow
 def test_seed_variant_runs_and_differs():
     tilt = Disturbance(tilt=Sine(amplitude=math.radians(1.0), freq_hz=0.2))
     a = simulate(P, tilt, JointPD(), duration_s=2.0)

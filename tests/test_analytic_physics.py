@@ -123,6 +123,7 @@ def test_energy_conserved_while_falling_with_zero_torque(params, theta1):
 
 
 @pytest.mark.parametrize("theta1", [0.0, 0.1], ids=["level", "toes-down"])
+@pytest.mark.slow
 def test_energy_conserved_with_conservative_joint_springs(params, theta1):
     """Torques T = -K (q - q_eq) of ideal joint springs: E + (1/2) dq^T K dq is constant over 5 s.
 
@@ -145,6 +146,7 @@ def test_energy_conserved_with_conservative_joint_springs(params, theta1):
     assert np.max(np.abs(E - E[0])) < ENERGY_TOL_J
 
 
+@pytest.mark.slow
 def test_energy_changes_by_the_work_of_the_torques(params):
     """Damped springs plus forcing torques over 5 s: E(t) - E(0) equals the integrated T . q_dot.
 
@@ -332,6 +334,7 @@ def _forces(p, sol, inputs, t):
     return X, U, y[:, OUT["Fs"]], y[:, OUT["Ff"]], y[:, OUT["Fb"]]
 
 
+@pytest.mark.slow
 def test_contact_forces_accelerate_the_centre_of_mass(trajectory):
     """-Fs t + (Ff+Fb) n + m g_vec + Fe e_X = m a_com, a_com by finite differences of centre_of_mass.
 
@@ -373,6 +376,7 @@ def _angular_momentum(p, sol, platform, t):
     return H
 
 
+@pytest.mark.slow
 def test_contact_forces_turn_the_robot(trajectory):
     """d/dt (angular momentum about the world origin) = moment of all external forces about it.
 
@@ -418,6 +422,7 @@ def test_seed_contact_forces_violate_the_momentum_balance(trajectory):
     assert np.max(np.abs(seed[:, k] - phys[:, k])) > 1.0
 
 
+@pytest.mark.slow
 def test_energy_conserved_over_5_s_of_free_fall_with_zero_torque():
     """Zero torques, still platform, 5 s: energy drift < 1e-8 J.
 

@@ -55,6 +55,9 @@ import sympy as sp
 from posturob_mj.physics import analytic, linear, seed
 from posturob_mj.physics.parameters import Parameters
 
+# The whole module derives the equations with SymPy first (about 15 s): not in the quick subset.
+pytestmark = pytest.mark.slow
+
 RTOL = 1e-9  # see the module docstring
 N_SAMPLES = 256  # random states per parameter set
 DEG = math.pi / 180.0

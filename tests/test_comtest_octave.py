@@ -79,6 +79,7 @@ def _compare(octave, tmp_path, cases):
     return compared
 
 
+@pytest.mark.slow
 def test_comtest_samples_by_comtest_and_by_analyze(octave, tmp_path, capsys):
     """COMTEST's three samples: its code here gives its stored outputs, and analyze writes the same
     files byte for byte (the sine sample's 463 rows of empty fields read as zeros, with one warning)."""
@@ -140,6 +141,7 @@ def _write(path, text):
     return path
 
 
+@pytest.mark.slow
 def test_files_made_to_exercise_comtest_s_reader(octave, tmp_path):
     """Header-less files, ragged rows, empty fields, extra columns, spaces, CRLF, blank lines, a
     too-short PRTS, a sine without column 3, RC corner cases: the same values, or both stop."""

@@ -136,6 +136,7 @@ def test_two_laws_of_one_configuration_are_independent(y_upright):
 
 
 @pytest.mark.parametrize("w_vest", [0.5, 1.0], ids=["w_vest=0.5", "w_vest=1"])
+@pytest.mark.slow
 def test_lean_on_a_tilted_platform_follows_the_sensory_weights(w_vest):
     r"""On a platform tilted by theta1 the independent channel settles where its delayed PD and the
     passive stiffness balance: with exact gravity compensation (at the vestibular, i.e. true,

@@ -29,6 +29,7 @@ def rigid_checks():
 
 
 @pytest.mark.parametrize("name", IDS)
+@pytest.mark.slow
 def test_rigid_mode_agrees_with_analytic_model(rigid_checks, name):
     # Point 5(b): states within 1e-6 rad over 10 s, every output within RIGID_TOLERANCE (each limit is
     # justified where it is defined, in posturob_mj/simulation/validate.py).
@@ -40,6 +41,7 @@ def test_rigid_mode_agrees_with_analytic_model(rigid_checks, name):
 
 
 @pytest.mark.parametrize("name", IDS)
+@pytest.mark.slow
 def test_contact_mode_agrees_while_foot_is_flat(name):
     # Point 5(c): forces within 1 % RMS, angles within 1e-3 rad, while the foot stays flat.
     sc = next(s for s in SCENARIOS if s.name == name)
@@ -49,6 +51,7 @@ def test_contact_mode_agrees_while_foot_is_flat(name):
     assert CONTACT_TOLERANCE["Ff"] == ("rms_rel", 0.01) and CONTACT_TOLERANCE["theta2"] == ("max", 1e-3)
 
 
+@pytest.mark.slow
 def test_seed_variant_is_far_from_physics(rigid_checks):
     # The document's S-function against MuJoCo: its accelerometer adds gravity with the wrong sign
     # (ay off by 2 g = 19.62 m/s^2, erratum E5) and its normal forces are off by several newtons
@@ -151,6 +154,7 @@ def test_sensor_map_signs_on_the_real_model():
     assert y[7] > 0  # toes-down tilt: the foot pushes the platform forward-down
 
 
+@pytest.mark.slow
 def test_validate_command_json(capsys):
     # Point 6: the command prints every check; exit code 0 when all are within tolerance.
     code = main(["validate", "--json", "--scenario", "tilt_sine", "--foot", "rigid", "--no-robot"])

@@ -56,6 +56,7 @@ def test_lab_fit_recovers_the_pendulum_it_was_made_from():
 
 @pytest.mark.skipif(shutil.which("octave-cli") is None, reason="octave-cli is not installed")
 @pytest.mark.parametrize("which", ["pendulum", "reference"])
+@pytest.mark.slow
 def test_lab_fit_matches_matlabs_fminsearch_in_octave(tmp_path, which):
     """The same start, error and FRF through tests/octave/lab_fit.m (the .m file's model and error,
     minimized by a transcription of MATLAB's fminsearch) give the same parameters: the two run the

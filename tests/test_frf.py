@@ -218,6 +218,7 @@ def noisy_frf() -> F.FRF:
     )
 
 
+@pytest.mark.slow
 def test_plot_bode_writes_png_atomically_and_refuses_overwrite(tmp_path, noisy_frf):
     f_model = np.geomspace(0.03, 3.0, 200)
     path = F.plot_bode(

@@ -333,6 +333,7 @@ def run_file(text: str | bytes, capsys) -> tuple[int, str, Path]:
 
 @settings(max_examples=150, **SETTINGS)
 @given(scenario())
+@pytest.mark.slow
 def test_valid_files_run(capsys, data):
     text = to_toml(data)
     note(text)
@@ -350,6 +351,7 @@ def test_valid_files_run(capsys, data):
 @pytest.mark.parametrize("kind", MUTATIONS, ids=MUTATIONS)
 @settings(max_examples=40, **SETTINGS)
 @given(data=st.data())
+@pytest.mark.slow
 def test_broken_files_fail_cleanly(capsys, kind, data):
     text = to_toml(data.draw(broken(kind)))
     note(text)
@@ -360,6 +362,7 @@ def test_broken_files_fail_cleanly(capsys, kind, data):
 
 @settings(max_examples=40, **SETTINGS)
 @given(scenario(), st.integers(0, 10**6), st.sampled_from(["cut", "garbage", "binary"]))
+@pytest.mark.slow
 def test_broken_toml_fails_cleanly(capsys, data, where, how):
     text = to_toml(data)
     if how == "cut":

@@ -76,6 +76,7 @@ def run(request, runs):
 
 
 @pytest.mark.parametrize("response", ["com_angle", "leg_in_space", "trunk_in_space"])
+@pytest.mark.slow
 def test_prediction_matches_small_amplitude_run(run, prts, response):
     """Gain within 1 % and phase within 1 deg at every harmonic with coherence >= 0.99.
 
@@ -97,6 +98,7 @@ def test_prediction_matches_small_amplitude_run(run, prts, response):
     assert phase_err < 1.0, f"phase difference {agree.phase_diff_deg} deg"
 
 
+@pytest.mark.slow
 def test_delays_are_needed(runs, prts):
     """Without its delays the prediction of a delayed loop misses the phase: the test above can fail.
 

@@ -227,6 +227,7 @@ _SIGNAL_SCRIPT = textwrap.dedent("""\
 
 
 @pytest.mark.parametrize("sig", ["SIGTERM", "SIGHUP", "SIGINT"])
+@pytest.mark.slow
 def test_a_terminating_signal_mid_write_leaves_nothing(short, tmp_path, sig):
     import signal
     import subprocess
@@ -303,6 +304,7 @@ def test_a_train_of_microsecond_pushes_keeps_its_impulse(tmp_path, capsys):
         "Profile([0.0, 0.02, 0.03, 0.07], [0.0, 5.0, -1.0, 2.0])",
     ],
 )
+@pytest.mark.slow
 def test_step_mean_is_the_mean_over_the_step(stimulus):
     """Against a fine trapezoid rule of ``pos`` over each 1 ms step."""
     from posturob_mj.stimuli.waveforms import Profile, PulseTrain, PushPulse, Sine, Step  # noqa: F401

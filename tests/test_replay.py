@@ -594,6 +594,7 @@ def test_cli_bad_output_and_stride(results_dir, tmp_path, capsys):
     assert "--pose-stride" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_analyze_puts_the_frf_curves_into_the_runs_recording(tmp_path):
     # analyze writes the FRF curves as analysis.rrd with the run's recording id, so the viewer shows
     # them in the same recording; the values are the FRF's (float64 scalars: exact).

@@ -125,6 +125,7 @@ def test_sampled_and_continuous_loops_agree(plant, name):
 
 # ---- the default controllers' margins -------------------------------------------------------------
 @pytest.mark.parametrize("name", list(CONTROLLERS), ids=list(CONTROLLERS))
+@pytest.mark.slow
 def test_default_margins_are_positive(margins, name):
     """Stable, with > 20 ms of delay margin, > 10 deg of phase margin and a gain range around 1 of at
     least -1 dB to +6 dB (numbers in the module docstring)."""
@@ -136,6 +137,7 @@ def test_default_margins_are_positive(margins, name):
 
 
 @pytest.mark.parametrize("name", list(CONTROLLERS), ids=list(CONTROLLERS))
+@pytest.mark.slow
 def test_delay_margin_is_that_of_the_sampled_loop(plant, margins, name):
     """The delay margin is where the sampled loop's recursion loses stability: with whole samples of
     extra delay, its spectral radius crosses 1 between the two samples around the margin, at the
@@ -157,6 +159,7 @@ def test_delay_margin_is_that_of_the_sampled_loop(plant, margins, name):
     assert stability.closed_loop_poles(form, plant, dt=DT, extra_delay_s=dm + 0.003)[0].real > 0
 
 
+@pytest.mark.slow
 def test_gain_margins_bound_the_stable_gains(plant, margins):
     """The Padé closed loop agrees with the independent channel's gain range to 1 % (its hold is half a
     sample of pure delay, its filter continuous: observed 0.6 % at the upper margin)."""
@@ -206,6 +209,7 @@ MAX_COM_DEG, MAX_TRUNK_DEG = 3.5, 6.0
 
 @pytest.mark.parametrize("scenario", list(SCENARIOS), ids=list(SCENARIOS))
 @pytest.mark.parametrize("name", list(CONTROLLERS), ids=list(CONTROLLERS))
+@pytest.mark.slow
 def test_controller_keeps_the_robot_upright(name, scenario):
     """Bounded sway, both sole sensors loaded throughout (the foot would stay flat: observed >= 166 N of
     ~336 N each), and the torques within the physical range (observed <= 55 N m, holding 16-20 N m)."""
@@ -219,6 +223,7 @@ def test_controller_keeps_the_robot_upright(name, scenario):
 
 
 @pytest.mark.parametrize("name", DELAYED, ids=DELAYED)
+@pytest.mark.slow
 def test_delay_beyond_the_margin_makes_the_robot_fall(margins, name):
     """20 ms less delay than the margin: a 50 N push dies out; 20 ms more: it grows into a fall.
 
@@ -264,6 +269,7 @@ def test_margins_record_types():
         m.stable = False  # type: ignore[misc]
 
 
+@pytest.mark.slow
 def test_a_hand_made_linear_form_goes_through_the_analysis(plant):
     """A static LinearForm written by hand (no gravity compensation: ankle stiffness 800 N m/rad =
     1.3 m g h, a stiff hip, 10 ms of motor delay): stable, and its delay margin (13 ms, at 46 rad/s,

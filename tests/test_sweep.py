@@ -315,6 +315,7 @@ def test_a_diverged_variant_is_a_row_and_exit_1(probe_file, tmp_path, capsys, mo
 
 # ---- determinism ------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("index", range(len(VARIANTS)), ids=VARIANT_IDS)
+@pytest.mark.slow
 def test_variant_is_bit_identical_to_a_plain_run(local_sweep, tmp_path, index):
     amp, kp = VARIANTS[index]
     path = tmp_path / "probe.toml"
@@ -334,6 +335,7 @@ def test_variant_is_bit_identical_to_a_plain_run(local_sweep, tmp_path, index):
             assert row[c.name] == c.read(plain), c.name
 
 
+@pytest.mark.slow
 def test_dask_cluster_gives_the_local_results(local_sweep, probe_file, tmp_path):
     distributed = pytest.importorskip("distributed")
     out = tmp_path / "dask"
