@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import shutil
 import textwrap
+import tomllib
 import zipfile
 
 import numpy as np
@@ -453,6 +454,41 @@ def test_a_million_variant_sweep_is_checked_value_by_value(monkeypatch):
     with pytest.raises(ValueError, match="duration_s"):
         sweep.Sweep(base, grid).validate()
     assert len(builds) <= 300
+
+
+class _FirstResult(Exception):
+    """Raised by a progress callback to stop a sweep at its first result."""
+
+
+@pytest.mark.parametrize("workers", [1, pytest.param(2, marks=pytest.mark.slow)], ids=["in_process", "pool"])
+def test_a_million_variant_sweep_runs_its_first_variant_before_building_the_rest(monkeypatch, workers):
+    """The first result of a 10^6-variant sweep comes after the value-by-value check (300 builds) and
+    the few variants handed to the workers, not after building every variant's task."""
+    from posturob_mj.experiments import sweep
+    from posturob_mj.experiments.scenario import Scenario
+
+    base = Scenario.from_dict({**tomllib.loads(SHORT), "controller": {"type": "joint_pd"}})
+    built = []
+    real = sweep.Grid.overrides
+    monkeypatch.setattr(sweep.Grid, "overrides", lambda self, i: built.append(i) or real(self, i))
+    grid = sweep.Grid.from_sets(
+        [
+            "stimulus.tilt.amplitude_deg=" + ",".join(f"{0.1 + 0.01 * i:g}" for i in range(100)),
+            "controller.kp=" + ",".join(f"[{800 + i},400]" for i in range(100)),
+            "duration_s=" + ",".join(f"{0.01 + 0.001 * i:g}" for i in range(100)),
+        ]
+    )
+    assert len(grid) == 10**6
+
+    def stop(done, total):
+        assert done == 1 and total == 10**6
+        raise _FirstResult
+
+    with pytest.raises(_FirstResult):
+        sweep.run(sweep.Sweep(base, grid), workers=workers, progress=stop)
+    # 300 builds of the check, then the variants handed out before the first result came back: one in
+    # this process, IN_FLIGHT_PER_WORKER per worker plus the one refilled for the first result.
+    assert len(built) <= 300 + sweep.IN_FLIGHT_PER_WORKER * workers + 1
 
 
 def test_a_small_sweep_is_checked_variant_by_variant():

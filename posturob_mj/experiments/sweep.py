@@ -58,7 +58,7 @@ import shutil
 import time
 import tomllib
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 from typing import Any
 
@@ -508,21 +508,31 @@ def _context():
     return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
 
 
-def _local(base: _Base, tasks: list[tuple], workers: int) -> Iterator[VariantResult]:
+#: Variants in flight per worker: enough to keep each busy, few enough that a grid of 10^6 variants
+#: is built one variant at a time as the sweep goes, never all before the first runs.
+IN_FLIGHT_PER_WORKER = 2
+
+
+def _local(base: _Base, tasks: Iterator[tuple], workers: int) -> Iterator[VariantResult]:
     if workers == 1:
         for t in tasks:
             yield _run_variant(base, *t)
         return
     pool = ProcessPoolExecutor(workers, mp_context=_context(), initializer=_pool_init, initargs=(base,))
     try:
-        futures = [pool.submit(_pool_task, *t) for t in tasks]
-        for f in as_completed(futures):
-            yield f.result()
+        running = {
+            pool.submit(_pool_task, *t) for t in itertools.islice(tasks, IN_FLIGHT_PER_WORKER * workers)
+        }
+        while running:
+            finished, running = wait(running, return_when=FIRST_COMPLETED)
+            running |= {pool.submit(_pool_task, *t) for t in itertools.islice(tasks, len(finished))}
+            for f in finished:
+                yield f.result()
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _dask(base: _Base, tasks: list[tuple], address: str) -> Iterator[VariantResult]:
+def _dask(base: _Base, tasks: Iterator[tuple], address: str) -> Iterator[VariantResult]:
     try:
         import distributed
     except ImportError:
@@ -534,17 +544,27 @@ def _dask(base: _Base, tasks: list[tuple], address: str) -> Iterator[VariantResu
     except (OSError, TimeoutError, ValueError) as err:
         detail = str(err).splitlines()[0] if str(err) else type(err).__name__
         raise ValueError(f"--scheduler {address}: cannot connect ({detail})") from None
-    futures, left = [], 0
+    running: set = set()
     try:
         [shared] = client.scatter([base], broadcast=True, hash=False)
-        futures = client.map(_run_variant, [shared] * len(tasks), *zip(*tasks), pure=False)
-        left = len(futures)
-        for f in distributed.as_completed(futures, loop=client.loop):
+        cores = max(1, sum(client.ncores().values()))
+
+        def submit(t: tuple):
+            future = client.submit(_run_variant, shared, *t, pure=False)
+            running.add(future)
+            return future
+
+        queue = distributed.as_completed(
+            [submit(t) for t in itertools.islice(tasks, IN_FLIGHT_PER_WORKER * cores)], loop=client.loop
+        )
+        for f in queue:
+            running.discard(f)
+            for t in itertools.islice(tasks, 1):
+                queue.add(submit(t))
             yield f.result()
-            left -= 1
     finally:
-        if left:  # an error or an interrupt: drop the queued variants
-            client.cancel(futures)
+        if running:  # an error or an interrupt: drop the queued variants
+            client.cancel(list(running))
         client.close()
 
 
@@ -561,7 +581,9 @@ def run(
     Parameters
     ----------
     sweep : Sweep
-        Validated or not: every variant is built (and checked) before the first runs.
+        Validated here (:meth:`Sweep.validate`); the variants are then built one by one as they are
+        handed to a worker (at most :data:`IN_FLIGHT_PER_WORKER` per worker waiting), so the first runs
+        at once whatever the size of the grid.
     workers : int, optional
         Processes on this machine [default: :func:`default_workers`, at most one per variant];
         1 runs in this process. Not with ``scheduler``.
@@ -586,7 +608,8 @@ def run(
     n = len(sweep)
     base = _Base.of(sweep.scenario)
     save = None if save_to is None else str(Path(save_to).resolve())
-    tasks = [(i, n, sweep.grid.overrides(i), save) for i in range(n)]
+    # built as they are handed out: the first variant runs before the rest of the grid exists
+    tasks = ((i, n, sweep.grid.overrides(i), save) for i in range(n))
     if scheduler is not None:
         runner, how, used = _dask(base, tasks, scheduler), "dask", None
     else:
