@@ -98,6 +98,32 @@ def test_cross_check_detects_a_wrong_model():
     assert errs["theta2"].max_abs > RIGID_TOLERANCE["theta2"][1]
 
 
+def test_replayed_platform_keeps_a_switch_on_where_the_drive_realized_it():
+    # A sine switched on at t0 = 0.5 s without a fade: its velocity jumps on a sample. The contact foot's
+    # drive (Euler) realizes the jump as one step of constant acceleration after t0 (2 pi f A / dt,
+    # 110 rad/s^2 here: the impulse a velocity step carries). The replay for the analytic model keeps
+    # it there: zero acceleration in the step before t0, the realized one after, and every step ending
+    # on the next recorded velocity (once the step before t0 carried -110 rad/s^2 and the step's end
+    # the next step's acceleration, so the rigid model missed the impulse).
+    from posturob_mj.simulation.analytic_engine import LEFT_LIMIT_STEPS, platform_from_samples
+    from posturob_mj.stimuli.disturbance import Disturbance
+    from posturob_mj.stimuli.waveforms import Sine
+
+    tilt = Disturbance(tilt=Sine(amplitude=math.radians(2.0), freq_hz=0.5, t0=0.5))
+    run = simulate(Parameters(), tilt, JointPD(), duration_s=0.6, foot="contact")
+    fn = platform_from_samples(run.time, run.platform, tilt.platform)
+    dt, k0 = run.dt, 500
+    t_mid = run.time[:-1] + 0.5 * dt
+    t_end = run.time[:-1] + dt * (1.0 - LEFT_LIMIT_STEPS)  # each step's last stage
+    realized_acc = np.diff(run.platform[:, 4]) / dt  # each step's mean acceleration, recorded
+    # The drive's impulse after t0; before it, only the robot's reaction on the drive (~1e-9 rad/s^2).
+    assert abs(realized_acc[k0 - 1]) < 1e-6 and realized_acc[k0] > 100.0
+    # Rounding only (rad/s^2, rad/s): the reconstruction is exact within its piecewise model.
+    assert np.abs(fn(t_mid)[:, 5] - realized_acc).max() < 1e-6
+    assert np.abs(fn(t_end)[:, 4] - run.platform[1:, 4]).max() < 1e-9
+    assert np.abs(fn(run.time)[:, [3, 4]] - run.platform[:, [3, 4]]).max() < 1e-12
+
+
 def test_transition_fd_eigenvalues_match_linearization():
     # Point 5(d): MuJoCo's finite-difference transition matrix of the rigid model at the upright
     # equilibrium (holding torques), restricted to ankle and hip, against the analytic linearization.

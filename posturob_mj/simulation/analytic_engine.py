@@ -33,7 +33,11 @@ from posturob_mj.simulation.sensors import SensorRun
 from posturob_mj.simulation.trajectory import DIVERGED_RAD, DivergenceError, Trajectory, run_description
 from posturob_mj.stimuli.disturbance import Disturbance
 
-__all__ = ["simulate", "rk4_batch", "platform_from_samples"]
+__all__ = ["simulate", "rk4_batch", "platform_from_samples", "LEFT_LIMIT_STEPS"]
+
+#: How far before a sample, in steps, a step's last Runge-Kutta stage evaluates the platform: its left
+#: limit, so that a stimulus that jumps on a sample jumps at the step's end, not inside the step.
+LEFT_LIMIT_STEPS = 1e-9
 
 
 def _check_run(duration_s: float, dt: float) -> int:
@@ -115,7 +119,7 @@ def simulate(
     t_mid = t + 0.5 * dt
     plat = np.asarray(platform_fn(t), dtype=float)
     plat_mid = np.asarray(platform_fn(t_mid), dtype=float)
-    plat_end = np.asarray(platform_fn(t + dt * (1.0 - 1e-9)), dtype=float).tolist()
+    plat_end = np.asarray(platform_fn(t + dt * (1.0 - LEFT_LIMIT_STEPS)), dtype=float).tolist()
     command = np.asarray(disturbance.platform(t), dtype=float)
     Fe = np.asarray(disturbance.force_held(t, dt), dtype=float)
     ff = (
@@ -495,11 +499,14 @@ def platform_from_samples(time, platform, command: Callable) -> Callable:
     """A continuous platform motion through recorded samples, for replaying a MuJoCo run.
 
     The realized motion is the commanded one plus the drive's tracking error. The command is a known
-    smooth function; the error is taken with constant acceleration within each step, equal to its mean
-    acceleration over the step (from the recorded velocities), so that the reconstruction passes exactly
-    through every recorded position and velocity, and carries the step's mean acceleration, which is what
-    the robot integrates. (Interpolating the recorded velocities smoothly instead would turn the drive's
-    per-step ripple into large spurious accelerations.)
+    function; the error is taken with constant acceleration within each step, chosen so that the
+    reconstruction starts each step on the recorded position and velocity and ends it on the next
+    recorded velocity: it carries the step's mean acceleration, which is what the robot integrates.
+    (Interpolating the recorded velocities smoothly instead would turn the drive's per-step ripple into
+    large spurious accelerations.) The command's velocity at a step's end is its left limit, so that a
+    command whose velocity jumps on a sample (a sine switched on without a fade) jumps there, and the
+    step before it keeps the acceleration the drive realized in it; a time ``LEFT_LIMIT_STEPS`` before a
+    sample (the analytic engine's last stage) belongs to the step that ends there.
 
     Parameters
     ----------
@@ -511,14 +518,18 @@ def platform_from_samples(time, platform, command: Callable) -> Callable:
         ``t -> (..., 6)``, the commanded motion (``Disturbance.platform``).
     """
     time = np.asarray(time, dtype=float)
-    E = np.asarray(platform, dtype=float) - np.asarray(command(time), dtype=float)
+    platform = np.asarray(platform, dtype=float)
+    E = platform - np.asarray(command(time), dtype=float)
     dt = time[1] - time[0]
+    v_end = np.asarray(command(time[1:] - dt * LEFT_LIMIT_STEPS), dtype=float)[:, [1, 4]]
     acc = np.zeros((len(time), 2))
-    acc[:-1] = np.diff(E[:, [1, 4]], axis=0) / dt
+    acc[:-1] = (platform[1:, [1, 4]] - v_end - E[:-1, [1, 4]]) / dt
 
     def fn(t):
         t = np.asarray(t, dtype=float)
-        k = np.clip(np.floor((t - time[0]) / dt + 1e-9).astype(int), 0, len(time) - 1)
+        # Half the left limit's offset: a sample time's rounding (~2e-16 k steps at sample k) stays below
+        # it for runs of up to a million steps.
+        k = np.clip(np.floor((t - time[0]) / dt + 0.5 * LEFT_LIMIT_STEPS).astype(int), 0, len(time) - 1)
         tau = t - time[k]
         out = np.array(command(t), dtype=float)
         for j, ip in enumerate((0, 3)):
