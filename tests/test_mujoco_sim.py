@@ -38,8 +38,9 @@ def test_rollout_and_python_loop_give_identical_runs():
     a = eng.run(TILT, duration_s=0.5)
     loop = eng._loop
 
-    def no_rollout(ctrl, qfrc, progress=None):
-        return loop(ctrl, np.zeros((len(ctrl), 2)), np.zeros(len(ctrl)), None, None)
+    def no_rollout(ctrl, qfrc, x, start, n, progress=None, emit=None):
+        # the run is one piece (0.5 s): no state after it is asked for
+        return (*loop(ctrl, np.zeros((len(ctrl), 2)), np.zeros(len(ctrl)), 0.0, None, start, n, None), None)
 
     chunked = Engine(foot="contact", inside=JointPD())
     chunked.ROLLOUT_CHUNK = 37  # many chunks, one of them short

@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import re
 import time
 from collections.abc import Callable
@@ -61,7 +62,14 @@ from posturob_mj.physics.mjcf import FOOT_MODES, ModelIndex, build_spec, platfor
 from posturob_mj.physics.parameters import Parameters
 from posturob_mj.physics.robot import Robot
 from posturob_mj.simulation.sensors import SensorRun
-from posturob_mj.simulation.trajectory import DIVERGED_RAD, DivergenceError, Trajectory, run_description
+from posturob_mj.simulation.trajectory import (
+    CHUNK_ROWS,
+    DIVERGED_RAD,
+    DivergenceError,
+    RecordFiles,
+    Trajectory,
+    run_description,
+)
 from posturob_mj.stimuli.disturbance import Disturbance
 
 __all__ = [
@@ -249,8 +257,15 @@ class Engine:
         meta: dict | None = None,
         progress: Callable[[float], None] | None = None,
         watch: Callable[[Trajectory], None] | None = None,
+        record_to: str | os.PathLike | None = None,
     ) -> Trajectory:
         """Run from ``x0`` and return the trajectory record (see :func:`simulate`).
+
+        The run goes in pieces of :data:`~posturob_mj.simulation.trajectory.CHUNK_ROWS` samples. With
+        ``record_to`` (a folder), each piece is written there as it ends
+        (:class:`~posturob_mj.simulation.trajectory.RecordFiles`) and the record returned is a view of
+        those files, so that a long run's memory stays that of one piece; else the pieces are joined in
+        memory. Either way the record is the same, bit for bit.
 
         MuJoCo's warnings (it resets a NaN or huge state and carries on) are collected instead of
         printed, and any warning fails the run: :class:`DivergenceError` at the warning's time.
@@ -272,6 +287,7 @@ class Engine:
                 meta=meta,
                 progress=progress,
                 watch=watch,
+                record_to=record_to,
             )
         except DivergenceError:
             if not messages:
@@ -285,7 +301,9 @@ class Engine:
             raise DivergenceError(at, f"MuJoCo: {messages[0].split(' Time =')[0].strip()}")
         return traj
 
-    def _run(self, disturbance, controller, *, duration_s, x0, torques, meta, progress, watch) -> Trajectory:
+    def _run(
+        self, disturbance, controller, *, duration_s, x0, torques, meta, progress, watch, record_to
+    ) -> Trajectory:
         m, d, dt, ix = self.model, self.data, self.dt, self.ix
         n = round(duration_s / dt)
         if not (math.isfinite(duration_s) and n >= 1):
@@ -297,40 +315,57 @@ class Engine:
         x0 = np.asarray(x0, dtype=float)
         if x0.shape != (4,) or not np.all(np.isfinite(x0)):
             raise ValueError(f"x0: expected 4 finite numbers, got {x0.tolist()}")
+        euler = m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
 
-        t = np.arange(n + 1) * dt
-        t_mid = t + 0.5 * dt
-        command = disturbance.platform(t)
-        if m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER:
-            # Semi-implicit Euler (v += dt a; q += dt v) follows the commanded positions exactly when the
-            # drive is given their second difference and the backward difference as the velocity: the
-            # feedforward at mid-step (RK4's) would leave a first-order tracking error (~6e-5 rad on a
-            # 1 deg sine).
-            pos = disturbance.platform(np.arange(-1, n + 2) * dt)[:, [0, 3]]
-            vel = (pos[1:-1] - pos[:-2]) / dt
-            acc = (pos[2:] - 2.0 * pos[1:-1] + pos[:-2]) / dt**2
-            drive = platform_ctrl(pos[1:-1], vel, acc)
-            command = command.copy()  # the start state: the backward-difference velocity
-            command[0, [1, 4]] = vel[0]
-        else:
-            cmd_mid = disturbance.platform(t_mid)
-            drive = np.stack(
-                [
-                    platform_ctrl(cmd_mid[:, 0], cmd_mid[:, 1], cmd_mid[:, 2]),
-                    platform_ctrl(cmd_mid[:, 3], cmd_mid[:, 4], cmd_mid[:, 5]),
-                ],
-                1,
+        def inputs(a: int, b: int):
+            """Samples ``a .. b - 1``: their times, the commanded platform, its drive, the push held and
+            the open-loop torques (every stimulus is a function of time, so a piece is the whole run's
+            rows ``a .. b - 1``, bit for bit)."""
+            t = np.arange(a, b) * dt
+            t_mid = t + 0.5 * dt
+            command = disturbance.platform(t)
+            if euler:
+                # Semi-implicit Euler (v += dt a; q += dt v) follows the commanded positions exactly when
+                # the drive is given their second difference and the backward difference as the
+                # velocity: the feedforward at mid-step (RK4's) would leave a first-order tracking error
+                # (~6e-5 rad on a 1 deg sine).
+                pos = disturbance.platform(np.arange(a - 1, b + 1) * dt)[:, [0, 3]]
+                vel = (pos[1:-1] - pos[:-2]) / dt
+                acc = (pos[2:] - 2.0 * pos[1:-1] + pos[:-2]) / dt**2
+                drive = platform_ctrl(pos[1:-1], vel, acc)
+                if a == 0:
+                    command = command.copy()  # the start state: the backward-difference velocity
+                    command[0, [1, 4]] = vel[0]
+            else:
+                cmd_mid = disturbance.platform(t_mid)
+                drive = np.stack(
+                    [
+                        platform_ctrl(cmd_mid[:, 0], cmd_mid[:, 1], cmd_mid[:, 2]),
+                        platform_ctrl(cmd_mid[:, 3], cmd_mid[:, 4], cmd_mid[:, 5]),
+                    ],
+                    1,
+                )
+            Fe = disturbance.force_held(t, dt)
+            ff = (
+                np.zeros((b - a, 2))
+                if torques is None
+                else np.asarray(torques(t_mid), dtype=float).reshape(b - a, 2)
             )
-        Fe = disturbance.force_held(t, dt)
-        ff = (
-            np.zeros((n + 1, 2))
-            if torques is None
-            else np.asarray(torques(t_mid), dtype=float).reshape(n + 1, 2)
-        )
+            return t, command, drive, Fe, ff
+
+        # The run goes in pieces of CHUNK_ROWS samples (the last one at least two, so that it has a step),
+        # each recorded as it ends: memory holds one piece, whatever the run's length.
+        bounds = list(range(0, n + 1, CHUNK_ROWS)) + [n + 1]
+        if len(bounds) > 2 and bounds[-1] - bounds[-2] < 2:
+            del bounds[-2]
+        pieces = list(zip(bounds[:-1], bounds[1:]))
+        first = inputs(*pieces[0])
+        _, command0, drive0, _, ff0 = first
+        pushed = any(np.any(disturbance.force_held(np.arange(a, b) * dt, dt)) for a, b in pieces)
 
         mujoco.mj_resetData(m, d)
-        d.qpos[self._pq[0]], d.qpos[self._pq[1]] = command[0, 0], command[0, 3]
-        d.qvel[self._pv[0]], d.qvel[self._pv[1]] = command[0, 1], command[0, 4]
+        d.qpos[self._pq[0]], d.qpos[self._pq[1]] = command0[0, 0], command0[0, 3]
+        d.qvel[self._pv[0]], d.qvel[self._pv[1]] = command0[0, 1], command0[0, 4]
         d.qpos[ix.qpos["ankle"]], d.qpos[ix.qpos["hip"]] = x0[0], x0[1]
         d.qvel[ix.qvel["ankle"]], d.qvel[ix.qvel["hip"]] = x0[2], x0[3]
         if self.inside is not None:
@@ -343,88 +378,133 @@ class Engine:
         if controller is not None:
             if not isinstance(controller, ZeroTorque):
                 # held still before the run: the holding torques, G(q, theta1)
-                th1 = command[0, 3]
+                th1 = command0[0, 3]
                 d.ctrl[self._act[0]], d.ctrl[self._act[1]] = analytic.gravity_terms(
                     self.params, th1 + x0[0], th1 + x0[0] + x0[1]
                 )
-                d.ctrl[self._act[2]], d.ctrl[self._act[3]] = drive[0]
+                d.ctrl[self._act[2]], d.ctrl[self._act[3]] = drive0[0]
                 mujoco.mj_forward(m, d)
                 y_init = self.outputs_from_sensordata(np.array(d.sensordata)[None], th1)[0]
                 if sensed:
                     sensors = SensorRun(self.robot.sensors, n + 1, dt, y_init)
                     y_init = sensors.initial
-                loop = SampledLoop(controller, n + 1, dt, y_init, command[0, 3], params=self.params)
+                loop = SampledLoop(controller, n + 1, dt, y_init, command0[0, 3], params=self.params)
                 d.ctrl[self._act[0]], d.ctrl[self._act[1]] = 0.0, 0.0
 
         a0, a1, ax_, at_ = self._act
-        ctrl = np.zeros((n + 1, m.nu))
-        ctrl[:, [ax_, at_]] = drive
-        if self.inside is not None:
-            ctrl[:, [a0, a1]] = self.inside.q_ref
-        elif loop is None:
-            if self._muscles is not None:
-                ctrl[:, self._mact] = robot_model.allocate(self._muscles, self._levers, ff)
-            else:
-                ctrl[:, [a0, a1]] = ff
+
+        def controls(drive, ff):
+            ctrl = np.zeros((len(drive), m.nu))
+            ctrl[:, [ax_, at_]] = drive
+            if self.inside is not None:
+                ctrl[:, [a0, a1]] = self.inside.q_ref
+            elif loop is None:
+                if self._muscles is not None:
+                    ctrl[:, self._mact] = robot_model.allocate(self._muscles, self._levers, ff)
+                else:
+                    ctrl[:, [a0, a1]] = ff
+            return ctrl
+
         if self._muscles is not None:
             # the valves start at the pressures of the first torque command, settled
-            first = loop.first + ff[0] if loop is not None else ff[0]
-            d.act[:] = robot_model.allocate(self._muscles, self._levers, first)
+            start_torque = loop.first + ff0[0] if loop is not None else ff0[0]
+            d.act[:] = robot_model.allocate(self._muscles, self._levers, start_torque)
             mujoco.mj_forward(m, d)
-        emit = None
-        if watch is not None:
 
-            def emit(first, QPOS, QVEL, SD):
-                k = first + np.arange(len(QPOS)) * self.WATCH_STRIDE
-                TAU = SD[:, [self._sensor["ankle_torque_applied"], self._sensor["hip_torque_applied"]]]
-                if self.inside is not None:
-                    TAU = TAU + ff[k]
-                COM = SD[:, self._sensor["com"] : self._sensor["com"] + 3]
-                stride_dt = dt * self.WATCH_STRIDE
-                watch(self._record(t[k], QPOS, QVEL, SD, TAU, COM, command[k], Fe[k], stride_dt, meta))
-
-        if loop is None and not np.any(Fe) and emit is None:
-            QPOS, QVEL, SD, ACT = self._rollout(ctrl, ff if self.inside is not None else None, progress)
-        elif loop is None and not np.any(Fe):
-            QPOS, QVEL, SD, ACT = self._rollout(ctrl, ff if self.inside is not None else None, progress, emit)
-        else:
-            QPOS, QVEL, SD, ACT = self._loop(ctrl, ff, Fe, loop, progress, sensors, emit)
-        bad = ~np.isfinite(QPOS).all(1) | (np.abs(QPOS[:, ix.qpos["ankle"]]) > DIVERGED_RAD)
-        if bad.any():
-            raise DivergenceError(np.argmax(bad) * dt, "MuJoCo state not finite or out of range")
-        # MuJoCo resets a NaN or huge state to the model's reference and carries on, with a warning:
-        # never a silent restart in the record.
-        for w in (
-            mujoco.mjtWarning.mjWARN_BADQACC,
-            mujoco.mjtWarning.mjWARN_BADQVEL,
-            mujoco.mjtWarning.mjWARN_BADQPOS,
-        ):
-            if d.warning[w].number > 0:
-                jump = np.abs(np.diff(QPOS[:, ix.qpos["ankle"]])) > 0.5
-                when = (np.argmax(jump) + 1) * dt if jump.any() else n * dt
-                raise DivergenceError(
-                    when, f"MuJoCo reset a bad state ({w.name[7:]}, DOF {d.warning[w].lastinfo})"
-                )
-        TAU = SD[:, [self._sensor["ankle_torque_applied"], self._sensor["hip_torque_applied"]]]
-        if self.inside is not None:
-            TAU = TAU + ff  # the open-loop pattern went in as applied joint forces
-        COM = SD[:, self._sensor["com"] : self._sensor["com"] + 3]
         ran = self.inside if self.inside is not None else controller
         meta = {**run_description(disturbance, ran), **(meta or {})}
-        traj = self._record(t, QPOS, QVEL, SD, TAU, COM, command, Fe, dt, meta)
-        if self.robot.ideal:
-            return traj
-        extra = {}
+        extra_names = []
         if self._muscles is not None:
-            extra["pressure"] = ACT[:, [int(m.actuator_actadr[i]) for i in self._mact]]
-            extra["pressure_command"] = ctrl[:, self._mact]
+            extra_names += ["pressure", "pressure_command"]
         if sensed:
-            if sensors is None:  # no controller read them: the same readings, after the run
-                sensors = SensorRun(self.robot.sensors, n + 1, dt, traj.outputs[0])
-                for k in range(n + 1):
-                    sensors.measure(k, traj.outputs[k])
-            extra["measured"] = sensors.measured
-        return dataclasses.replace(traj, extra=extra, meta={**traj.meta, "robot": self.robot.name})
+            extra_names.append("measured")
+        record = [] if record_to is None else RecordFiles(record_to, n + 1, extra_names)
+        try:
+            x = None
+            tracking = np.zeros(2)
+            ankle_before = None
+            for a, b in pieces:
+                t, command, drive, Fe, ff = first if a == 0 else inputs(a, b)
+                ctrl = controls(drive, ff)
+                emit = None
+                if watch is not None:
+
+                    def emit(k0, QPOS, QVEL, SD, a=a, t=t, command=command, Fe=Fe, ff=ff):
+                        k = k0 - a + np.arange(len(QPOS)) * self.WATCH_STRIDE
+                        TAU = SD[
+                            :, [self._sensor["ankle_torque_applied"], self._sensor["hip_torque_applied"]]
+                        ]
+                        if self.inside is not None:
+                            TAU = TAU + ff[k]
+                        COM = SD[:, self._sensor["com"] : self._sensor["com"] + 3]
+                        stride_dt = dt * self.WATCH_STRIDE
+                        watch(
+                            self._record(t[k], QPOS, QVEL, SD, TAU, COM, command[k], Fe[k], stride_dt, meta)
+                        )
+
+                if loop is None and not pushed:
+                    qfrc = ff if self.inside is not None else None
+                    QPOS, QVEL, SD, ACT, x = self._rollout(ctrl, qfrc, x, a, n, progress, emit)
+                    qvel_next = x[1 + m.nq : 1 + m.nq + m.nv] if b <= n else None
+                else:
+                    fe_before = (
+                        0.0 if a == 0 else float(disturbance.force_held(np.array([a - 1]) * dt, dt)[0])
+                    )
+                    QPOS, QVEL, SD, ACT = self._loop(
+                        ctrl, ff, Fe, fe_before, loop, a, n, progress, sensors, emit
+                    )
+                    qvel_next = d.qvel.copy() if b <= n else None
+                bad = ~np.isfinite(QPOS).all(1) | (np.abs(QPOS[:, ix.qpos["ankle"]]) > DIVERGED_RAD)
+                if bad.any():
+                    raise DivergenceError(
+                        (a + np.argmax(bad)) * dt, "MuJoCo state not finite or out of range"
+                    )
+                # MuJoCo resets a NaN or huge state to the model's reference and carries on, with a
+                # warning: never a silent restart in the record.
+                ankle = QPOS[:, ix.qpos["ankle"]]
+                for w in (
+                    mujoco.mjtWarning.mjWARN_BADQACC,
+                    mujoco.mjtWarning.mjWARN_BADQVEL,
+                    mujoco.mjtWarning.mjWARN_BADQPOS,
+                ):
+                    if d.warning[w].number > 0:
+                        series = ankle if ankle_before is None else np.concatenate([[ankle_before], ankle])
+                        jump = np.abs(np.diff(series)) > 0.5
+                        shift = a if ankle_before is None else a - 1
+                        when = (np.argmax(jump) + 1 + shift) * dt if jump.any() else n * dt
+                        raise DivergenceError(
+                            when, f"MuJoCo reset a bad state ({w.name[7:]}, DOF {d.warning[w].lastinfo})"
+                        )
+                ankle_before = ankle[-1]
+                TAU = SD[:, [self._sensor["ankle_torque_applied"], self._sensor["hip_torque_applied"]]]
+                if self.inside is not None:
+                    TAU = TAU + ff  # the open-loop pattern went in as applied joint forces
+                COM = SD[:, self._sensor["com"] : self._sensor["com"] + 3]
+                piece = self._record(t, QPOS, QVEL, SD, TAU, COM, command, Fe, dt, meta, qvel_next)
+                error = piece.meta["platform_tracking_error_max"]
+                tracking = np.maximum(tracking, [error["x_m"], error["theta1_rad"]])
+                extra = {}
+                if self._muscles is not None:
+                    extra["pressure"] = ACT[:, [int(m.actuator_actadr[i]) for i in self._mact]]
+                    extra["pressure_command"] = ctrl[:, self._mact]
+                if sensed:
+                    if sensors is None:  # no controller read them: the same readings, after each piece
+                        sensors = SensorRun(self.robot.sensors, n + 1, dt, piece.outputs[0])
+                    if loop is None:
+                        for k in range(a, b):
+                            sensors.measure(k, piece.outputs[k - a])
+                    extra["measured"] = sensors.measured[a:b]
+                record.append(dataclasses.replace(piece, extra=extra))
+        except BaseException:
+            if record_to is not None:
+                record.close()
+            raise
+        meta = dict(piece.meta)
+        meta["platform_tracking_error_max"] = {"x_m": float(tracking[0]), "theta1_rad": float(tracking[1])}
+        if not self.robot.ideal:
+            meta["robot"] = self.robot.name
+        fields = {"params": self.params, "meta": meta}
+        return Trajectory.joined(record, **fields) if record_to is None else record.trajectory(**fields)
 
     #: Steps per call of MuJoCo's rollout: the progress callback is told between calls.
     ROLLOUT_CHUNK = 5000
@@ -435,77 +515,84 @@ class Engine:
     #: The live view sees every this many samples.
     WATCH_STRIDE = 10
 
-    def _rollout(self, ctrl, qfrc, progress=None, emit=None):
-        """Open-loop run in MuJoCo's C rollout (no Python per step): controls and applied joint forces
-        precomputed. Returns qpos (n+1, nq), qvel (n+1, nv), sensordata (n+1, nsensordata).
+    def _rollout(self, ctrl, qfrc, x, start, n, progress=None, emit=None):
+        """Open-loop run of samples ``start .. start + len(ctrl) - 1`` in MuJoCo's C rollout (no Python
+        per step): controls and applied joint forces precomputed, shape (m, nu) and (m, 2). ``x`` is
+        the full physics state to start from (None: ``data``'s). Returns qpos (m, nq), qvel (m, nv),
+        sensordata (m, nsensordata), act (m, na) and the state after the piece's last step; the
+        piece that ends the run (sample ``n``) ends with ``data`` at the final state, its sensors read.
 
-        The run goes in chunks of ``ROLLOUT_CHUNK`` steps, each starting from the state and solver
+        The run goes in calls of ``ROLLOUT_CHUNK`` steps, each starting from the state and solver
         warmstart the last one ended with, so chunking changes no bit of the result."""
         m, d = self.model, self.data
         spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        x = np.empty(mujoco.mj_stateSize(m, spec))
-        mujoco.mj_getState(m, d, x, spec)
-        q0, v0, act0 = d.qpos.copy(), d.qvel.copy(), d.act.copy()  # rollout uses ``d`` as its scratch data
-        n = len(ctrl) - 1
+        if x is None:
+            x = np.empty(mujoco.mj_stateSize(m, spec))
+            mujoco.mj_getState(m, d, x, spec)
+        last = start + len(ctrl) - 1 == n
+        steps = len(ctrl) - 1 if last else len(ctrl)
         cspec = mujoco.mjtState.mjSTATE_CTRL
-        control = ctrl[:n]
+        control = ctrl[:steps]
         if qfrc is not None:
             cspec |= mujoco.mjtState.mjSTATE_QFRC_APPLIED
-            q = np.zeros((n, m.nv))
-            q[:, list(self._dof)] = qfrc[:n]
+            q = np.zeros((steps, m.nv))
+            q[:, list(self._dof)] = qfrc[:steps]
             control = np.concatenate([control, q], 1)
-        states, sensors = [], []
+        # FULLPHYSICS state: [time, qpos, qvel, act, ...]; row k is the state before step k, and
+        # sensordata row k was computed at the start of step k.
+        a = 1 + m.nq + m.nv
+        states, sensors = [x[None]], []
         chunk = self.ROLLOUT_CHUNK if emit is None else self.WATCH_CHUNK
-        for start in range(0, n, chunk):
-            stop = min(n, start + chunk)
+        for first in range(0, steps, chunk):
+            stop = min(steps, first + chunk)
             state, sensordata = rollout.rollout(
                 m,
                 d,
                 x[None],
-                control[None, start:stop],
+                control[None, first:stop],
                 control_spec=cspec,
                 initial_warmstart=d.qacc_warmstart[None].copy(),
             )
             states.append(state[0])
             sensors.append(sensordata[0])
-            if emit is not None:  # samples start .. stop - 1: the state before each step, its sensors
+            if emit is not None:  # samples first .. stop - 1: the state before each step, its sensors
                 before = np.concatenate([x[None], state[0, :-1]])[:: self.WATCH_STRIDE]
                 emit(
-                    start,
+                    start + first,
                     before[:, 1 : 1 + m.nq],
-                    before[:, 1 + m.nq : 1 + m.nq + m.nv],
+                    before[:, 1 + m.nq : a],
                     sensordata[0][:: self.WATCH_STRIDE],
                 )
             x = state[0, -1]
             if progress is not None:
-                progress(stop / n)
-        state = np.concatenate(states)
-        # FULLPHYSICS state: [time, qpos, qvel, ...]; row k is the state after step k, and
-        # sensordata row k was computed at the start of step k.
-        QPOS = np.concatenate([q0[None], state[:, 1 : 1 + m.nq]])
-        QVEL = np.concatenate([v0[None], state[:, 1 + m.nq : 1 + m.nq + m.nv]])
-        a = 1 + m.nq + m.nv
-        ACT = np.concatenate([act0[None], state[:, a : a + m.na]])
-        mujoco.mj_setState(m, d, x, spec)
-        d.ctrl[:] = ctrl[n]
-        if qfrc is not None:
-            d.qfrc_applied[list(self._dof)] = qfrc[n]
-        mujoco.mj_forward(m, d)
-        SD = np.concatenate(sensors + [d.sensordata[None]])
-        return QPOS, QVEL, SD, ACT
+                progress((start + stop) / n)
+        state = np.concatenate(states)[: len(ctrl)]
+        QPOS = state[:, 1 : 1 + m.nq]
+        QVEL = state[:, 1 + m.nq : a]
+        ACT = state[:, a : a + m.na]
+        if last:
+            mujoco.mj_setState(m, d, x, spec)
+            d.ctrl[:] = ctrl[-1]
+            if qfrc is not None:
+                d.qfrc_applied[list(self._dof)] = qfrc[-1]
+            mujoco.mj_forward(m, d)
+            sensors.append(d.sensordata[None])
+        SD = np.concatenate(sensors)
+        return QPOS, QVEL, SD, ACT, x
 
-    def _loop(self, ctrl, ff, Fe, loop, progress, sensors=None, emit=None):
-        """Step by step from Python: a sampled controller, or a push (whose arm follows the torso).
+    def _loop(self, ctrl, ff, Fe, fe_before, loop, start, n, progress, sensors=None, emit=None):
+        """Step by step from Python, samples ``start .. start + len(ctrl) - 1``: a sampled controller,
+        or a push (whose arm follows the torso); ``fe_before`` is the push held over the step before.
 
         With muscles, the torque command of each step goes through
         :func:`posturob_mj.physics.robot.allocate` into the valves' commands (``ctrl``, which it fills);
         with sensor models the controller sees their reading."""
         m, d, ix = self.model, self.data, self.ix
-        n = len(ctrl) - 1
-        QPOS = np.empty((n + 1, m.nq))
-        QVEL = np.empty((n + 1, m.nv))
-        SD = np.empty((n + 1, m.nsensordata))
-        ACT = np.empty((n + 1, m.na))
+        rows = len(ctrl)
+        QPOS = np.empty((rows, m.nq))
+        QVEL = np.empty((rows, m.nv))
+        SD = np.empty((rows, m.nsensordata))
+        ACT = np.empty((rows, m.na))
         mus, mact, levers = self._muscles, self._mact, self._levers
         if mus is not None:
             assert mact == list(range(mact[0], mact[0] + 4))  # added last, in order: a slice of ctrl
@@ -516,39 +603,40 @@ class Engine:
         tilt = self._pq[1]
         report = max(1, (n + 1) // 100)
         told, next_tell = 0, time.perf_counter() + self.WATCH_EVERY_S
-        for k in range(n + 1):
-            QPOS[k] = d.qpos
-            QVEL[k] = d.qvel
-            ACT[k] = d.act
-            d.ctrl[:] = ctrl[k]
+        for j in range(rows):
+            k = start + j
+            QPOS[j] = d.qpos
+            QVEL[j] = d.qvel
+            ACT[j] = d.act
+            d.ctrl[:] = ctrl[j]
             if self.inside is not None:
-                d.qfrc_applied[dof] = ff[k]
+                d.qfrc_applied[dof] = ff[j]
             elif loop is not None:
                 tau = loop.torque(k)
                 if mus is not None:
-                    pc = alloc(tau[0] + ff[k, 0], tau[1] + ff[k, 1])
-                    ctrl[k, mslice] = pc
+                    pc = alloc(tau[0] + ff[j, 0], tau[1] + ff[j, 1])
+                    ctrl[j, mslice] = pc
                     d.ctrl[mslice] = pc
                 else:
-                    d.ctrl[a0], d.ctrl[a1] = tau[0] + ff[k, 0], tau[1] + ff[k, 1]
-            if Fe[k] != 0.0 or (k and Fe[k - 1] != 0.0):
-                self._apply_push(Fe[k])
+                    d.ctrl[a0], d.ctrl[a1] = tau[0] + ff[j, 0], tau[1] + ff[j, 1]
+            if Fe[j] != 0.0 or (k and (Fe[j - 1] if j else fe_before) != 0.0):
+                self._apply_push(Fe[j])
             if k < n:
                 mujoco.mj_step(m, d)
             else:
                 mujoco.mj_forward(m, d)
-            SD[k] = d.sensordata
+            SD[j] = d.sensordata
             if loop is not None:
-                y = self.outputs_from_sensordata(SD[k : k + 1], QPOS[k, tilt])[0]
-                loop.observe(k, sensors.measure(k, y.tolist()) if sensors is not None else y, QPOS[k, tilt])
+                y = self.outputs_from_sensordata(SD[j : j + 1], QPOS[j, tilt])[0]
+                loop.observe(k, sensors.measure(k, y.tolist()) if sensors is not None else y, QPOS[j, tilt])
             if not math.isfinite(d.qpos[ix.qpos["ankle"]]) or abs(d.qpos[ix.qpos["ankle"]]) > DIVERGED_RAD:
                 raise DivergenceError((k + 1) * self.dt, "MuJoCo state not finite or out of range")
             if progress is not None and k % report == 0:
                 progress(k / n)
-            if emit is not None and (k == n or time.perf_counter() >= next_tell):
-                rows = slice(told, k + 1, self.WATCH_STRIDE)
-                emit(told, QPOS[rows], QVEL[rows], SD[rows])
-                told += len(range(told, k + 1, self.WATCH_STRIDE)) * self.WATCH_STRIDE
+            if emit is not None and (j == rows - 1 or time.perf_counter() >= next_tell):
+                seen = slice(told, j + 1, self.WATCH_STRIDE)
+                emit(start + told, QPOS[seen], QVEL[seen], SD[seen])
+                told += len(range(told, j + 1, self.WATCH_STRIDE)) * self.WATCH_STRIDE
                 next_tell = time.perf_counter() + self.WATCH_EVERY_S
         return QPOS, QVEL, SD, ACT
 
@@ -622,7 +710,9 @@ class Engine:
         d.time = 0.0
         mujoco.mj_forward(m, d)
 
-    def _record(self, t, QPOS, QVEL, SD, TAU, COM, command, Fe, dt, meta) -> Trajectory:
+    def _record(self, t, QPOS, QVEL, SD, TAU, COM, command, Fe, dt, meta, qvel_next=None) -> Trajectory:
+        """The record of samples ``t`` (a piece of the run; ``qvel_next`` the velocities of the sample
+        after it, None at the end of the run, where the last acceleration repeats)."""
         ix, p = self.ix, self.params
         plat = np.empty((len(t), 6))
         for j, (q, v) in enumerate(zip(self._pq, self._pv)):
@@ -630,7 +720,10 @@ class Engine:
             plat[:, 3 * j + 1] = QVEL[:, v]
             acc = np.empty(len(t))
             acc[:-1] = np.diff(QVEL[:, v]) / dt
-            acc[-1] = acc[-2] if len(t) > 1 else 0.0
+            if qvel_next is not None:
+                acc[-1] = (qvel_next[v] - QVEL[-1, v]) / dt
+            else:
+                acc[-1] = acc[-2] if len(t) > 1 else 0.0
             plat[:, 3 * j + 2] = acc
         Y = self.outputs_from_sensordata(SD, plat[:, 3])
         X = Y[:, :4].copy()

@@ -11,9 +11,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import mmap
 import os
 import zipfile
 import zlib
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +35,8 @@ __all__ = [
     "EXTRA_SIGNALS",
     "PLATFORM_NAMES",
     "EVENT_KINDS",
+    "CHUNK_ROWS",
+    "RecordFiles",
     "run_description",
 ]
 
@@ -68,6 +72,11 @@ EXTRA_SIGNALS: dict[str, tuple[tuple[str, ...], tuple[str, ...], str]] = {
     "pressure_command": (MUSCLE_NAMES, ("Pa",) * 4, "valve pressure commands (gauge)"),
     "measured": (OUTPUT_NAMES, OUTPUT_UNITS, "the 10 outputs as the robot's sensors read them"),
 }
+
+#: Samples per piece where a record is made, read or written piece by piece (:meth:`Trajectory.chunks`,
+#: :class:`RecordFiles`): 2^16, about a minute at 1 kHz and 25 MB of record, so that a long run's
+#: memory does not grow with its length.
+CHUNK_ROWS = 2**16
 
 #: A joint angle beyond this [rad] means the simulation has diverged (a fall is detected long before).
 DIVERGED_RAD = 100.0
@@ -147,6 +156,9 @@ class Trajectory:
         stimuli and the controller (:func:`run_description`), ...
     extra : dict
         Arrays of :data:`EXTRA_SIGNALS` that the run has (the robot as built), each of shape (n, ncols).
+    files : tuple of mmap.mmap
+        The memory maps the arrays are views of when the record was written to disk as it was made
+        (:meth:`RecordFiles.trajectory`); empty for a record in memory.
     """
 
     time: np.ndarray
@@ -163,6 +175,7 @@ class Trajectory:
     events: tuple[Event, ...] = ()
     meta: dict = dataclasses.field(default_factory=dict)
     extra: dict = dataclasses.field(default_factory=dict)
+    files: tuple = dataclasses.field(default=(), compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if np.ndim(self.time) != 1:
@@ -186,6 +199,44 @@ class Trajectory:
         return dataclasses.replace(
             self, **cut, extra={k: np.asarray(v)[index] for k, v in self.extra.items()}
         )
+
+    @classmethod
+    def joined(cls, pieces: list[Trajectory], **fields) -> Trajectory:
+        """One record of consecutive ``pieces`` (each a record of the samples after the last), with
+        ``fields`` (``params``, ``meta``, ...) set; one piece is returned as it is."""
+        if len(pieces) == 1:
+            return dataclasses.replace(pieces[0], **fields)
+        arrays = {g: np.concatenate([getattr(p, g) for p in pieces]) for g in SIGNALS}
+        extra = {g: np.concatenate([p.extra[g] for p in pieces]) for g in pieces[0].extra}
+        return dataclasses.replace(pieces[0], **arrays, extra=extra, **fields)
+
+    def chunks(self, rows: int | None = None) -> Iterator[Trajectory]:
+        """The record in consecutive pieces of at most ``rows`` samples (default :data:`CHUNK_ROWS`;
+        views of its arrays), in order.
+
+        For a record on disk (:class:`RecordFiles`), the pages each piece read are dropped from the
+        process's memory before the next (they stay in the system's file cache): reading a long record
+        piece by piece keeps the memory of one piece.
+        """
+        rows = CHUNK_ROWS if rows is None else rows
+        for start in range(0, len(self), rows):
+            yield self.rows(slice(start, start + rows))
+            for mapped in self.files:
+                if hasattr(mapped, "madvise"):  # Linux, macOS: drop the pages read from our resident set
+                    mapped.madvise(mmap.MADV_DONTNEED)
+
+    def columns(self) -> Iterator[tuple[str, str, Callable[[Trajectory], np.ndarray]]]:
+        """``(group/column, unit, column of a piece)`` of every signal: :data:`SIGNALS`, then the
+        :data:`EXTRA_SIGNALS` the record has; ``column(piece)`` is that column of a piece of the record,
+        shape (m,)."""
+        groups = [(g, SIGNALS[g], lambda r, g=g: getattr(r, g)) for g in SIGNALS]
+        groups += [(g, EXTRA_SIGNALS[g], lambda r, g=g: r.extra[g]) for g in self.extra]
+        for group, (cols, units, _), array in groups:
+            for i, (c, u) in enumerate(zip(cols, units)):
+                if len(cols) == 1:
+                    yield f"{group}/{c}", u, lambda r, array=array: np.asarray(array(r))
+                else:
+                    yield f"{group}/{c}", u, lambda r, array=array, i=i: np.asarray(array(r))[:, i]
 
     # ---- access by name --------------------------------------------------------------------------
     def __len__(self) -> int:
@@ -253,36 +304,42 @@ class Trajectory:
         return np.arctan2(dx, self.com[:, 1])
 
     # ---- files -----------------------------------------------------------------------------------
-    def to_npz_dict(self) -> dict[str, np.ndarray]:
-        """Every signal as a named column ``group/column`` plus a JSON header with units and metadata."""
-        out: dict[str, np.ndarray] = {}
-        units: dict[str, str] = {}
-        for group, (cols, unit, _) in SIGNALS.items():
-            arr = np.asarray(getattr(self, group))
-            if arr.ndim == 1:
-                arr = arr[:, None]
-            for i, (c, u) in enumerate(zip(cols, unit)):
-                key = f"{group}/{c}"
-                out[key] = arr[:, i]
-                units[key] = u
-        for group, arr in self.extra.items():
-            cols, unit, _ = EXTRA_SIGNALS[group]
-            for i, (c, u) in enumerate(zip(cols, unit)):
-                out[f"{group}/{c}"] = np.asarray(arr)[:, i]
-                units[f"{group}/{c}"] = u
-        header = {
-            "units": units,
+    def header(self) -> dict:
+        """The record's ``header.json``: the unit of every column, the parameters, metadata and events."""
+        return {
+            "units": {key: unit for key, unit, _ in self.columns()},
             "params": self.params.to_dict(),
             "meta": self.meta,
             "events": [dataclasses.asdict(e) for e in self.events],
         }
-        out["header.json"] = np.array(json.dumps(header, default=_json_default))
+
+    def to_npz_dict(self) -> dict[str, np.ndarray]:
+        """Every signal as a named column ``group/column`` plus a JSON header with units and metadata."""
+        out = {key: column(self) for key, _, column in self.columns()}
+        out["header.json"] = np.array(json.dumps(self.header(), default=_json_default))
         return out
 
     def save_npz(self, path: str | os.PathLike, *, overwrite: bool = False) -> Path:
-        """Write an ``.npz`` with every column named ``group/column`` and units in ``header.json``."""
-        data = self.to_npz_dict()
-        return write_file(path, lambda fh: np.savez_compressed(fh, **data), overwrite=overwrite)
+        """Write an ``.npz`` with every column named ``group/column`` and units in ``header.json``.
+
+        The archive is what :func:`numpy.savez_compressed` writes (a zip of deflated ``.npy`` files);
+        each column is streamed into it piece by piece (:meth:`chunks`), so that writing a long record
+        holds one piece of one column at a time."""
+
+        def write(fh) -> None:
+            with zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED, allowZip64=True) as archive:
+                for key, _, column in self.columns():
+                    first = column(self.rows(slice(0, 1)))
+                    shape = {"descr": np.lib.format.dtype_to_descr(first.dtype), "fortran_order": False}
+                    with archive.open(f"{key}.npy", "w", force_zip64=True) as member:
+                        np.lib.format.write_array_header_1_0(member, {**shape, "shape": (len(self),)})
+                        for piece in self.chunks():
+                            member.write(np.ascontiguousarray(column(piece), dtype=first.dtype).data)
+                with archive.open("header.json.npy", "w", force_zip64=True) as member:
+                    header = np.array(json.dumps(self.header(), default=_json_default))
+                    np.lib.format.write_array(member, header, allow_pickle=False)
+
+        return write_file(path, write, overwrite=overwrite)
 
     @classmethod
     def load_npz(cls, path: str | os.PathLike) -> Trajectory:
@@ -339,6 +396,79 @@ class Trajectory:
             if isinstance(err, KeyError):
                 detail = f"header.json has no {err}"
             raise ValueError(f"{path}: not a trajectory file written by posturob-mj ({detail})") from None
+
+
+class RecordFiles:
+    """A record written to disk piece by piece while it is made, so that memory holds one piece.
+
+    One ``.npy`` file per group of :data:`SIGNALS` (and of the :data:`EXTRA_SIGNALS` named) in
+    ``folder``, each sized for the whole record when it is opened: a standard header with the final
+    shape, the columns stored one after the other (Fortran order, so that each column is contiguous on
+    disk). :meth:`append` writes a piece's rows in place; :meth:`trajectory` maps the files, read-only,
+    into a :class:`Trajectory` whose arrays are views of them (``numpy.load(path, mmap_mode="r")``
+    reads each file alike).
+
+    Parameters
+    ----------
+    folder : path-like
+        Created if needed; the files are ``GROUP.npy``.
+    n : int
+        Samples of the whole record.
+    extra : iterable of str
+        Names of :data:`EXTRA_SIGNALS` the record will have.
+    """
+
+    def __init__(self, folder: str | os.PathLike, n: int, extra=()):
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.n, self.written = int(n), 0
+        self._files: dict[str, tuple] = {}
+        for group in (*SIGNALS, *extra):
+            cols = (SIGNALS | EXTRA_SIGNALS)[group][0]
+            dtype = np.dtype(bool if group == "contact" else np.float64)
+            shape = (self.n,) if len(cols) == 1 else (self.n, len(cols))
+            fh = open(self.folder / f"{group}.npy", "w+b")
+            header = {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": True, "shape": shape}
+            np.lib.format.write_array_header_1_0(fh, header)
+            offset = fh.tell()
+            fh.truncate(offset + self.n * len(cols) * dtype.itemsize)
+            self._files[group] = (fh, offset, dtype, shape)
+
+    def append(self, piece: Trajectory) -> None:
+        """Write the next ``len(piece)`` samples of the record."""
+        m = len(piece)
+        if self.written + m > self.n:
+            raise ValueError(f"piece: {self.written} + {m} samples exceed the record's {self.n}")
+        for group, (fh, offset, dtype, _) in self._files.items():
+            arr = np.asarray(piece.extra[group] if group in EXTRA_SIGNALS else getattr(piece, group))
+            arr = arr.reshape(m, -1)
+            for i in range(arr.shape[1]):
+                data = np.ascontiguousarray(arr[:, i], dtype=dtype)
+                at = offset + (i * self.n + self.written) * dtype.itemsize
+                if os.pwrite(fh.fileno(), data.data, at) != data.nbytes:
+                    raise OSError(f"{fh.name}: short write")
+        self.written += m
+
+    def trajectory(self, **fields) -> Trajectory:
+        """The record written, as a :class:`Trajectory` of read-only views of the files (``fields``:
+        its ``params``, ``events``, ``meta``). The files are closed; the maps hold them."""
+        if self.written != self.n:
+            raise ValueError(f"record: {self.written} of {self.n} samples written")
+        arrays, maps = {}, []
+        for group, (fh, offset, dtype, shape) in self._files.items():
+            fh.flush()
+            mapped = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+            fh.close()
+            maps.append(mapped)
+            arrays[group] = np.ndarray(shape, dtype, buffer=mapped, offset=offset, order="F")
+        extra = {g: a for g, a in arrays.items() if g in EXTRA_SIGNALS}
+        signals = {g: a for g, a in arrays.items() if g in SIGNALS}
+        return Trajectory(**signals, extra=extra, files=tuple(maps), **fields)
+
+    def close(self) -> None:
+        """Close the files without mapping them (a run that failed)."""
+        for fh, *_ in self._files.values():
+            fh.close()
 
 
 def _json_default(o):
