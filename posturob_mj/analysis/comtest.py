@@ -430,7 +430,7 @@ def sway_baseline_deg(trajectory) -> float:
     raised-cosine sample starts at 0, the PRTS sample has zero mean).  The engines hold the robot still
     until the run starts, and every stimulus starts at or after the first sample.
     """
-    return float(np.degrees(trajectory.com_angle[0]))
+    return float(np.degrees(trajectory.rows(slice(0, 1)).com_angle[0]))
 
 
 def comtest_record(trajectory, *, start_s: float | None = None, input: str = "none") -> ComtestRecord:
@@ -462,14 +462,20 @@ def comtest_record(trajectory, *, start_s: float | None = None, input: str = "no
     first = round((start_s - time[0]) / dt)
     if first < 0 or first >= len(time):
         raise ValueError(f"start_s: {start_s:g} s is outside the record ({time[0]:g} to {time[-1]:g} s)")
-    idx = np.arange(first, len(time), step)
-    sway = np.degrees(trajectory.com_angle[idx]) - sway_baseline_deg(trajectory)
+    # every step-th sample from the first, read piece by piece (a long record on disk stays there)
+    times, sways, inputs = [], [], []
+    name, convert, _ = _INPUT_COLUMNS.get(input, (None, None, None))
+    for piece in trajectory.rows(slice(first, None, step)).chunks():
+        times.append(np.array(piece.time, dtype=float))
+        sways.append(np.degrees(piece.com_angle))
+        if name is not None:
+            inputs.append(np.array(piece.signal(name)))
+    sway = np.concatenate(sways) - sway_baseline_deg(trajectory)
     column = None
-    if input != "none":
-        name, convert, _ = _INPUT_COLUMNS[input]
-        column = trajectory.signal(name)[idx]
+    if name is not None:
+        column = np.concatenate(inputs)
         column = convert(column) if convert is not None else column
-    return ComtestRecord(time_s=time[idx], com_x=sway, input=column)
+    return ComtestRecord(time_s=np.concatenate(times), com_x=sway, input=column)
 
 
 def comtest_csv(trajectory, *, start_s: float | None = None, input: str = "none") -> str:

@@ -109,16 +109,18 @@ def run(args: argparse.Namespace) -> int:
     def progress(fraction: float) -> None:
         bar.update(round(100 * fraction) - bar.n)
 
-    try:
-        result = scenario.run(progress=progress, watch=live)
-    except DivergenceError as err:
-        print(f"posturob-mj run: error: {scenario.source}: {str(err).splitlines()[0]}", file=sys.stderr)
-        return 1
-    finally:
-        bar.close()
-        if live is not None:
-            live.close()
-    written = results.write(result, out_dir, force=args.force, record=record)
+    # The run records into the staging folder as it goes, so that a long run's memory stays bounded.
+    with results.staging(out_dir) as stage:
+        try:
+            result = scenario.run(progress=progress, watch=live, record_to=stage / results.RECORD_DIR)
+        except DivergenceError as err:
+            print(f"posturob-mj run: error: {scenario.source}: {str(err).splitlines()[0]}", file=sys.stderr)
+            return 1
+        finally:
+            bar.close()
+            if live is not None:
+                live.close()
+        written = results.write(result, out_dir, force=args.force, record=record, stage=stage)
     events = result.trajectory.events
     kinds = sorted({e.kind for e in events})
     stopped = (

@@ -123,29 +123,47 @@ class EventRules:
             object.__setattr__(self, f.name, float(v))
 
 
-def _runs(mask: np.ndarray, min_len: int) -> list[tuple[int, int]]:
-    """Runs ``[start, end)`` of True in ``mask``: gaps shorter than ``min_len`` bridged, runs shorter
-    than ``min_len`` dropped unless they reach the end of the record."""
-    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]])
-    edges = np.flatnonzero(np.diff(m.astype(np.int8)))
-    runs = [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2])]
-    merged: list[list[int]] = []
-    for a, b in runs:
-        if merged and a - merged[-1][1] < min_len:
-            merged[-1][1] = b
-        else:
-            merged.append([a, b])
-    n = len(mask)
-    return [(a, b) for a, b in merged if b - a >= max(min_len, 1) or b == n]
+class _Where:
+    """Where a condition holds in a record read piece by piece (:meth:`Trajectory.chunks`): the samples
+    at which it changes, gathered as the pieces come, so that a long record needs no mask of its length."""
 
+    def __init__(self) -> None:
+        self.edges: list[np.ndarray] = []
+        self.n = 0
+        self.last = False
 
-def _first(mask: np.ndarray, min_len: int) -> int | None:
-    runs = _runs(mask, min_len)
-    return runs[0][0] if runs else None
+    def add(self, mask: np.ndarray) -> None:
+        """The condition at the next ``len(mask)`` samples."""
+        mask = np.asarray(mask, dtype=bool)
+        changes = np.diff(np.concatenate([[self.last], mask]).astype(np.int8))
+        self.edges.append(np.flatnonzero(changes) + self.n)
+        self.n += len(mask)
+        if len(mask):
+            self.last = bool(mask[-1])
+
+    def runs(self, min_len: int) -> list[tuple[int, int]]:
+        """Runs ``[start, end)`` where it holds: gaps shorter than ``min_len`` bridged, runs shorter
+        than ``min_len`` dropped unless they reach the end of the record."""
+        edges = np.concatenate([*self.edges, [self.n] if self.last else []]).astype(np.int64)
+        merged: list[list[int]] = []
+        for a, b in zip(edges[::2].tolist(), edges[1::2].tolist()):
+            if merged and a - merged[-1][1] < min_len:
+                merged[-1][1] = b
+            else:
+                merged.append([a, b])
+        return [(a, b) for a, b in merged if b - a >= max(min_len, 1) or b == self.n]
+
+    def first(self, min_len: int) -> int | None:
+        """The first sample of the first run, or None."""
+        runs = self.runs(min_len)
+        return runs[0][0] if runs else None
 
 
 def detect(traj: Trajectory, rules: EventRules = EventRules()) -> tuple[Event, ...]:
     """The events of a run, in time order.
+
+    The record is read piece by piece (:meth:`Trajectory.chunks`), so that a long record on disk is
+    never in memory at once; the events do not depend on the pieces.
 
     Parameters
     ----------
@@ -161,7 +179,7 @@ def detect(traj: Trajectory, rules: EventRules = EventRules()) -> tuple[Event, .
     n = len(traj)
     if n == 0:
         return ()
-    t = np.asarray(traj.time)
+    t = traj.time
     dt = float(t[1] - t[0]) if n > 1 else float(traj.meta.get("dt", 1e-3))
     min_len = max(1, round(rules.min_duration_s / dt))
     contact_mode = traj.meta.get("foot_mode") == "contact"
@@ -171,58 +189,75 @@ def detect(traj: Trajectory, rules: EventRules = EventRules()) -> tuple[Event, .
     def add(kind: str, k: int, detail: str) -> None:
         found.append(Event(float(t[k]), kind, detail))
 
+    names = ("toe_off", "heel_off", "slide", "sliding", "cop_toe", "cop_heel", "lean", "pitch")
+    where = {name: _Where() for name in names}
+    foot_x0 = float(traj.foot[0, 0])
+    w = max(1, round(rules.slip_window_s / dt))
+    before = np.empty(0)  # foot_x of the (at most w) samples before the piece
+    for piece in traj.chunks():
+        start = where["lean"].n
+        if contact_mode:
+            contact = np.asarray(piece.contact)
+            where["toe_off"].add(~contact[:, 0])
+            where["heel_off"].add(~contact[:, 1])
+            foot_x = np.asarray(piece.foot)[:, 0]
+            where["slide"].add(np.abs(foot_x - foot_x0) > rules.slip_m)
+            if n > w:
+                # the mean sliding speed over the window before each sample from the w-th on
+                speed = np.zeros(len(foot_x))
+                ext = np.concatenate([before, foot_x])
+                lo = max(0, w - start)
+                back = len(before) - w
+                speed[lo:] = np.abs(foot_x[lo:] - ext[back + lo : back + len(foot_x)]) / (w * dt)
+                where["sliding"].add(speed > rules.slip_speed_m_s)
+                before = ext[-w:]
+            where["pitch"].add(np.abs(np.asarray(piece.foot)[:, 2]) > rules.fall_foot_pitch_rad)
+        cop = np.asarray(piece.cop, dtype=float)
+        known = np.isfinite(cop)
+        c = np.where(known, cop, 0.0)
+        where["cop_toe"].add(known & (c >= p.Df - rules.cop_margin_m))
+        where["cop_heel"].add(known & (c <= -p.Db + rules.cop_margin_m))
+        where["lean"].add(np.abs(piece.com_angle) > rules.fall_com_angle_rad)
+
     if contact_mode:
-        for col, part in ((0, "toe"), (1, "heel")):
-            lifted = ~np.asarray(traj.contact)[:, col]
-            for a, b in _runs(lifted, min_len)[:MAX_EVENTS_PER_KIND]:
+        for name, part in (("toe_off", "toe"), ("heel_off", "heel")):
+            for a, b in where[name].runs(min_len)[:MAX_EVENTS_PER_KIND]:
                 add(f"{part}_liftoff", a, f"{part} off the platform")
                 if b < n:
                     add("touchdown", b, f"{part} back on the platform")
-        foot_x = np.asarray(traj.foot)[:, 0]
-        slide = np.abs(foot_x - foot_x[0])
-        k = _first(slide > rules.slip_m, 1)
+        k = where["slide"].first(1)
         if k is not None:
+            slide = abs(float(traj.foot[k, 0]) - foot_x0)
             add(
                 "slip",
                 k,
-                f"foot slid {slide[k] * 1e3:.1f} mm along the platform (threshold {rules.slip_m * 1e3:g} mm)",
+                f"foot slid {slide * 1e3:.1f} mm along the platform (threshold {rules.slip_m * 1e3:g} mm)",
             )
-        w = max(1, round(rules.slip_window_s / dt))
         if n > w:
-            speed = np.zeros(n)
-            speed[w:] = np.abs(foot_x[w:] - foot_x[:-w]) / (w * dt)
-            for a, _ in _runs(speed > rules.slip_speed_m_s, min_len)[:MAX_EVENTS_PER_KIND]:
-                add("slip", a, f"foot sliding at {speed[a]:.3g} m/s (threshold {rules.slip_speed_m_s:g} m/s)")
+            for a, _ in where["sliding"].runs(min_len)[:MAX_EVENTS_PER_KIND]:
+                speed = abs(float(traj.foot[a, 0]) - float(traj.foot[a - w, 0])) / (w * dt)
+                add("slip", a, f"foot sliding at {speed:.3g} m/s (threshold {rules.slip_speed_m_s:g} m/s)")
 
-    cop = np.asarray(traj.cop, dtype=float)
-    known = np.isfinite(cop)
-    c = np.where(known, cop, 0.0)
-    for edge, mask, name in (
-        (p.Df, known & (c >= p.Df - rules.cop_margin_m), "toe"),
-        (p.Db, known & (c <= -p.Db + rules.cop_margin_m), "heel"),
-    ):
-        for a, _ in _runs(mask, min_len)[:MAX_EVENTS_PER_KIND]:
-            beyond = " (beyond it: a free foot would tip)" if abs(c[a]) > edge else ""
-            label, at = ("Df", edge) if name == "toe" else ("-Db", -edge)
+    for edge, name, part in ((p.Df, "cop_toe", "toe"), (p.Db, "cop_heel", "heel")):
+        for a, _ in where[name].runs(min_len)[:MAX_EVENTS_PER_KIND]:
+            c = float(traj.cop[a])
+            beyond = " (beyond it: a free foot would tip)" if abs(c) > edge else ""
+            label, at = ("Df", edge) if part == "toe" else ("-Db", -edge)
             add(
                 "cop_edge",
                 a,
-                f"centre of pressure {c[a]:+.4f} m at the {name} edge ({label} = {at:+g} m){beyond}",
+                f"centre of pressure {c:+.4f} m at the {part} edge ({label} = {at:+g} m){beyond}",
             )
 
-    lean = np.abs(traj.com_angle)
-    fall_com = _first(lean > rules.fall_com_angle_rad, min_len)
-    fall_foot = None
-    if contact_mode:
-        pitch = np.abs(np.asarray(traj.foot)[:, 2])
-        fall_foot = _first(pitch > rules.fall_foot_pitch_rad, min_len)
+    fall_com = where["lean"].first(min_len)
+    fall_foot = where["pitch"].first(min_len) if contact_mode else None
     candidates = [k for k in (fall_com, fall_foot) if k is not None]
     if candidates:
         k = min(candidates)
         if k == fall_com:
             detail = (
-                f"centre of mass {math.degrees(traj.com_angle[k]):+.1f} deg from the vertical "
-                f"(threshold {math.degrees(rules.fall_com_angle_rad):g} deg)"
+                f"centre of mass {math.degrees(traj.rows(slice(k, k + 1)).com_angle[0]):+.1f} deg from the "
+                f"vertical (threshold {math.degrees(rules.fall_com_angle_rad):g} deg)"
             )
         else:
             detail = (
@@ -242,35 +277,39 @@ def unphysical(traj: Trajectory) -> list[Event]:
     torso or a segment's centre of mass more than :data:`UNPHYSICAL_DEPTH_M` below the platform's top
     within :data:`PLATFORM_HALF_LENGTH_M` of the ankle axis, along the platform. Positions are taken in
     the platform's frame (the foot's pose on it included), so a tilted platform changes nothing.
+    The record is read piece by piece (:meth:`Trajectory.chunks`).
     """
     if len(traj) == 0:
         return []
-    t = np.asarray(traj.time)
-    out: list[Event] = []
-    state = np.asarray(traj.state)
     folds = (("theta2", "the leg through the foot"), ("theta3", "the torso through the leg"))
-    for j, (name, what) in enumerate(folds):
-        folded = np.flatnonzero(np.abs(state[:, j]) >= math.pi)
-        if folded.size:
-            k = folded[0]
-            detail = f"{name} = {math.degrees(state[k, j]):+.0f} deg: {what} (no joint stop held it)"
-            out.append(Event(float(t[k]), "unphysical", detail))
-    foot = np.asarray(traj.foot)
-    pts = analytic.segment_points(traj.params, state[:, :2], foot[:, 2], foot[:, 0])
-    for name in ("hip", "imu", "com_leg", "com_torso"):
-        X = pts[name][:, 0]
-        height = pts[name][:, 1] + foot[:, 1] + traj.params.L1  # above the platform's top
-        below = np.flatnonzero((height < -UNPHYSICAL_DEPTH_M) & (np.abs(X) <= PLATFORM_HALF_LENGTH_M))
-        if below.size:
-            k = below[0]
-            label = name.replace("com_", "centre of mass of the ")
-            detail = (
-                f"{label} {-height[k] * 1e3:.0f} mm below the platform's top: it passes through the "
-                "platform (no body contact held it)"
-            )
-            out.append(Event(float(t[k]), "unphysical", detail))
-            break
-    return out
+    bodies = ("hip", "imu", "com_leg", "com_torso")
+    folded: dict[int, Event] = {}
+    below: dict[str, Event] = {}
+    for piece in traj.chunks():
+        t = np.asarray(piece.time)
+        state = np.asarray(piece.state)
+        for j, (name, what) in enumerate(folds):
+            hits = np.flatnonzero(np.abs(state[:, j]) >= math.pi)
+            if j not in folded and hits.size:
+                k = hits[0]
+                detail = f"{name} = {math.degrees(state[k, j]):+.0f} deg: {what} (no joint stop held it)"
+                folded[j] = Event(float(t[k]), "unphysical", detail)
+        foot = np.asarray(piece.foot)
+        pts = analytic.segment_points(traj.params, state[:, :2], foot[:, 2], foot[:, 0])
+        for name in bodies:
+            X = pts[name][:, 0]
+            height = pts[name][:, 1] + foot[:, 1] + traj.params.L1  # above the platform's top
+            hits = np.flatnonzero((height < -UNPHYSICAL_DEPTH_M) & (np.abs(X) <= PLATFORM_HALF_LENGTH_M))
+            if name not in below and hits.size:
+                k = hits[0]
+                label = name.replace("com_", "centre of mass of the ")
+                detail = (
+                    f"{label} {-height[k] * 1e3:.0f} mm below the platform's top: it passes through the "
+                    "platform (no body contact held it)"
+                )
+                below[name] = Event(float(t[k]), "unphysical", detail)
+    # the first body (in the order of ``bodies``) found below the platform, once
+    return [folded[j] for j in sorted(folded)] + [below[name] for name in bodies if name in below][:1]
 
 
 def truncate(traj: Trajectory, end_s: float) -> Trajectory:

@@ -30,13 +30,14 @@ refused).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
 import os
 import shutil
 import stat
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +57,8 @@ __all__ = [
     "warnings",
     "summary",
     "check_target",
+    "staging",
+    "RECORD_DIR",
     "write",
     "Results",
     "read",
@@ -75,25 +78,67 @@ def _num(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def _sway(x: np.ndarray) -> dict[str, float | None]:
-    d = np.degrees(np.asarray(x, dtype=float))
-    return {
-        "rms_deg": _num(np.sqrt(np.mean((d - d.mean()) ** 2))),
-        "mean_deg": _num(d.mean()),
-        "peak_abs_deg": _num(np.max(np.abs(d))),
-    }
+def _sway(traj: Trajectory, signal: str) -> dict[str, float | None]:
+    """RMS about the mean, mean and peak of ``|signal|`` [deg] (a property of the record, in rad),
+    read piece by piece in two passes (the mean, then the deviations)."""
+    n = len(traj)
+    total, peak = 0.0, -np.inf
+    for piece in traj.chunks():
+        d = np.degrees(np.asarray(getattr(piece, signal), dtype=float))
+        total, peak = total + np.sum(d), max(peak, np.max(np.abs(d)))
+    mean = total / n
+    square = sum(
+        np.sum((np.degrees(np.asarray(getattr(r, signal), dtype=float)) - mean) ** 2) for r in traj.chunks()
+    )
+    return {"rms_deg": _num(np.sqrt(square / n)), "mean_deg": _num(mean), "peak_abs_deg": _num(peak)}
 
 
 def _push(traj: Trajectory) -> dict[str, float | None]:
     """The push as applied: each sample is the force held over its step (the push's mean over the
     step, :meth:`~posturob_mj.stimuli.disturbance.Disturbance.force_held`), so the impulse is exact
     and a push shorter than a step shows as a lower, one-step force of the same impulse."""
-    Fe = np.asarray(traj.inputs)[:-1, 6]
+    if len(traj) < 2:
+        return {"impulse_N_s": 0.0, "net_impulse_N_s": 0.0, "peak_held_N": 0.0}
+    total_abs = net = 0.0
+    peak = -np.inf
+    for piece in traj.rows(slice(None, -1)).chunks():  # the last sample starts no step
+        Fe = np.asarray(piece.inputs)[:, 6]
+        total_abs, net, peak = total_abs + np.sum(np.abs(Fe)), net + np.sum(Fe), max(peak, np.max(np.abs(Fe)))
     return {
-        "impulse_N_s": _num(np.sum(np.abs(Fe)) * traj.dt) if len(Fe) else 0.0,
-        "net_impulse_N_s": _num(np.sum(Fe) * traj.dt) if len(Fe) else 0.0,
-        "peak_held_N": _num(np.max(np.abs(Fe))) if len(Fe) else 0.0,
+        "impulse_N_s": _num(total_abs * traj.dt),
+        "net_impulse_N_s": _num(net * traj.dt),
+        "peak_held_N": _num(peak),
     }
+
+
+def _tracking(traj: Trajectory) -> dict[str, float | None]:
+    """Realized minus commanded platform motion: max and RMS of the translation [m] and tilt [deg]."""
+    peak, square = np.zeros(2), np.zeros(2)
+    for piece in traj.chunks():
+        err = (np.asarray(piece.platform) - np.asarray(piece.platform_command))[:, [0, 3]]
+        peak = np.maximum(peak, np.max(np.abs(err), 0))
+        square = square + np.sum(err**2, 0)
+    rms = np.sqrt(square / len(traj))
+    return {
+        "x_max_m": _num(peak[0]),
+        "x_rms_m": _num(rms[0]),
+        "theta1_max_deg": _num(np.degrees(peak[1])),
+        "theta1_rms_deg": _num(np.degrees(rms[1])),
+    }
+
+
+def _cop(traj: Trajectory) -> dict[str, float | None]:
+    """The centre of pressure's peak forward and backward excursion [m] and margins to the sole's edges."""
+    fwd, back = -np.inf, np.inf
+    for piece in traj.chunks():
+        cop = np.asarray(piece.cop, dtype=float)
+        known = cop[np.isfinite(cop)]
+        if known.size:
+            fwd, back = max(fwd, float(known.max())), min(back, float(known.min()))
+    if not math.isfinite(fwd):
+        return {"forward_m": None, "backward_m": None, "toe_margin_m": None, "heel_margin_m": None}
+    p = traj.params
+    return {"forward_m": fwd, "backward_m": back, "toe_margin_m": p.Df - fwd, "heel_margin_m": back + p.Db}
 
 
 def warnings(traj: Trajectory) -> list[str]:
@@ -106,26 +151,8 @@ def warnings(traj: Trajectory) -> list[str]:
 
 
 def _record_summary(traj: Trajectory) -> dict[str, Any]:
-    """The figures of one record (see :func:`summary`)."""
-    p = traj.params
-    cop = np.asarray(traj.cop, dtype=float)
-    known = cop[np.isfinite(cop)]
-    cop_d = {"forward_m": None, "backward_m": None, "toe_margin_m": None, "heel_margin_m": None}
-    if known.size:
-        fwd, back = float(known.max()), float(known.min())
-        cop_d = {
-            "forward_m": fwd,
-            "backward_m": back,
-            "toe_margin_m": p.Df - fwd,
-            "heel_margin_m": back + p.Db,
-        }
-    err = np.asarray(traj.platform) - np.asarray(traj.platform_command)
-    tracking = {
-        "x_max_m": _num(np.max(np.abs(err[:, 0]))),
-        "x_rms_m": _num(np.sqrt(np.mean(err[:, 0] ** 2))),
-        "theta1_max_deg": _num(np.degrees(np.max(np.abs(err[:, 3])))),
-        "theta1_rms_deg": _num(np.degrees(np.sqrt(np.mean(err[:, 3] ** 2)))),
-    }
+    """The figures of one record (see :func:`summary`), read piece by piece
+    (:meth:`~posturob_mj.simulation.trajectory.Trajectory.chunks`)."""
     flags = {}
     for kind in EVENT_KINDS:
         times = [e.time for e in traj.events if e.kind == kind]
@@ -137,13 +164,9 @@ def _record_summary(traj: Trajectory) -> dict[str, Any]:
         "samples": len(traj),
         "stopped_on_fall": bool(traj.meta.get("stopped_on_fall", False)),
         "diverged_at_s": traj.meta.get("diverged_at_s"),
-        "sway": {
-            "com_angle": _sway(traj.com_angle),
-            "leg_in_space": _sway(traj.leg_in_space),
-            "trunk_in_space": _sway(traj.trunk_in_space),
-        },
-        "cop": cop_d,
-        "platform_tracking_error": tracking,
+        "sway": {name: _sway(traj, name) for name in ("com_angle", "leg_in_space", "trunk_in_space")},
+        "cop": _cop(traj),
+        "platform_tracking_error": _tracking(traj),
         "push": _push(traj),
         "events": flags,
         "event_list": [dataclasses.asdict(e) for e in traj.events[: 10 * MAX_EVENTS_PER_KIND]],
@@ -284,12 +307,39 @@ def _decimated(traj: Trajectory, k: int) -> Trajectory:
     )
 
 
+#: The folder of a run's staging folder that the run records into as it goes
+#: (:class:`~posturob_mj.simulation.trajectory.RecordFiles`); never published.
+RECORD_DIR = ".record"
+
+
+@contextlib.contextmanager
+def staging(out_dir: str | os.PathLike) -> Iterator[Path]:
+    """A new hidden staging folder for a result in ``out_dir`` (inside it if it exists, else beside
+    it), removed when the block ends whatever happens, with the parents it had to create if they are
+    still empty. A run records into its :data:`RECORD_DIR` while it runs; :func:`write` publishes."""
+    out_dir = Path(out_dir)
+    parent = out_dir if out_dir.is_dir() else out_dir.absolute().parent
+    made = [p for p in (parent, *parent.parents) if not p.exists()]  # the deepest first
+    stage = staging_folder(parent, out_dir.name)
+    try:
+        yield stage
+    finally:
+        if stage.exists():
+            shutil.rmtree(stage, ignore_errors=True)
+        for folder in made:
+            try:
+                folder.rmdir()
+            except OSError:  # not empty: the result is in it
+                break
+
+
 def write(
     result: RunResult,
     out_dir: str | os.PathLike,
     *,
     force: bool = False,
     record: Callable[[list[Trajectory], Path], Any] | None = None,
+    stage: Path | None = None,
 ) -> list[Path]:
     """Write the result files of ``result`` into ``out_dir``, all or nothing.
 
@@ -303,6 +353,9 @@ def write(
     record : callable, optional
         ``record(trajectories, path)`` writes the rerun recording ``replay.rrd`` (e.g.
         :func:`posturob_mj.replay.recording.record`).
+    stage : Path, optional
+        The staging folder to write in (:func:`staging`, whose block removes it), where the run
+        recorded into :data:`RECORD_DIR`; default a new one, removed here.
 
     Returns
     -------
@@ -312,8 +365,7 @@ def write(
     out_dir = check_target(out_dir, force=force)
     spec = result.scenario.outputs
     # Staged inside an existing folder (its parent may not be writable), else beside it.
-    stage = staging_folder(out_dir if out_dir.is_dir() else out_dir.parent, out_dir.name)
-    try:
+    with staging(out_dir) if stage is None else contextlib.nullcontext(stage) as stage:
         names: list[str] = []
         if spec.trajectory:
             _decimated(result.trajectory, spec.decimation).save_npz(stage / "trajectory.npz")
@@ -333,10 +385,8 @@ def write(
         names.append("summary.json")
         text = json.dumps(summary(result, names), indent=2, allow_nan=False) + "\n"
         write_file(stage / "summary.json", text)
+        shutil.rmtree(stage / RECORD_DIR, ignore_errors=True)  # the run's record, now trajectory.npz
         _publish(stage, out_dir, names, force)
-    finally:
-        if stage.exists():
-            shutil.rmtree(stage, ignore_errors=True)
     return [out_dir / n for n in names]
 
 

@@ -299,6 +299,7 @@ class Scenario:
         *,
         controller: Callable[[], Controller] | None = None,
         watch: Callable[[Trajectory], None] | None = None,
+        record_to: str | Path | None = None,
     ) -> RunResult:
         """Run the experiment.
 
@@ -311,6 +312,10 @@ class Scenario:
             the file's out this way); called once per simulation.
         watch : callable, optional
             Shown MuJoCo's samples while it runs (a live view: ``Engine.run``'s ``watch``).
+        record_to : path-like, optional
+            A folder where MuJoCo's record is written piece by piece as it runs (``Engine.run``'s
+            ``record_to``): the record is then a view of those files, and memory does not grow with
+            the run's length. Default: in memory. The analytic model's record is always in memory.
 
         Returns
         -------
@@ -329,7 +334,7 @@ class Scenario:
         else:
             share = 1.0 if self.engine == "mujoco" else 0.8
             report = None if progress is None else (lambda f: progress(share * f))
-            tm = self._stopping(lambda d: self._mujoco(d, report, build, watch))
+            tm = self._stopping(lambda d: self._mujoco(d, report, build, watch, record_to))
             if self.engine == "mujoco":
                 result = RunResult(self, tm)
             else:
@@ -377,6 +382,7 @@ class Scenario:
         progress: Callable[[float], None] | None,
         build: Callable[[], Controller] | None = None,
         watch: Callable[[Trajectory], None] | None = None,
+        record_to: str | Path | None = None,
     ) -> Trajectory:
         controller = (build or self.controller.build)()
         sampled = self.robot.muscles is not None or self.robot.sensors.active
@@ -398,6 +404,7 @@ class Scenario:
             meta=self._meta(),
             progress=progress,
             watch=watch,
+            record_to=record_to,
         )
 
     def _stopping(self, simulate: Callable[[float], Trajectory]) -> Trajectory:

@@ -1,0 +1,154 @@
+"""Long runs are bounded: a run goes, is recorded, read and written in pieces
+(:data:`posturob_mj.simulation.trajectory.CHUNK_ROWS` samples), and none of it depends on the pieces.
+
+Each test cuts short runs into pieces of a few hundred samples (the default piece is a minute at 1 kHz, longer
+than any shipped experiment) and holds the result to the one-piece run: every array bit for bit, the same
+events, the same files. The memory itself is measured by ``bench/bench_memory.py``, never in a test."""
+
+from __future__ import annotations
+
+import json
+import zipfile
+
+import numpy as np
+import pytest
+
+from posturob_mj import cli
+from posturob_mj.experiments import events, results
+from posturob_mj.experiments.scenario import Scenario, resolve
+from posturob_mj.simulation import mujoco_engine, trajectory
+from posturob_mj.simulation.trajectory import DivergenceError, RecordFiles, Trajectory
+
+#: Pieces of this many samples: not a divisor of anything in the runs (1 ms steps, 5000-step rollout calls,
+#: 10-sample live strides), so every boundary falls somewhere new.
+PIECE = 777
+
+
+def _arrays(traj: Trajectory) -> dict[str, bytes]:
+    return {k: np.ascontiguousarray(v).tobytes() for k, v in traj.to_npz_dict().items() if k != "header.json"}
+
+
+def _short(name: str, duration_s: float = 2.0) -> Scenario:
+    return Scenario.from_toml(resolve(name)).with_overrides({"duration_s": duration_s})
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["quiet_stance", "push_pulses", "robot_as_built_posturob2", "combined"],
+    ids=["rollout", "pushed_step_by_step", "muscles_and_sensors", "both_engines"],
+)
+def test_a_run_in_pieces_is_the_run_in_one_piece_bit_for_bit(name, monkeypatch, tmp_path):
+    scenario = _short(name, 3.0 if name == "push_pulses" else 2.0)
+    whole = scenario.run()
+    monkeypatch.setattr(mujoco_engine, "CHUNK_ROWS", PIECE)
+    monkeypatch.setattr(trajectory, "CHUNK_ROWS", PIECE)
+    for record_to in (None, tmp_path / "record"):
+        cut = scenario.run(record_to=record_to)
+        assert (len(cut.trajectory) - 1) // PIECE >= 2, "the run is cut into several pieces"
+        assert bool(cut.trajectory.files) == (record_to is not None)
+        assert _arrays(cut.trajectory) == _arrays(whole.trajectory)
+        assert cut.trajectory.events == whole.trajectory.events
+        assert cut.trajectory.meta == whole.trajectory.meta
+
+
+def test_events_found_piece_by_piece_are_those_of_the_whole_record(monkeypatch):
+    """A fall, lift-offs, the centre of pressure at the edge and states that cannot exist (the
+    passive robot falls through itself and the platform), found in pieces of 97 samples."""
+    traj = _short("passive_fall", 3.0).run().trajectory
+    rules = events.EventRules(stop_on_fall=False)
+    whole = events.detect(traj, rules)
+    assert {"fall", "unphysical"} <= {e.kind for e in whole}
+    monkeypatch.setattr(trajectory, "CHUNK_ROWS", 97)
+    assert events.detect(traj, rules) == whole
+
+
+def test_a_summary_read_piece_by_piece_is_that_of_the_whole_record(monkeypatch):
+    result = _short("push_pulses", 3.0).run()
+    whole = results.summary(result)
+    monkeypatch.setattr(trajectory, "CHUNK_ROWS", 97)
+    cut = results.summary(result)
+
+    def numbers(d, path=""):
+        if isinstance(d, dict):
+            for k, v in d.items():
+                yield from numbers(v, f"{path}.{k}")
+        elif isinstance(d, float):
+            yield path, d
+
+    got = dict(numbers(cut))
+    for key, value in numbers(whole):
+        if key.endswith("wall_time_s") or key.endswith("real_time_factor"):
+            continue
+        # 1e-12 relative: the sums of a mean or an RMS are added in another order (pieces, then pairwise)
+        assert got[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
+
+
+def test_a_record_on_disk_is_standard_npy_files_and_writes_the_npz_numpy_would(tmp_path, monkeypatch):
+    traj = _short("quiet_stance", 1.0).run().trajectory
+    monkeypatch.setattr(trajectory, "CHUNK_ROWS", PIECE)
+    files = RecordFiles(tmp_path / "record", len(traj))
+    for piece in traj.chunks():
+        files.append(piece)
+    on_disk = files.trajectory(params=traj.params, meta=traj.meta, events=traj.events)
+    assert _arrays(on_disk) == _arrays(traj)
+    state = np.load(tmp_path / "record" / "state.npy", mmap_mode="r")
+    assert state.shape == (len(traj), 4) and np.array_equal(state, traj.state)
+
+    on_disk.save_npz(tmp_path / "streamed.npz")
+    expected = traj.to_npz_dict()
+    np.savez_compressed(tmp_path / "numpy.npz", **expected)
+    with np.load(tmp_path / "streamed.npz") as a, np.load(tmp_path / "numpy.npz") as b:
+        assert a.files == b.files
+        for k in a.files:
+            assert a[k].dtype == b[k].dtype and a[k].tobytes() == b[k].tobytes(), k
+    with zipfile.ZipFile(tmp_path / "streamed.npz") as z:
+        assert {i.compress_type for i in z.infolist()} == {zipfile.ZIP_DEFLATED}
+    assert Trajectory.load_npz(tmp_path / "streamed.npz").events == traj.events
+
+
+def test_a_run_records_into_its_staging_folder_and_publishes_only_its_files(tmp_path, capsys, monkeypatch):
+    """``posturob-mj run`` records into a hidden folder of its staging folder while it runs; the result
+    folder then holds the usual files only, and nothing is left beside it."""
+    monkeypatch.setattr(mujoco_engine, "CHUNK_ROWS", PIECE)
+    seen = []
+    real = RecordFiles.__init__
+
+    def spy(self, folder, *a, **k):
+        seen.append(folder)
+        real(self, folder, *a, **k)
+
+    monkeypatch.setattr(RecordFiles, "__init__", spy)
+    out = tmp_path / "deep" / "out"
+    short = tmp_path / "short.toml"
+    short.write_text(
+        'name = "short"\nduration_s = 2.0\n'
+        '[stimulus.tilt]\ntype = "sine"\namplitude_deg = 1.0\nfreq_hz = 1.0\n'
+    )
+    assert cli.main(["run", str(short), "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert len(seen) == 1 and seen[0].name == results.RECORD_DIR and seen[0].parent.name.startswith(".out.")
+    assert sorted(p.name for p in out.iterdir()) == ["com.csv", "summary.json", "trajectory.npz"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["deep", "short.toml"]
+    assert sorted(p.name for p in out.parent.iterdir()) == ["out"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["samples"] == len(Trajectory.load_npz(out / "trajectory.npz"))
+
+
+def test_a_run_that_diverges_midway_leaves_no_record_and_no_folder(tmp_path, capsys, monkeypatch):
+    """A divergence after some pieces were recorded: exit 1, one line, and the staging folder with its
+    record and the parents made for the result are gone."""
+    monkeypatch.setattr(mujoco_engine, "CHUNK_ROWS", PIECE)
+    real = RecordFiles.append
+
+    def diverge(self, piece):
+        if self.written:
+            raise DivergenceError(float(piece.time[0]), "made to fail")
+        real(self, piece)
+
+    monkeypatch.setattr(RecordFiles, "append", diverge)
+    short = tmp_path / "short.toml"
+    short.write_text('name = "short"\nduration_s = 2.0\n[events]\nstop_on_fall = false\n')
+    rc = cli.main(["run", str(short), "--out", str(tmp_path / "new" / "out")])
+    err = capsys.readouterr().err
+    assert rc == 1 and "diverged at t = 0.7770 s" in err and len(err.strip().splitlines()) == 1, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["short.toml"], "no staging folder, no parent made"
