@@ -162,26 +162,66 @@ def test_divergence_error_pickles():
     assert err.time == 1.25 and "1.2500 s (detail)" in str(err)
 
 
+SINE_2DEG = dict(amplitude=math.radians(2.0), freq_hz=0.5)
+
+
 @pytest.mark.parametrize(
-    "disturbance, duration_s",
+    "disturbance, duration_s, near_lift_off_N",
     [
-        # 1.9 deg 0.5 Hz tilt sine: the rigid model's normal forces go down to 16 N (toe) and 19 N (heel)
-        (Disturbance(tilt=Sine(amplitude=math.radians(1.9), freq_hz=0.5, t0=1.0, fade_s=2.0)), 6.0),
-        # a 120 N push of 0.3 s on the torso: the rigid model's heel force goes down to 1.2 N
-        (Disturbance(push=PulseTrain(amplitude_N=120.0, t0=0.5, period_s=1.0, duration_s=0.3, count=1)), 3.0),
+        # A 2 deg 0.5 Hz tilt sine switched on at t = 0 without a fade, 3 s: the rigid model, driven by
+        # the platform motion MuJoCo realized (the switch-on is an impulse), goes down to 7.7 N (heel)
+        # and 32 N (toe); bound 10 N.
+        (Disturbance(tilt=Sine(**SINE_2DEG)), 3.0, 10.0),
+        # The same sine switched on after standing for 1 s: the start transient of a switch-on (measured
+        # 0.7 % in the total normal force, the soft contacts spreading the impulse over a few steps).
+        (Disturbance(tilt=Sine(**SINE_2DEG, t0=1.0)), 4.0, 10.0),
+        # 1.98 deg, faded in and held for four periods of its steady state, in which the rigid model's
+        # heel force goes down to 2.5 N; bound 3 N.
+        (Disturbance(tilt=Sine(amplitude=math.radians(1.98), freq_hz=0.5, t0=1.0, fade_s=2.0)), 10.0, 3.0),
+        # a 120 N push of 0.3 s on the torso: the rigid model's heel force goes down to 1.2 N; bound 2 N.
+        (
+            Disturbance(push=PulseTrain(amplitude_N=120.0, t0=0.5, period_s=1.0, duration_s=0.3, count=1)),
+            3.0,
+            2.0,
+        ),
     ],
-    ids=["tilt_sine_1.9deg_0.5Hz", "push_120N_heel_nearly_lifts"],
+    ids=[
+        "tilt_sine_2deg_0.5Hz_3s",
+        "tilt_sine_2deg_switched_on_at_1s",
+        "tilt_sine_1.98deg_steady",
+        "push_120N",
+    ],
 )
-def test_contact_forces_at_light_load(disturbance, duration_s):
+def test_contact_forces_at_light_load(disturbance, duration_s, near_lift_off_N):
     """Near lift-off, the contact foot's sensors never read 0 where the rigid model has more than 5 N,
     and the total normal force stays within 2 % of the rigid model's at every sample while the foot is
-    flat (the pyramidal cone's noslip once zeroed single samples: models/README.md)."""
+    flat (the pyramidal cone's noslip once zeroed single samples: models/README.md; docs/robot.md has
+    the contact settings' profile)."""
     run = simulate(disturbance=disturbance, controller=JointPD(), duration_s=duration_s, foot="contact")
     ref = analytic_run_of(run, disturbance, JointPD())
     Ff, Fb = run.signal("Ff"), run.signal("Fb")
     rf, rb = ref.signal("Ff"), ref.signal("Fb")
-    assert min(rf.min(), rb.min()) < 20.0  # the case is near lift-off: under 20 N somewhere
+    assert min(rf.min(), rb.min()) < near_lift_off_N
     assert not np.any((Ff == 0) & (rf > 5.0)) and not np.any((Fb == 0) & (rb > 5.0))
     flat = run.contact.all(1) & (rf > 0) & (rb > 0)
+    # Flat at 99 % of the samples at least: the heel may open where the rigid model has under 2 N (the
+    # soft sole's pitch leaves the contact heel ~1.9 N lighter, docs/robot.md); measured 100 %.
     assert flat.mean() > 0.99
     assert np.abs((Ff + Fb)[flat] / (rf + rb)[flat] - 1.0).max() < 0.02
+
+
+def test_light_load_sine_lifts_the_rigid_heel_only_in_its_steady_state():
+    # The 2 deg 0.5 Hz sine drives the joint PD's lightly damped 0.50 Hz mode (damping ratio 0.38), so
+    # its response grows over several periods. Rigid model of the commanded motion (robot and platform
+    # moving together from t = 0), analytic engine: in the first 3 s the heel keeps 2.3 N and the toe
+    # 18 N at least (measured 2.33 N, 18.12 N; bounds 0.1 N and 0.5 N about them, rounding of the
+    # stated figures); faded in and held, the heel would have to pull (measured -0.81 N and -1.0 N in
+    # the periods after 6 s), so a standing foot lifts its heel there and cannot follow the rigid model.
+    first = analytic_simulate(
+        disturbance=Disturbance(tilt=Sine(**SINE_2DEG)), controller=JointPD(), duration_s=3.0
+    )
+    assert first.signal("Fb").min() == pytest.approx(2.3, abs=0.1)
+    assert first.signal("Ff").min() == pytest.approx(18.0, abs=0.5)
+    steady = Disturbance(tilt=Sine(**SINE_2DEG, t0=1.0, fade_s=2.0))
+    held = analytic_simulate(disturbance=steady, controller=JointPD(), duration_s=10.0)
+    assert held.signal("Fb")[held.time > 6.0].min() < 0.0
