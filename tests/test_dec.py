@@ -163,18 +163,58 @@ def test_gain_falls_with_amplitude():
     assert np.all(gains[8.0] <= 0.8 * gains[0.5])
 
 
-# robot_as_built_posturob2 is the other exception: on the robot as built, its sensors' noise (through the
-# controller) lifts the toe for 5 ms at 58.6 s of the PRTS (none without the sensor models; docs/robot.md).
-SHIPPED_UPRIGHT = [n for n in scenario.shipped() if n not in ("push_pulses", "robot_as_built_posturob2")]
+# robot_as_built_posturob2 is the exception: on the robot as built, its sensors' noise (through the
+# controller) lifts the toe for 5 ms at 38.4 s of the PRTS (none without the sensor models; docs/robot.md).
+SHIPPED_UPRIGHT = [n for n in scenario.shipped() if n != "robot_as_built_posturob2"]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", SHIPPED_UPRIGHT, ids=SHIPPED_UPRIGHT)
 def test_stays_upright_in_the_shipped_experiments(name):
-    """No fall, no lift-off (push_pulses' 220 N pulse is the exception: docs/analysis.md)."""
+    """No fall, no lift-off; in push_pulses no fall (its 220 N pulse lifts the heel under the
+    experiment's own joint PD too, as its file says)."""
     s = scenario.Scenario.from_toml(scenario.shipped()[name]).with_overrides({"controller": {"type": "dec"}})
     kinds = {e.kind for e in s.run().trajectory.events}
-    assert not kinds & {"fall", "toe_liftoff", "heel_liftoff"}, kinds
+    banned = {"fall"} if name == "push_pulses" else {"fall", "toe_liftoff", "heel_liftoff"}
+    assert not kinds & banned, kinds
+
+
+def _pulse(amplitude_N: float, controller: dict):
+    """One raised-cosine push of 0.2 s on the torso at 1 s, quiet stance, MuJoCo, standing foot."""
+    s = scenario.Scenario.from_dict(
+        {
+            "name": "pulse",
+            "duration_s": 4.0,
+            "engine": "mujoco",
+            "foot": "contact",
+            "stimulus": {
+                "push": [{"type": "push_pulse", "amplitude_N": amplitude_N, "t0_s": 1.0, "duration_s": 0.2}]
+            },
+            "controller": controller,
+            "events": {"stop_on_fall": True},
+        },
+        where="pulse",
+    )
+    return s.run().trajectory
+
+
+@pytest.mark.slow
+def test_a_push_is_caught_by_the_undelayed_ankle_damping_at_the_soles_limit():
+    """docs/controllers.md: for the first 150 ms only the undelayed path answers a push, and the sole
+    caps the braking torque. The default DEC (ankle damping 300 N m s/rad) stands a 230 N pulse (its
+    largest measured is 238 N: 4 % of margin over the 220 N of push_pulses) with the centre of pressure
+    at the toe and the braking torque beyond the static limit of the sole; with the other controllers'
+    80 N m s/rad it falls at 110 N (its largest measured is 95 N)."""
+    tr = _pulse(230.0, {"type": "dec"})
+    kinds = {e.kind for e in tr.events}
+    assert "fall" not in kinds and "cop_edge" in kinds, kinds
+    x0, u0 = linear.upright_equilibrium(PARAMS)
+    p = PARAMS
+    toe_limit = p.m1 * p.g * p.w1 - p.Df * (p.m1 + p.m2 + p.m3) * p.g  # COP at Df, static load
+    assert u0[0] - toe_limit == pytest.approx(83.4, abs=0.05)  # N m beyond the holding torque
+    assert tr.inputs[:, 0].min() < toe_limit  # the braking reached the sole's (dynamic) limit
+    soft = _pulse(110.0, {"type": "dec", "passive_damping": [80.0, 20.0]})
+    assert "fall" in {e.kind for e in soft.events}
 
 
 @pytest.mark.slow

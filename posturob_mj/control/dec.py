@@ -108,7 +108,15 @@ from posturob_mj.control.linear_form import MEASUREMENT_NAMES, LinearForm
 from posturob_mj.physics import analytic, linear
 from posturob_mj.physics.parameters import Parameters
 
-__all__ = ["DEC", "ankle_torque_from_sensors", "dead_zone", "STATE_NAMES"]
+__all__ = ["DEC", "ankle_torque_from_sensors", "dead_zone", "STATE_NAMES", "PASSIVE_DAMPING"]
+
+#: The DEC's default intrinsic (undelayed) joint damping, ankle and hip [N m s/rad]. The ankle's is
+#: 3.75 times :data:`~posturob_mj.control.controllers.INTRINSIC_DAMPING`'s: a push on the torso is
+#: answered by the undelayed path alone for the first 150 ms, and the sole caps the braking torque, so
+#: what the ankle damps in that time decides whether the body can still be caught (``docs/controllers.md``:
+#: with 80 N m s/rad the DEC falls at a 95 N pulse, with 300 it stands 238 N). As a damping ratio of the
+#: body as one pendulum on the ankle, :math:`B / (2\sqrt{J\,mgh})`, it is 0.71. The hip keeps 20.
+PASSIVE_DAMPING = (300.0, INTRINSIC_DAMPING[1])
 
 #: The DEC's internal states, in the order of its linear form.
 STATE_NAMES = (
@@ -188,7 +196,9 @@ class DEC(_IntrinsicJoints, Controller):
     The default gains are :class:`IndependentChannel`'s (stable with 150 ms of delay); the tilt
     threshold, 0.3 deg/s, is in the range of human tilt-velocity detection thresholds (Mergner's
     models use 0.1-1 deg/s) and sits between the tilt velocities of COMTEST's 0.5 and 1 deg PRTS
-    (0.22 and 0.44 deg/s). Margins and measured amplitude dependence: ``docs/analysis.md``.
+    (0.22 and 0.44 deg/s). The intrinsic damping of the ankle is :data:`PASSIVE_DAMPING`, the other
+    controllers' stiffness and hip damping. Margins and measured amplitude dependence:
+    ``docs/analysis.md``; pushes: ``docs/controllers.md``.
     """
 
     kp: tuple[float, float] = (130.0, 25.0)
@@ -206,7 +216,7 @@ class DEC(_IntrinsicJoints, Controller):
     tilt_leak_tc_s: float = 20.0
     derivative_tc_s: float = 0.02
     passive_stiffness: tuple[float, float] = INTRINSIC_STIFFNESS
-    passive_damping: tuple[float, float] = INTRINSIC_DAMPING
+    passive_damping: tuple[float, float] = PASSIVE_DAMPING
     sensory_delay_s: float = HUMAN_SENSORY_DELAY_S
     motor_delay_s: float = HUMAN_MOTOR_DELAY_S
 
