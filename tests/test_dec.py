@@ -163,8 +163,9 @@ def test_gain_falls_with_amplitude():
     assert np.all(gains[8.0] <= 0.8 * gains[0.5])
 
 
-# robot_as_built_posturob2 is the exception: on the robot as built, its sensors' noise (through the
-# controller) lifts the toe for 5 ms at 38.4 s of the PRTS (none without the sensor models; docs/robot.md).
+# robot_as_built_posturob2 is the exception: on the robot as built, the foot's contact friction sticks and
+# slips at the PRTS's velocity switches (the joint PD's too), and under the DEC one such slip unloads the toe
+# for 5 ms at 38.4 s (docs/robot.md).
 SHIPPED_UPRIGHT = [n for n in scenario.shipped() if n != "robot_as_built_posturob2"]
 
 
