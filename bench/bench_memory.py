@@ -1,14 +1,16 @@
 """Benchmark: peak memory of a run against its simulated time, measured in this one run.
 
 The trial: ``quiet_stance`` (MuJoCo, contact foot, the joint PD inside MuJoCo) at 1 kHz, run with
-``posturob-mj run`` for each simulated time (default 10, 100 and 1000 s), each in a fresh Python process
-whose peak resident set size (``ru_maxrss``) is reported, beside the size of the ``trajectory.npz``
-written. The growth between the shortest and the longest run is printed as bytes per simulated second,
-with the peak a 3600 s run would reach on that slope.
+``posturob-mj run`` for each simulated time (default 10, 100, 1000 and 3600 s), each in a fresh Python
+process whose peak resident set size (``ru_maxrss``) is reported, beside the size of the
+``trajectory.npz`` written and the wall time. The run goes, is recorded to disk and is written in pieces
+of ``CHUNK_ROWS`` samples (about a minute at 1 kHz), so the peak grows until a run fills one piece and
+stays flat after: the growth between the two longest runs is printed as kB per simulated second, with the
+peak a 3600 s run would reach on that slope when the longest run is shorter.
 
 Target: a 3600 s run at 1 kHz peaks under 600 MB, i.e. peak RSS flat or sub-linear in simulated time.
 Prints the table, the slope and PASS/FAIL; exits 1 on FAIL.
-Run: ``python bench/bench_memory.py [--durations 10 100 1000] [--decimation 1]``.
+Run: ``python bench/bench_memory.py [--durations 10 100 1000 3600] [--decimation 1] [--com-csv]``.
 """
 
 from __future__ import annotations
@@ -31,18 +33,18 @@ print("PEAK_KB", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, rc)
 """
 
 
-def _scenario(duration_s: float, decimation: int) -> str:
+def _scenario(duration_s: float, decimation: int, com_csv: bool) -> str:
     return (
         f'name = "memory"\nduration_s = {duration_s}\nengine = "mujoco"\nfoot = "contact"\n'
-        f"[outputs]\ncom_csv = false\ndecimation = {decimation}\n"
+        f"[outputs]\ncom_csv = {str(com_csv).lower()}\ndecimation = {decimation}\n"
     )
 
 
-def peak_mb(duration_s: float, decimation: int) -> tuple[float, float, float]:
+def peak_mb(duration_s: float, decimation: int, com_csv: bool) -> tuple[float, float, float]:
     """(peak RSS [MB], trajectory.npz [MB], wall time [s]) of one run in a fresh process."""
     with tempfile.TemporaryDirectory() as d:
         toml = Path(d) / "memory.toml"
-        toml.write_text(_scenario(duration_s, decimation))
+        toml.write_text(_scenario(duration_s, decimation, com_csv))
         out = Path(d) / "out"
         proc = subprocess.run(
             [sys.executable, "-c", _CHILD, str(toml), str(out)], capture_output=True, text=True, check=True
@@ -57,18 +59,20 @@ def peak_mb(duration_s: float, decimation: int) -> tuple[float, float, float]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--durations", type=float, nargs="+", default=[10.0, 100.0, 1000.0])
+    ap.add_argument("--durations", type=float, nargs="+", default=[10.0, 100.0, 1000.0, 3600.0])
     ap.add_argument("--decimation", type=int, default=1, help="outputs.decimation of the runs (default 1)")
+    ap.add_argument("--com-csv", action="store_true", help="also write com.csv (outputs.com_csv)")
     args = ap.parse_args(argv)
-    rows = [(T, *peak_mb(T, args.decimation)) for T in args.durations]
+    rows = [(T, *peak_mb(T, args.decimation, args.com_csv)) for T in sorted(args.durations)]
     print(f"{'simulated [s]':>14} {'peak RSS [MB]':>14} {'npz [MB]':>9} {'wall [s]':>9}")
     for T, mb, npz, wall in rows:
         print(f"{T:14g} {mb:14.1f} {npz:9.1f} {wall:9.1f}")
-    (t0, m0, *_), (t1, m1, *_) = rows[0], rows[-1]
-    slope = (m1 - m0) / (t1 - t0)
-    at_longest = m1 + slope * (LONGEST_S - t1)
-    print(f"growth: {slope * 1024:.1f} kB per simulated second ({m1 / m0:.2f}x from {t0:g} to {t1:g} s)")
-    print(f"a {LONGEST_S:g} s run on that slope: {at_longest:.0f} MB (target < {TARGET_MB:g} MB)")
+    (t0, m0, *_), (t1, m1, *_) = rows[-2] if len(rows) > 1 else rows[0], rows[-1]
+    slope = (m1 - m0) / (t1 - t0) if t1 > t0 else 0.0
+    at_longest = m1 + max(slope, 0.0) * max(LONGEST_S - t1, 0.0)
+    print(f"growth: {slope * 1024:.1f} kB per simulated second between {t0:g} and {t1:g} s ({m1 / m0:.2f}x)")
+    what = "measured" if t1 >= LONGEST_S else "on that slope"
+    print(f"a {LONGEST_S:g} s run ({what}): {at_longest:.0f} MB (target < {TARGET_MB:g} MB)")
     ok = at_longest < TARGET_MB
     print("PASS" if ok else "FAIL")
     return 0 if ok else 1
