@@ -410,29 +410,31 @@ def _folder_name(index: int, n: int) -> str:
 
 
 def _run_variant(base: _Base, index: int, n: int, overrides: dict, save_to: str | None) -> VariantResult:
-    """Build and run one variant (in whatever process), summarize it, write its folder if asked."""
+    """Build and run one variant (in whatever process), summarize it, write its folder if asked (the
+    run then records into the folder's staging folder as it goes, as ``posturob-mj run`` does)."""
     scenario = _base_scenario(base).with_overrides(overrides)
-    start, cpu = time.perf_counter(), time.process_time()
-    try:
-        result = scenario.run()
-    except DivergenceError as err:
-        figures = {c.name: None for c in COLUMNS}
-        figures["wall_time_s"] = time.perf_counter() - start
-        return VariantResult(
-            index,
-            overrides,
-            figures,
-            err.time,
-            str(err).splitlines()[0],
-            cpu_time_s=time.process_time() - cpu,
-        )
-    cpu = time.process_time() - cpu
-    summary = results.summary(result)
-    folder = None
-    if save_to is not None:
-        folder = _folder_name(index, n)
-        results.write(result, Path(save_to) / folder)
-        folder = f"{VARIANTS_DIR}/{folder}"
+    target = None if save_to is None else Path(save_to) / _folder_name(index, n)
+    with contextlib.nullcontext() if target is None else results.staging(target) as stage:
+        start, cpu = time.perf_counter(), time.process_time()
+        try:
+            result = scenario.run() if stage is None else scenario.run(record_to=stage / results.RECORD_DIR)
+        except DivergenceError as err:
+            figures = {c.name: None for c in COLUMNS}
+            figures["wall_time_s"] = time.perf_counter() - start
+            return VariantResult(
+                index,
+                overrides,
+                figures,
+                err.time,
+                str(err).splitlines()[0],
+                cpu_time_s=time.process_time() - cpu,
+            )
+        cpu = time.process_time() - cpu
+        summary = results.summary(result)
+        folder = None
+        if target is not None:
+            results.write(result, target, stage=stage)
+            folder = f"{VARIANTS_DIR}/{target.name}"
     return VariantResult(
         index, overrides, {c.name: c.read(summary) for c in COLUMNS}, folder=folder, cpu_time_s=cpu
     )
