@@ -10,7 +10,8 @@ peak a 3600 s run would reach on that slope when the longest run is shorter.
 
 Target: a 3600 s run at 1 kHz peaks under 600 MB, i.e. peak RSS flat or sub-linear in simulated time.
 Prints the table, the slope and PASS/FAIL; exits 1 on FAIL.
-Run: ``python bench/bench_memory.py [--durations 10 100 1000 3600] [--decimation 1] [--com-csv]``.
+Run: ``python bench/bench_memory.py [--durations 10 100 1000 3600] [--decimation 1] [--com-csv]
+[--engine mujoco|analytic]`` (``analytic``: the analytic model, rigid foot, the same experiment).
 """
 
 from __future__ import annotations
@@ -33,18 +34,19 @@ print("PEAK_KB", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, rc)
 """
 
 
-def _scenario(duration_s: float, decimation: int, com_csv: bool) -> str:
+def _scenario(duration_s: float, decimation: int, com_csv: bool, engine: str) -> str:
+    foot = "rigid" if engine == "analytic" else "contact"
     return (
-        f'name = "memory"\nduration_s = {duration_s}\nengine = "mujoco"\nfoot = "contact"\n'
+        f'name = "memory"\nduration_s = {duration_s}\nengine = "{engine}"\nfoot = "{foot}"\n'
         f"[outputs]\ncom_csv = {str(com_csv).lower()}\ndecimation = {decimation}\n"
     )
 
 
-def peak_mb(duration_s: float, decimation: int, com_csv: bool) -> tuple[float, float, float]:
+def peak_mb(duration_s: float, decimation: int, com_csv: bool, engine: str) -> tuple[float, float, float]:
     """(peak RSS [MB], trajectory.npz [MB], wall time [s]) of one run in a fresh process."""
     with tempfile.TemporaryDirectory() as d:
         toml = Path(d) / "memory.toml"
-        toml.write_text(_scenario(duration_s, decimation, com_csv))
+        toml.write_text(_scenario(duration_s, decimation, com_csv, engine))
         out = Path(d) / "out"
         proc = subprocess.run(
             [sys.executable, "-c", _CHILD, str(toml), str(out)], capture_output=True, text=True, check=True
@@ -62,8 +64,14 @@ def main(argv=None) -> int:
     ap.add_argument("--durations", type=float, nargs="+", default=[10.0, 100.0, 1000.0, 3600.0])
     ap.add_argument("--decimation", type=int, default=1, help="outputs.decimation of the runs (default 1)")
     ap.add_argument("--com-csv", action="store_true", help="also write com.csv (outputs.com_csv)")
+    ap.add_argument(
+        "--engine",
+        choices=("mujoco", "analytic"),
+        default="mujoco",
+        help="the runs' engine (analytic: rigid foot)",
+    )
     args = ap.parse_args(argv)
-    rows = [(T, *peak_mb(T, args.decimation, args.com_csv)) for T in sorted(args.durations)]
+    rows = [(T, *peak_mb(T, args.decimation, args.com_csv, args.engine)) for T in sorted(args.durations)]
     print(f"{'simulated [s]':>14} {'peak RSS [MB]':>14} {'npz [MB]':>9} {'wall [s]':>9}")
     for T, mb, npz, wall in rows:
         print(f"{T:14g} {mb:14.1f} {npz:9.1f} {wall:9.1f}")

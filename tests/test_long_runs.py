@@ -7,17 +7,22 @@ events, the same files. The memory itself is measured by ``bench/bench_memory.py
 
 from __future__ import annotations
 
+import functools
 import json
+import math
 import zipfile
 
 import numpy as np
 import pytest
 
 from posturob_mj import cli
+from posturob_mj.control.controllers import IndependentChannel, JointPD
 from posturob_mj.experiments import events, results
 from posturob_mj.experiments.scenario import Scenario, resolve
-from posturob_mj.simulation import mujoco_engine, trajectory
+from posturob_mj.simulation import analytic_engine, trajectory
 from posturob_mj.simulation.trajectory import DivergenceError, RecordFiles, Trajectory
+from posturob_mj.stimuli.disturbance import Disturbance
+from posturob_mj.stimuli.waveforms import PushPulse, Sine, Zero
 
 #: Pieces of this many samples: not a divisor of anything in the runs (1 ms steps, 5000-step rollout calls,
 #: 10-sample live strides), so every boundary falls somewhere new.
@@ -40,7 +45,6 @@ def _short(name: str, duration_s: float = 2.0) -> Scenario:
 def test_a_run_in_pieces_is_the_run_in_one_piece_bit_for_bit(name, monkeypatch, tmp_path):
     scenario = _short(name, 3.0 if name == "push_pulses" else 2.0)
     whole = scenario.run()
-    monkeypatch.setattr(mujoco_engine, "CHUNK_ROWS", PIECE)
     monkeypatch.setattr(trajectory, "CHUNK_ROWS", PIECE)
     for record_to in (None, tmp_path / "record"):
         cut = scenario.run(record_to=record_to)
@@ -49,6 +53,38 @@ def test_a_run_in_pieces_is_the_run_in_one_piece_bit_for_bit(name, monkeypatch, 
         assert _arrays(cut.trajectory) == _arrays(whole.trajectory)
         assert cut.trajectory.events == whole.trajectory.events
         assert cut.trajectory.meta == whole.trajectory.meta
+
+
+@pytest.mark.parametrize(
+    "controller, variant, push",
+    [
+        (JointPD(), "physics", False),
+        (JointPD(sensory_delay_s=0.01), "physics", True),
+        (JointPD(), "seed", True),
+        (IndependentChannel(), "physics", False),
+        (None, "physics", False),
+    ],
+    ids=["continuous", "sampled_with_delays_pushed", "seed_variant", "independent_channel", "open_loop"],
+)
+def test_an_analytic_run_in_pieces_is_the_run_in_one_piece_bit_for_bit(
+    controller, variant, push, monkeypatch, tmp_path
+):
+    tilt = Sine(amplitude=math.radians(1.0), freq_hz=1.0)
+    pushes = PushPulse(40.0, 0.5, 0.2) if push else Zero()
+    run = functools.partial(
+        analytic_engine.simulate,
+        disturbance=Disturbance(tilt=tilt, push=pushes),
+        controller=controller,
+        duration_s=2.0,
+        variant=variant,
+        torques=None if controller is not None else (lambda t: np.zeros((len(t), 2))),
+    )
+    whole = run()
+    monkeypatch.setattr(trajectory, "CHUNK_ROWS", PIECE)
+    for record_to in (None, tmp_path / "record"):
+        cut = run(record_to=record_to)
+        assert bool(cut.files) == (record_to is not None)
+        assert _arrays(cut) == _arrays(whole) and cut.meta == whole.meta
 
 
 def test_events_found_piece_by_piece_are_those_of_the_whole_record(monkeypatch):
@@ -109,7 +145,7 @@ def test_a_record_on_disk_is_standard_npy_files_and_writes_the_npz_numpy_would(t
 def test_a_run_records_into_its_staging_folder_and_publishes_only_its_files(tmp_path, capsys, monkeypatch):
     """``posturob-mj run`` records into a hidden folder of its staging folder while it runs; the result
     folder then holds the usual files only, and nothing is left beside it."""
-    monkeypatch.setattr(mujoco_engine, "CHUNK_ROWS", PIECE)
+    monkeypatch.setattr(trajectory, "CHUNK_ROWS", PIECE)
     seen = []
     real = RecordFiles.__init__
 
@@ -137,7 +173,7 @@ def test_a_run_records_into_its_staging_folder_and_publishes_only_its_files(tmp_
 def test_a_run_that_diverges_midway_leaves_no_record_and_no_folder(tmp_path, capsys, monkeypatch):
     """A divergence after some pieces were recorded: exit 1, one line, and the staging folder with its
     record and the parents made for the result are gone."""
-    monkeypatch.setattr(mujoco_engine, "CHUNK_ROWS", PIECE)
+    monkeypatch.setattr(trajectory, "CHUNK_ROWS", PIECE)
     real = RecordFiles.append
 
     def diverge(self, piece):

@@ -315,7 +315,8 @@ class Scenario:
         record_to : path-like, optional
             A folder where MuJoCo's record is written piece by piece as it runs (``Engine.run``'s
             ``record_to``): the record is then a view of those files, and memory does not grow with
-            the run's length. Default: in memory. The analytic model's record is always in memory.
+            the run's length. Default: in memory. The analytic model's record of engine ``both``
+            (and its cross-check, which reads MuJoCo's record whole) stays in memory.
 
         Returns
         -------
@@ -329,7 +330,9 @@ class Scenario:
         start = time.perf_counter()
         build = self.controller.build if controller is None else controller
         if self.engine == "analytic":
-            traj = self._stopping(lambda d: self._analytic(d, progress=progress, build=build))
+            traj = self._stopping(
+                lambda d: self._analytic(d, progress=progress, build=build, record_to=record_to)
+            )
             result = RunResult(self, traj)
         else:
             share = 1.0 if self.engine == "mujoco" else 0.8
@@ -361,6 +364,7 @@ class Scenario:
         platform: Callable | None = None,
         progress: Callable[[float], None] | None = None,
         build: Callable[[], Controller] | None = None,
+        record_to: str | Path | None = None,
     ) -> Trajectory:
         return analytic_sim.simulate(
             self.params,
@@ -374,6 +378,7 @@ class Scenario:
             meta=self._meta(),
             progress=progress,
             robot=self.robot,
+            record_to=record_to,
         )
 
     def _mujoco(

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from collections.abc import Callable
 
 import numpy as np
@@ -30,7 +31,14 @@ from posturob_mj.physics import robot as robot_model
 from posturob_mj.physics.parameters import Parameters
 from posturob_mj.physics.robot import Robot
 from posturob_mj.simulation.sensors import SensorRun
-from posturob_mj.simulation.trajectory import DIVERGED_RAD, DivergenceError, Trajectory, run_description
+from posturob_mj.simulation.trajectory import (
+    DIVERGED_RAD,
+    DivergenceError,
+    RecordFiles,
+    Trajectory,
+    piece_bounds,
+    run_description,
+)
 from posturob_mj.stimuli.disturbance import Disturbance
 
 __all__ = ["simulate", "rk4_batch", "platform_from_samples", "LEFT_LIMIT_STEPS"]
@@ -65,6 +73,7 @@ def simulate(
     meta: dict | None = None,
     progress: Callable[[float], None] | None = None,
     robot: Robot | None = None,
+    record_to: str | os.PathLike | None = None,
 ) -> Trajectory:
     """Run the analytic model and return its :class:`~posturob_mj.simulation.trajectory.Trajectory`.
 
@@ -96,6 +105,12 @@ def simulate(
     robot : Robot, optional
         The robot as built (:mod:`posturob_mj.physics.robot`): muscles, friction, stops, sensors; default
         the ideal robot. See :func:`_simulate_robot`.
+    record_to : path-like, optional
+        A folder where the record is written piece by piece as the run goes
+        (:class:`~posturob_mj.simulation.trajectory.RecordFiles`; the record returned is a view of those
+        files), so that memory does not grow with the run's length; default in memory. The run goes in
+        pieces either way (:func:`~posturob_mj.simulation.trajectory.piece_bounds`) and the record does
+        not depend on them. The robot as built runs in one piece, in memory.
 
     Returns
     -------
@@ -110,25 +125,32 @@ def simulate(
     analytic._check_variant(variant)
     platform_fn = platform if platform is not None else disturbance.platform
 
-    # Everything that is a known function of time is evaluated once, vectorized: the platform at the
-    # stage times t_k, t_k + dt/2 (the two middle stages share it), the ZOH torques at t_k + dt/2 and
-    # the push's mean over each step.
-    # The last stage of step k is evaluated just before t_{k+1} (its left limit), so that a stimulus
-    # whose acceleration jumps on a sample (a raised cosine's edges) is integrated exactly.
-    t = np.arange(n + 1) * dt
-    t_mid = t + 0.5 * dt
-    plat = np.asarray(platform_fn(t), dtype=float)
-    plat_mid = np.asarray(platform_fn(t_mid), dtype=float)
-    plat_end = np.asarray(platform_fn(t + dt * (1.0 - LEFT_LIMIT_STEPS)), dtype=float).tolist()
-    command = np.asarray(disturbance.platform(t), dtype=float)
-    Fe = np.asarray(disturbance.force_held(t, dt), dtype=float)
-    ff = (
-        np.zeros((n + 1, 2)) if torques is None else np.asarray(torques(t_mid), dtype=float).reshape(n + 1, 2)
-    ).tolist()
+    def inputs(a: int, b: int):
+        """Samples ``a .. b - 1`` of everything that is a known function of time, evaluated once,
+        vectorized: their times, the platform at the stage times t_k, t_k + dt/2 (the two middle
+        stages share it) and at the end of the step, the command, the push's mean over each step and
+        the ZOH torques at t_k + dt/2. The last stage of step k is evaluated just before t_{k+1} (its
+        left limit), so that a stimulus whose acceleration jumps on a sample (a raised cosine's edges)
+        is integrated exactly."""
+        t = np.arange(a, b) * dt
+        t_mid = t + 0.5 * dt
+        plat = np.asarray(platform_fn(t), dtype=float)
+        plat_mid = np.asarray(platform_fn(t_mid), dtype=float)
+        plat_end = np.asarray(platform_fn(t + dt * (1.0 - LEFT_LIMIT_STEPS)), dtype=float)
+        command = np.asarray(disturbance.platform(t), dtype=float)
+        Fe = np.asarray(disturbance.force_held(t, dt), dtype=float)
+        ff = (
+            np.zeros((b - a, 2))
+            if torques is None
+            else np.asarray(torques(t_mid), dtype=float).reshape(b - a, 2)
+        )
+        return t, plat, plat_mid, plat_end, command, Fe, ff
 
+    meta = {**run_description(disturbance, controller), **(meta or {})}
     if robot is not None and not robot.ideal:
         if variant != "physics":
             raise ValueError("variant: the robot as built runs on the physics variant only")
+        t, plat, plat_mid, plat_end, command, Fe, ff = inputs(0, n + 1)
         return _simulate_robot(
             params,
             robot,
@@ -139,16 +161,15 @@ def simulate(
             t=t,
             plat=plat,
             plat_mid=plat_mid,
-            plat_end=plat_end,
+            plat_end=plat_end.tolist(),
             command=command,
             Fe=Fe,
-            ff=ff,
-            meta={**run_description(disturbance, controller), **(meta or {})},
+            ff=ff.tolist(),
+            meta=meta,
             progress=progress,
         )
     c = analytic.coefficients(params)
     seed = variant == "seed"
-    plat_list, plat_mid_list, Fe_list = plat.tolist(), plat_mid.tolist(), Fe.tolist()
 
     def qdd(x, tau, pl, fe):
         u7 = (tau[0], tau[1], pl[2], pl[3], pl[4], pl[5], fe)
@@ -156,55 +177,74 @@ def simulate(
             return analytic.derivatives(params, x, u7, variant="seed")[2:]
         return analytic.joint_accelerations(c, x[0], x[1], x[2], x[3], *u7, sin=math.sin, cos=math.cos)
 
-    X = np.empty((n + 1, 4))
-    TAU = np.empty((n + 1, 2))
-    X[0] = x0
+    # The run goes in pieces, each recorded as it ends: memory holds one piece, whatever the run's length.
+    pieces = piece_bounds(n + 1)
+    first = inputs(*pieces[0])
+    plat0 = first[1][0]
     loop = law = None
     if controller is not None:
         if controller.continuous:
             law = controller.law(params, dt).continuous_torques
         else:
             # held still before the run: the holding torques, G(q, theta1)
-            hold = analytic.gravity_terms(params, plat[0, 3] + x0[0], plat[0, 3] + x0[0] + x0[1])
-            y_init = analytic.outputs(params, x0, _u(hold, plat[0], 0.0), variant=variant)
-            loop = SampledLoop(controller, n + 1, dt, y_init, plat[0, 3], params=params)
+            hold = analytic.gravity_terms(params, plat0[3] + x0[0], plat0[3] + x0[0] + x0[1])
+            y_init = analytic.outputs(params, x0, _u(hold, plat0, 0.0), variant=variant)
+            loop = SampledLoop(controller, n + 1, dt, y_init, plat0[3], params=params)
     xk = tuple(x0.tolist())
     report = max(1, n // 100)
-    for k in range(n + 1):
-        if progress is not None and k % report == 0:
-            progress(k / n)
-        x = X[k]
-        pl0, plm, pl1 = plat_list[k], plat_mid_list[k], plat_end[k]
-        # -- torques for this step: the controller's plus the open-loop pattern
-        if law is not None:
-            t_law = law(xk, pl0[3])
-            tau = (t_law[0] + ff[k][0], t_law[1] + ff[k][1])
-        elif loop is not None:
-            t_loop = loop.torque(k)
-            tau = (t_loop[0] + ff[k][0], t_loop[1] + ff[k][1])
-        else:
-            tau = tuple(ff[k])
-        TAU[k] = tau
-        if k == n:
-            break
-        # -- one RK4 step, on Python floats (the hot loop: no small-array allocations)
-        xn = _rk4_step(qdd, law, xk, tau, ff[k], pl0, plm, pl1, Fe_list[k], dt)
-        if not (all(map(math.isfinite, xn)) and abs(xn[0]) < DIVERGED_RAD and abs(xn[1]) < DIVERGED_RAD):
-            raise DivergenceError((k + 1) * dt, f"state {xn}")
-        X[k + 1] = xn
-        xk_prev, xk = xk, tuple(xn)
-        if loop is not None:
-            u7 = (tau[0], tau[1], pl0[2], pl0[3], pl0[4], pl0[5], Fe_list[k])
-            y = (
-                analytic.outputs(params, x, u7, variant="seed")
-                if seed
-                else analytic.outputs_scalar(params, xk_prev, u7)
-            )
-            loop.observe(k, y, pl0[3])
-    U = np.concatenate([TAU, plat[:, 2:6], Fe[:, None]], 1)
-    Y = analytic.outputs(params, X, U, variant=variant)
-    meta = {**run_description(disturbance, controller), **(meta or {})}
-    return _record(params, t, X, U, Y, plat, command, dt, variant, meta)
+    record = [] if record_to is None else RecordFiles(record_to, n + 1)
+    try:
+        for a, b in pieces:
+            t, plat, plat_mid, plat_end, command, Fe, ff = first if a == 0 else inputs(a, b)
+            plat_list, plat_mid_list, plat_end_list = plat.tolist(), plat_mid.tolist(), plat_end.tolist()
+            Fe_list, ff_list = Fe.tolist(), ff.tolist()
+            X = np.empty((b - a, 4))
+            TAU = np.empty((b - a, 2))
+            X[0] = xk
+            for j in range(b - a):
+                k = a + j
+                if progress is not None and k % report == 0:
+                    progress(k / n)
+                x = X[j]
+                pl0, plm, pl1 = plat_list[j], plat_mid_list[j], plat_end_list[j]
+                # -- torques for this step: the controller's plus the open-loop pattern
+                if law is not None:
+                    t_law = law(xk, pl0[3])
+                    tau = (t_law[0] + ff_list[j][0], t_law[1] + ff_list[j][1])
+                elif loop is not None:
+                    t_loop = loop.torque(k)
+                    tau = (t_loop[0] + ff_list[j][0], t_loop[1] + ff_list[j][1])
+                else:
+                    tau = tuple(ff_list[j])
+                TAU[j] = tau
+                if k == n:
+                    break
+                # -- one RK4 step, on Python floats (the hot loop: no small-array allocations)
+                xn = _rk4_step(qdd, law, xk, tau, ff_list[j], pl0, plm, pl1, Fe_list[j], dt)
+                if not (
+                    all(map(math.isfinite, xn)) and abs(xn[0]) < DIVERGED_RAD and abs(xn[1]) < DIVERGED_RAD
+                ):
+                    raise DivergenceError((k + 1) * dt, f"state {xn}")
+                if j + 1 < b - a:
+                    X[j + 1] = xn
+                xk_prev, xk = xk, tuple(xn)
+                if loop is not None:
+                    u7 = (tau[0], tau[1], pl0[2], pl0[3], pl0[4], pl0[5], Fe_list[j])
+                    y = (
+                        analytic.outputs(params, x, u7, variant="seed")
+                        if seed
+                        else analytic.outputs_scalar(params, xk_prev, u7)
+                    )
+                    loop.observe(k, y, pl0[3])
+            U = np.concatenate([TAU, plat[:, 2:6], Fe[:, None]], 1)
+            Y = analytic.outputs(params, X, U, variant=variant)
+            record.append(_record(params, t, X, U, Y, plat, command, dt, variant, meta))
+    except BaseException:
+        if record_to is not None:
+            record.close()
+        raise
+    fields = {"params": params, "meta": _record_meta(dt, variant, meta)}
+    return Trajectory.joined(record, **fields) if record_to is None else record.trajectory(**fields)
 
 
 def _simulate_robot(
@@ -411,6 +451,10 @@ def _u(tau, pl, fe):
     return np.array([tau[0], tau[1], pl[2], pl[3], pl[4], pl[5], fe])
 
 
+def _record_meta(dt, variant, meta) -> dict:
+    return {"engine": "analytic", "foot_mode": "rigid", "dt": dt, "variant": variant, **(meta or {})}
+
+
 def _record(params, t, X, U, Y, plat, command, dt, variant, meta) -> Trajectory:
     com = analytic.centre_of_mass(params, X[:, :2], plat[:, 3], plat[:, 0])
     return Trajectory(
@@ -425,7 +469,7 @@ def _record(params, t, X, U, Y, plat, command, dt, variant, meta) -> Trajectory:
         contact=np.ones((len(t), 2), dtype=bool),
         foot=np.zeros((len(t), 3)),
         params=params,
-        meta={"engine": "analytic", "foot_mode": "rigid", "dt": dt, "variant": variant, **(meta or {})},
+        meta=_record_meta(dt, variant, meta),
     )
 
 

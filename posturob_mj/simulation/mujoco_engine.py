@@ -63,11 +63,11 @@ from posturob_mj.physics.parameters import Parameters
 from posturob_mj.physics.robot import Robot
 from posturob_mj.simulation.sensors import SensorRun
 from posturob_mj.simulation.trajectory import (
-    CHUNK_ROWS,
     DIVERGED_RAD,
     DivergenceError,
     RecordFiles,
     Trajectory,
+    piece_bounds,
     run_description,
 )
 from posturob_mj.stimuli.disturbance import Disturbance
@@ -261,7 +261,8 @@ class Engine:
     ) -> Trajectory:
         """Run from ``x0`` and return the trajectory record (see :func:`simulate`).
 
-        The run goes in pieces of :data:`~posturob_mj.simulation.trajectory.CHUNK_ROWS` samples. With
+        The run goes in pieces of :data:`~posturob_mj.simulation.trajectory.CHUNK_ROWS` samples
+        (:func:`~posturob_mj.simulation.trajectory.piece_bounds`). With
         ``record_to`` (a folder), each piece is written there as it ends
         (:class:`~posturob_mj.simulation.trajectory.RecordFiles`) and the record returned is a view of
         those files, so that a long run's memory stays that of one piece; else the pieces are joined in
@@ -353,12 +354,8 @@ class Engine:
             )
             return t, command, drive, Fe, ff
 
-        # The run goes in pieces of CHUNK_ROWS samples (the last one at least two, so that it has a step),
-        # each recorded as it ends: memory holds one piece, whatever the run's length.
-        bounds = list(range(0, n + 1, CHUNK_ROWS)) + [n + 1]
-        if len(bounds) > 2 and bounds[-1] - bounds[-2] < 2:
-            del bounds[-2]
-        pieces = list(zip(bounds[:-1], bounds[1:]))
+        # The run goes in pieces, each recorded as it ends: memory holds one piece, whatever the run's length.
+        pieces = piece_bounds(n + 1)
         first = inputs(*pieces[0])
         _, command0, drive0, _, ff0 = first
         pushed = any(np.any(disturbance.force_held(np.arange(a, b) * dt, dt)) for a, b in pieces)

@@ -36,6 +36,7 @@ __all__ = [
     "PLATFORM_NAMES",
     "EVENT_KINDS",
     "CHUNK_ROWS",
+    "piece_bounds",
     "RecordFiles",
     "run_description",
 ]
@@ -77,6 +78,15 @@ EXTRA_SIGNALS: dict[str, tuple[tuple[str, ...], tuple[str, ...], str]] = {
 #: :class:`RecordFiles`): 2^16, about a minute at 1 kHz and 25 MB of record, so that a long run's
 #: memory does not grow with its length.
 CHUNK_ROWS = 2**16
+
+def piece_bounds(n: int) -> list[tuple[int, int]]:
+    """Samples ``[start, stop)`` of the pieces of a record of ``n`` samples that an engine makes one by
+    one: :data:`CHUNK_ROWS` each, the last at least two (so that it holds a step) unless ``n`` < 2."""
+    bounds = list(range(0, n, CHUNK_ROWS)) + [n]
+    if len(bounds) > 2 and bounds[-1] - bounds[-2] < 2:
+        del bounds[-2]
+    return list(zip(bounds[:-1], bounds[1:]))
+
 
 #: A joint angle beyond this [rad] means the simulation has diverged (a fall is detected long before).
 DIVERGED_RAD = 100.0
