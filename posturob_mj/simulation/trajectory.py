@@ -79,6 +79,7 @@ EXTRA_SIGNALS: dict[str, tuple[tuple[str, ...], tuple[str, ...], str]] = {
 #: memory does not grow with its length.
 CHUNK_ROWS = 2**16
 
+
 def piece_bounds(n: int) -> list[tuple[int, int]]:
     """Samples ``[start, stop)`` of the pieces of a record of ``n`` samples that an engine makes one by
     one: :data:`CHUNK_ROWS` each, the last at least two (so that it holds a step) unless ``n`` < 2."""
