@@ -93,11 +93,17 @@ FLAG_FALLBACK = 2
 
 _STATE = struct.Struct("<6I19d")
 _COMMAND = struct.Struct("<4I2d")
+#: the state's header, up to ``dt_s``; where its arrays and ``theta1_rad`` start [bytes]
+_STATE_HEAD = struct.Struct("<6I2d")
+_Y_AT, _THETA1_AT, _PLATFORM_AT = 40, 120, 128
+_F64 = np.dtype("<f8")
+_F64_ONE = struct.Struct("<d")
 #: Bytes of a state datagram.
 STATE_SIZE = _STATE.size
 #: Bytes of a command datagram.
 COMMAND_SIZE = _COMMAND.size
 assert STATE_SIZE == 176 and COMMAND_SIZE == 32
+assert _STATE_HEAD.size == _Y_AT and _Y_AT + 80 == _THETA1_AT and _THETA1_AT + 8 == _PLATFORM_AT
 assert len(OUTPUT_NAMES) == 10
 
 #: Why a received datagram was dropped (the keys of the twin's drop counters).
@@ -142,16 +148,26 @@ def pack_state(
 
 
 def unpack_state(data: bytes) -> State:
-    """Decode a state datagram; ``ValueError`` if it is not one of this version."""
+    """Decode a state datagram; ``ValueError`` if it is not one of this version.
+
+    ``y`` and ``platform`` are read-only views of ``data`` (no copy)."""
     if len(data) != STATE_SIZE:
         raise ValueError(f"state datagram: expected {STATE_SIZE} bytes, got {len(data)}")
-    v = _STATE.unpack(data)
-    if v[0] != STATE_MAGIC or v[1] != VERSION:
+    magic, version, seq, flags, n_samples, _, t_s, dt_s = _STATE_HEAD.unpack_from(data)
+    if magic != STATE_MAGIC or version != VERSION:
         raise ValueError(
-            f"state datagram: expected magic {STATE_MAGIC:#x} version {VERSION}, got {v[0]:#x} {v[1]}"
+            f"state datagram: expected magic {STATE_MAGIC:#x} version {VERSION}, got {magic:#x} {version}"
         )
-    d = v[6:]
-    return State(v[2], v[3], v[4], d[0], d[1], np.array(d[2:12]), d[12], np.array(d[13:19]))
+    return State(
+        seq,
+        flags,
+        n_samples,
+        t_s,
+        dt_s,
+        np.frombuffer(data, _F64, 10, _Y_AT),
+        _F64_ONE.unpack_from(data, _THETA1_AT)[0],
+        np.frombuffer(data, _F64, 6, _PLATFORM_AT),
+    )
 
 
 def pack_command(seq: int, Tl_Nm: float, Tt_Nm: float) -> bytes:
