@@ -22,7 +22,7 @@ from posturob_mj import cli
 from posturob_mj.experiments.scenario import Scenario
 from posturob_mj.physics.analytic import OUTPUT_NAMES
 from posturob_mj.simulation.trajectory import SIGNALS, Trajectory
-from posturob_mj.twin import client, protocol, server
+from posturob_mj.twin import client, polling, protocol, server
 
 SHORT = textwrap.dedent("""\
     name = "twin_short"
@@ -125,6 +125,71 @@ def test_lockstep_is_run_bit_for_bit(short):
         assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True), name
     assert served.trajectory.meta["controller"] == "remote"
     assert twin["dropped"] == dict.fromkeys(protocol.DROP_REASONS, 0)
+
+
+@pytest.fixture
+def udp_pair():
+    """Two non-blocking UDP sockets on loopback: (receiver, sender, the receiver's address)."""
+    rx, tx = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
+    rx.bind(("127.0.0.1", 0))
+    tx.bind(("127.0.0.1", 0))
+    rx.setblocking(False)
+    yield rx, tx, rx.getsockname()
+    rx.close()
+    tx.close()
+
+
+def test_poller_sleeps_when_nothing_comes(udp_pair):
+    """A wait without a datagram polls for at most ``spin_s`` and sleeps the rest; the next wait does
+    not poll at all (backoff); a datagram that comes is returned with its sender."""
+    rx, tx, address = udp_pair
+    poller = polling.Poller(rx, spin_s=0.02)
+    cpu, wall = time.process_time(), time.perf_counter()
+    assert poller.recvfrom(0.3) is None
+    # 20 ms of polling at most, then asleep: 60 ms of CPU leaves room for a loaded machine's noise
+    # and is still well below the 300 ms a wait spun throughout would take.
+    assert time.perf_counter() - wall >= 0.3 and time.process_time() - cpu < 0.06
+    cpu = time.process_time()
+    assert poller.recvfrom(0.3) is None
+    assert time.process_time() - cpu < 0.04  # no polling in the backoff: asleep (20 ms of noise)
+    tx.sendto(b"x", address)
+    data, sender = poller.recvfrom(1.0)
+    assert data == b"x" and sender == tx.getsockname()
+    with pytest.raises(ValueError, match="spin_s"):
+        polling.Poller(rx, spin_s=-1.0)
+
+
+@pytest.mark.parametrize(
+    "mode",
+    [pytest.param([], id="real_time", marks=pytest.mark.slow), pytest.param(["--lockstep"], id="lockstep")],
+)
+def test_sigint_ends_a_served_run_cleanly(short, tmp_path, mode):
+    """``posturob-mj serve`` under SIGINT while a controller drives it: exit 0, the record up to then,
+    the reason in ``summary.json``, the client told the run ended (its states end, no timeout)."""
+    path = tmp_path / "twin_long.toml"
+    path.write_text(SHORT.format(duration=60.0))
+    port, out = free_port(), tmp_path / "served"
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "import sys; from posturob_mj import cli; sys.exit(cli.main())"]
+        + ["serve", str(path), "--port", str(port), "--out", str(out), *mode],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert "waiting for a controller" in proc.stderr.readline()
+        scenario = Scenario.from_toml(path)
+        law = client.LocalController(scenario.controller.build(), scenario.params)
+        with client.Client(("127.0.0.1", port), timeout_s=20) as link:
+            for state in link.states():
+                link.send(state.seq, *law.command(state))
+                if state.seq == 300:
+                    proc.send_signal(signal.SIGINT)
+        assert proc.wait(30) == 0, proc.stderr.read()
+    finally:
+        proc.kill()
+    twin = json.loads((out / "summary.json").read_text())["twin"]
+    assert twin["stopped"] == "interrupted (SIGINT)"
+    assert 300 <= twin["steps"] < 60_000
 
 
 def free_port() -> int:

@@ -71,7 +71,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--window-ms",
         type=float,
         default=None,
-        help="how long a step waits for its command [ms] (default 0.6 step)",
+        help="how long after a step's start a late command is still awaited [ms] (default 0.5 step)",
+    )
+    parser.add_argument(
+        "--spin-ms",
+        type=float,
+        default=0.2,
+        help="busy-poll this long before each step's start (lockstep: for each command) instead of "
+        "sleeping [ms] (default 0.2; 0: never)",
     )
     parser.add_argument(
         "--watchdog-ms",
@@ -122,6 +129,8 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"{option}: expected a positive number, got {value}")
     if args.window_ms is not None and not args.window_ms > 0:
         raise ValueError(f"--window-ms: expected a positive number, got {args.window_ms}")
+    if not 0.0 <= args.spin_ms < 1e3:
+        raise ValueError(f"--spin-ms: expected a number of ms from 0 to 1000, got {args.spin_ms}")
     limit = _pair(args.torque_limit, "--torque-limit")
     if not min(limit) > 0:
         raise ValueError(f"--torque-limit: expected two positive numbers, got {args.torque_limit!r}")
@@ -131,6 +140,7 @@ def run(args: argparse.Namespace) -> int:
         peer=None if args.peer is None else _address(args.peer, "--peer"),
         lockstep=args.lockstep,
         window_s=None if args.window_ms is None else args.window_ms * 1e-3,
+        spin_s=args.spin_ms * 1e-3,
         watchdog_s=args.watchdog_ms * 1e-3,
         fallback=args.fallback,
         timeout_s=args.timeout_s,

@@ -27,6 +27,7 @@ import numpy as np
 from posturob_mj.control.controllers import Controller, SampledLoop
 from posturob_mj.physics.parameters import Parameters
 from posturob_mj.twin import protocol
+from posturob_mj.twin.polling import Poller
 
 __all__ = ["Client", "LocalController", "drive"]
 
@@ -42,13 +43,25 @@ class Client:
         The client's own address; port 0 picks a free one.
     timeout_s : float
         :meth:`receive` gives up after this long without a state [s] (``TimeoutError``).
+    spin_s : float
+        Busy-poll the socket for up to this long before sleeping in the kernel [s], while states come
+        that quickly (a lockstep twin; see :class:`~posturob_mj.twin.polling.Poller`); 0: always sleep.
     """
 
-    def __init__(self, server=("127.0.0.1", 5005), *, bind=("127.0.0.1", 0), timeout_s: float = 5.0):
+    def __init__(
+        self,
+        server=("127.0.0.1", 5005),
+        *,
+        bind=("127.0.0.1", 0),
+        timeout_s: float = 5.0,
+        spin_s: float = 0.0003,
+    ):
         self.server = (socket.gethostbyname(server[0]), int(server[1]))
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(bind)
-        self.sock.settimeout(timeout_s)
+        self.sock.setblocking(False)
+        self.timeout_s = timeout_s
+        self._poller = Poller(self.sock, spin_s)
         #: wall time [s] at which the last state arrived
         self.received_at = float("nan")
 
@@ -65,11 +78,17 @@ class Client:
         """Announce this client to the twin (it starts the run on the first one)."""
         self.sock.sendto(protocol.pack_command(protocol.HELLO_SEQ, 0.0, 0.0), self.server)
 
-    def receive(self) -> protocol.State:
-        """The next state datagram from the twin (others are skipped)."""
+    def receive(self, timeout_s: float | None = None) -> protocol.State:
+        """The next state datagram from the twin (others are skipped); ``TimeoutError`` after
+        ``timeout_s`` (default: the client's) without one."""
+        clock = time.perf_counter
+        end = clock() + (self.timeout_s if timeout_s is None else timeout_s)
         while True:
-            data, sender = self.sock.recvfrom(4096)
-            self.received_at = time.perf_counter()
+            got = self._poller.recvfrom(end - clock())
+            if got is None:
+                raise TimeoutError(f"no state from the twin at {self.server[0]}:{self.server[1]}")
+            self.received_at = clock()
+            data, sender = got
             if sender != self.server:
                 continue
             try:
@@ -86,20 +105,15 @@ class Client:
 
         The hello is repeated every ``hello_every_s`` until the first state comes (the twin may start
         after the client)."""
-        timeout = self.sock.gettimeout()
-        self.sock.settimeout(hello_every_s)
         start = time.perf_counter()
-        try:
-            while True:
-                self.hello()
-                try:
-                    state = self.receive()
-                    break
-                except TimeoutError:
-                    if timeout is not None and time.perf_counter() - start > timeout:
-                        raise
-        finally:
-            self.sock.settimeout(timeout)
+        while True:
+            self.hello()
+            try:
+                state = self.receive(hello_every_s)
+                break
+            except TimeoutError:
+                if time.perf_counter() - start > self.timeout_s:
+                    raise
         while not state.final:
             yield state
             state = self.receive()

@@ -11,13 +11,19 @@ computation, and the result (a :class:`~posturob_mj.experiments.scenario.RunResu
 
 Modes
 -----
-* real time (the default): step ``k`` starts at ``T0 + k dt`` on the wall clock (``time.perf_counter``).
-  The state goes out at the start of the step; the command for the step is awaited until
-  ``window_s`` after it. Then the engine steps. A step whose work ends after the next step's start is a
-  *deadline miss* of the simulation (counted, with a histogram of how late); the schedule is not shifted,
-  so a late step is caught up by the next ones.
+* real time (the default): step ``k`` starts at ``T0 + k dt`` on the wall clock (``time.perf_counter``),
+  and the engine steps with its command as soon as it starts. The state of step ``k`` goes out as soon
+  as its sample exists, when step ``k - 1`` has been computed (at the start of that step's slot, about a
+  step ahead of its own), so the controller has about a step to answer. The twin sleeps until
+  ``spin_s`` before the step's start (woken by each datagram, which it reads) and then polls until the
+  start, so that a late wake-up does not delay the step; a command that has not come by then is awaited
+  ``window_s`` longer, then the last one is held. A step whose work ends after the next step's start is
+  a *deadline miss* of the simulation (counted, with a histogram of how late); the schedule is not
+  shifted, so a late step is caught up by the next ones.
 * lockstep (``lockstep=True``): each step waits for its command, however long (up to ``timeout_s``): the
   run is a deterministic function of the commands, bit-identical to ``run`` with the same controller.
+  The wait polls the socket for up to ``spin_s`` before it sleeps, while commands come that quickly
+  (:class:`~posturob_mj.twin.polling.Poller`).
 
 Faults
 ------
@@ -58,6 +64,7 @@ from posturob_mj.physics import analytic
 from posturob_mj.physics.parameters import Parameters
 from posturob_mj.simulation.trajectory import Event
 from posturob_mj.twin import protocol
+from posturob_mj.twin.polling import Poller
 
 __all__ = ["ServeConfig", "RemoteController", "StopServing", "serve", "open_socket", "LATENESS_BINS_MS"]
 
@@ -84,12 +91,18 @@ class ServeConfig:
     lockstep : bool
         Wait for every command instead of the wall clock.
     window_s : float, optional
-        Real time: how long after a step's start its command is awaited [s]; default 0.6 of the step.
+        Real time: how long after a step's start a command that has not come is still awaited [s];
+        default half the step.
     watchdog_s : float
         Real time: after this long without a command, ``fallback`` torques [s].
     fallback : {"gravity", "zero"}
     timeout_s : float
         The run ends when the controller has been silent this long [s].
+    spin_s : float
+        Busy polling [s]. Real time: the twin polls its socket from this long before each step's start
+        instead of sleeping, so that a late wake-up does not delay the step. Lockstep: it polls for a
+        command this long before sleeping in the kernel, while commands come that quickly
+        (:class:`~posturob_mj.twin.polling.Poller`). 0: never poll.
     wait_s : float, optional
         How long to wait for the controller's first datagram [s]; default: until stopped.
     torque_limit_Nm : (float, float)
@@ -97,7 +110,8 @@ class ServeConfig:
     rt_priority : int, optional
         Run the live loop under the kernel's real-time scheduling (Linux ``SCHED_FIFO`` at this
         priority, 1 to 99; needs the privilege, e.g. ``CAP_SYS_NICE``), so that other processes do not
-        delay its steps. The loop sleeps between steps, so it takes little of a core.
+        delay its steps. The loop sleeps between steps (polling only ``spin_s`` before each), so it
+        leaves most of a core to them.
     """
 
     bind: str = "127.0.0.1"
@@ -108,6 +122,7 @@ class ServeConfig:
     watchdog_s: float = 0.05
     fallback: str = "gravity"
     timeout_s: float = 2.0
+    spin_s: float = 0.0002
     wait_s: float | None = None
     rt_priority: int | None = None
     torque_limit_Nm: tuple[float, float] = (400.0, 200.0)
@@ -119,6 +134,8 @@ class ServeConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name}: expected a positive number of seconds, got {v!r}")
+        if not (math.isfinite(self.spin_s) and 0.0 <= self.spin_s):
+            raise ValueError(f"spin_s: expected a non-negative number of seconds, got {self.spin_s!r}")
         if self.window_s is not None and not (math.isfinite(self.window_s) and self.window_s > 0):
             raise ValueError(f"window_s: expected a positive number of seconds, got {self.window_s!r}")
         if len(self.torque_limit_Nm) != 2 or not all(v > 0 for v in self.torque_limit_Nm):
@@ -197,6 +214,9 @@ class RemoteController(Controller, Law):
         self._stop: str | None = None
         self._t0 = math.nan
         self._heard = math.nan
+        self._cmd: protocol.Command | None = None
+        self._cmd_at = math.nan
+        self._poller = Poller(sock, config.spin_s, _RECV_BYTES)
 
     @property
     def address(self) -> tuple[str, int]:
@@ -208,66 +228,61 @@ class RemoteController(Controller, Law):
         self._stop = reason
 
     # ---- datagrams ---------------------------------------------------------------------------------
-    def _receive(self, k: int, expecting: bool = True) -> protocol.Command | None:
-        """Read every waiting datagram; the command for step ``k`` if one came and ``expecting`` (others
-        are counted: before step ``k``'s state is sent nothing is expected, and a command for ``k`` is
-        out of order)."""
-        found = None
+    def _receive(self, k: int, expecting: bool = True) -> bool:
+        """Read every waiting datagram; True once the command for step ``k`` has come (kept in
+        ``self._cmd``, with its arrival time). Before step ``k``'s state is sent (``expecting`` false)
+        nothing is awaited, and a command for ``k`` is out of order."""
         while True:
             try:
                 data, sender = self.sock.recvfrom(_RECV_BYTES)
             except (BlockingIOError, InterruptedError):
-                return found
+                return self._cmd is not None
             except OSError:  # e.g. ICMP port unreachable reported on a later recv: not a datagram
                 continue
-            cmd = self._classify(data, sender, k, expecting, found is not None)
-            if cmd is not None:
-                found = cmd
+            self._take(data, sender, k, expecting)
 
-    def _classify(self, data: bytes, sender, k: int, expecting: bool, have: bool) -> protocol.Command | None:
-        """The datagram if it is the awaited command for step ``k`` (``expecting``: step ``k``'s state
-        is out; ``have``: its command came already), else ``None``, counted by why it is dropped: an
-        earlier step or a repeat is stale, a later step (or ``k`` before its state) out of order."""
+    def _take(self, data: bytes, sender, k: int, expecting: bool) -> None:
+        """Keep the datagram as ``self._cmd`` if it is the awaited command for step ``k`` (``expecting``:
+        step ``k``'s state is out), else count why it is dropped: an earlier step or a repeat is stale, a
+        later step (or ``k`` before its state) out of order."""
         if self.peer is not None and sender != self.peer:
             self.drops["foreign_sender"] += 1
-            return None
+            return
         cmd = protocol.parse_command(data)
         if isinstance(cmd, str):
             self.drops[cmd] += 1
-            return None
+            return
         if self.peer is None:
             self.peer = sender
-        self._heard = time.perf_counter()
+        self._heard = now = time.perf_counter()
         if cmd.seq == protocol.HELLO_SEQ:
-            return None
-        if cmd.seq == k and expecting and not have:
-            return cmd
-        if cmd.seq < k or (cmd.seq == k and have):
+            return
+        if cmd.seq == k and expecting and self._cmd is None:
+            self._cmd, self._cmd_at = cmd, now
+        elif cmd.seq < k or cmd.seq == k and self._cmd is not None:
             self.drops["stale"] += 1
         else:
             self.drops["out_of_order"] += 1
-        return None
 
-    def _await(self, k: int) -> protocol.Command:
-        """Lockstep: block until the command for step ``k`` comes (the socket has a timeout)."""
+    def _await(self, k: int) -> None:
+        """Lockstep: wait until the command for step ``k`` comes (polling first, see
+        :class:`~posturob_mj.twin.polling.Poller`)."""
         cfg = self.config
-        while True:
+        while self._cmd is None:
             if self._stop is not None:
                 raise StopServing(k, self._stop)
             if time.perf_counter() - self._heard > cfg.timeout_s:
                 raise StopServing(k, f"controller silent for {cfg.timeout_s:g} s")
             try:
-                data, sender = self.sock.recvfrom(_RECV_BYTES)
-            except (TimeoutError, InterruptedError):
-                continue
+                got = self._poller.recvfrom(_POLL_S)
             except OSError:
                 continue
-            cmd = self._classify(data, sender, k, True, False)
-            if cmd is not None:
-                return cmd
+            if got is not None:
+                self._take(got[0], got[1], k, True)
 
     def _wait(self, timeout_s: float) -> bool:
-        """Wait at most ``timeout_s`` for a datagram; True if one is waiting."""
+        """Sleep at most ``timeout_s`` (and at most ``_POLL_S``) or until a datagram comes; True if one
+        is waiting."""
         if timeout_s <= 0.0:
             return False
         ready, _, _ = select.select([self.sock], [], [], min(timeout_s, _POLL_S))
@@ -286,10 +301,8 @@ class RemoteController(Controller, Law):
             if left <= 0.0:
                 raise StopServing(0, f"no controller within {self.config.wait_s:g} s")
             self._wait(left)
-            self._receive(-1)
+            self._receive(-1, expecting=False)
         self.drops = dict.fromkeys(protocol.DROP_REASONS, 0)  # what came before the run is not its own
-        if self.config.lockstep:  # blocking reads, woken every _POLL_S to notice a stop request
-            self.sock.settimeout(_POLL_S)
 
     def send_final(self) -> None:
         """Tell the controller the run has ended (a state flagged :data:`protocol.FLAG_FINAL`)."""
@@ -308,6 +321,7 @@ class RemoteController(Controller, Law):
     # ---- the controller the engine sees --------------------------------------------------------
     def law(self, params: Parameters, dt: float) -> Law:
         self.params, self.dt = params, dt
+        self.window_s = self.config.window_s if self.config.window_s is not None else 0.5 * dt
         self._coef = analytic.coefficients(params)
         return self
 
@@ -317,43 +331,63 @@ class RemoteController(Controller, Law):
             return self.applied[k].copy()
         if k != self._k + 1 or k >= self.n_samples:
             raise ValueError(f"RemoteController: expected step {self._k + 1}, got {k}")
-        cfg, dt = self.config, self.dt
-        now = time.perf_counter()
-        if k == 0:
-            self._t0 = now
+        cfg, dt, clock = self.config, self.dt, time.perf_counter
+        now = clock()
+        if k == 0:  # step 0's state goes out a step ahead of it, as every later one does
+            self._t0 = now + dt
         tick = self._t0 + k * dt
         if k > 0:
             self.lateness_s[k - 1] = now - tick
         if self._stop is not None:
             raise StopServing(k, self._stop)
-        if not cfg.lockstep:
-            while time.perf_counter() < tick:  # wait for the step's start, reading what comes
-                if self._wait(tick - time.perf_counter()):
-                    self._receive(k, expecting=False)
+        self._cmd = None
+        self._receive(k, expecting=False)  # what came before the state: early or repeated commands
         flags = protocol.FLAG_FALLBACK if self._fallback else 0
-        j = max(k - 1, 0)
         datagram = protocol.pack_state(
-            k, flags, self.n_samples, k * dt, dt, y.tolist(), theta1, self._program[j]
+            k, flags, self.n_samples, k * dt, dt, y.tolist(), theta1, self._program[max(k - 1, 0)]
         )
-        sent = time.perf_counter()
+        sent = clock()
         try:
             self.sock.sendto(datagram, self.peer)
         except OSError:
             pass  # the controller's port is gone: as if the datagram were lost
         if cfg.lockstep:
-            cmd = self._await(k)
+            self._await(k)
         else:
-            cmd = self._receive(k)
-            end = tick + (cfg.window_s if cfg.window_s is not None else 0.6 * dt)
-            while cmd is None and time.perf_counter() < end:
-                if self._wait(end - time.perf_counter()):
-                    cmd = self._receive(k)
-            if cmd is None and time.perf_counter() - self._heard > cfg.timeout_s:
-                raise StopServing(k, f"controller silent for {cfg.timeout_s:g} s")
+            self._pace(k, tick)
+        cmd = self._cmd
         if cmd is not None:
-            self.round_trip_s[k] = time.perf_counter() - sent
+            self.round_trip_s[k] = self._cmd_at - sent
         self._k = k
         return self._apply(k, cmd, y, theta1)
+
+    def _pace(self, k: int, tick: float) -> None:
+        """Real time: wait for step ``k``'s start, taking its command when it comes; after the start,
+        wait at most the window for a command that has not come.
+
+        The wait sleeps in the kernel (woken by each datagram) until ``spin_s`` before the start, and polls
+        from then on, so that the step starts on time even when a wake-up is late. Past the start, a
+        controller that answered the last step is polled for, a silent one slept for."""
+        cfg, clock = self.config, time.perf_counter
+        wake = tick - cfg.spin_s
+        while clock() < wake:
+            if self._wait(wake - clock()):
+                self._receive(k)
+        while clock() < tick:
+            self._receive(k)
+        if self._receive(k):
+            return
+        end = tick + self.window_s
+        if self._missing == 0:
+            while clock() < end:
+                if self._receive(k):
+                    return
+        else:
+            while clock() < end:
+                if self._wait(end - clock()) and self._receive(k):
+                    return
+        if clock() - self._heard > cfg.timeout_s:
+            raise StopServing(k, f"controller silent for {cfg.timeout_s:g} s")
 
     def _apply(self, k: int, cmd: protocol.Command | None, y, theta1) -> np.ndarray:
         """The torques of step ``k``: the command, held, or the fallback; clipped to the limits."""

@@ -1,0 +1,87 @@
+"""Waiting for the next datagram: a short busy poll, then the kernel.
+
+A process that sleeps in the kernel until a datagram comes pays for its wake-up (on a virtual machine whose
+idle cores halt, tens to hundreds of microseconds), twice per step of a lockstep loop (once at each end). A
+busy poll of a non-blocking socket sees the datagram within a microsecond of its arrival, but takes a
+whole core while it waits, and on a machine whose cores are all busy it competes with the processes
+that want them, the partner among them. :class:`Poller` polls for at most ``spin_s`` and then sleeps in
+the kernel; a poll that came to nothing (the partner took longer than ``spin_s``: it answers once a
+millisecond, as the twin in real time, or not at all) or that the kernel interrupted to run another
+process (the cores are contended) turns polling off for ``BACKOFF_S``. So a partner that answers
+quickly on a machine with a core to spare (a lockstep loop) is polled for; anything else is slept for,
+and no core is spun for longer than ``spin_s`` in ``BACKOFF_S``.
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import socket
+import time
+
+__all__ = ["Poller", "BACKOFF_S", "PREEMPTED_S"]
+
+#: After a poll that came to nothing, or was preempted, no polling for this long [s].
+BACKOFF_S = 0.1
+#: A gap this long between two reads of the clock in a poll: the process was preempted [s] (a poll of
+#: the socket takes about a microsecond; an interrupt some microseconds).
+PREEMPTED_S = 50e-6
+
+
+class Poller:
+    """Receives datagrams from a non-blocking UDP socket, polling first while the partner answers quickly.
+
+    Parameters
+    ----------
+    sock : socket.socket
+        Non-blocking (``sock.setblocking(False)``).
+    spin_s : float
+        Longest busy poll before sleeping in the kernel [s]; 0 never polls.
+    bufsize : int
+        Largest datagram read [bytes] (a longer one is cut to this length).
+    """
+
+    def __init__(self, sock: socket.socket, spin_s: float, bufsize: int = 65536):
+        if not (math.isfinite(spin_s) and spin_s >= 0.0):
+            raise ValueError(f"spin_s: expected a non-negative number of seconds, got {spin_s!r}")
+        self.sock = sock
+        self.spin_s = float(spin_s)
+        self.bufsize = bufsize
+        #: how long the last wait took [s] (a datagram already waiting: 0)
+        self.waited_s = 0.0
+        self._quiet_until = -math.inf
+
+    def recvfrom(self, timeout_s: float) -> tuple[bytes, tuple] | None:
+        """The next datagram and its sender, or ``None`` after ``timeout_s`` [s] without one.
+
+        ``OSError`` other than "nothing to read" (e.g. an ICMP port unreachable reported by the kernel)
+        is raised, as by :meth:`socket.socket.recvfrom`."""
+        sock, clock = self.sock, time.perf_counter
+        start = clock()
+        if self.spin_s > 0.0 and start >= self._quiet_until:
+            end = start + min(self.spin_s, timeout_s)
+            last = start
+            while True:
+                try:
+                    got = sock.recvfrom(self.bufsize)
+                except (BlockingIOError, InterruptedError):
+                    now = clock()
+                    if now - last > PREEMPTED_S or now >= end:
+                        self._quiet_until = now + BACKOFF_S
+                        break
+                    last = now
+                    continue
+                self.waited_s = clock() - start
+                return got
+        while True:
+            try:
+                got = sock.recvfrom(self.bufsize)
+            except (BlockingIOError, InterruptedError):
+                left = start + timeout_s - clock()
+                if left <= 0.0:
+                    self.waited_s = clock() - start
+                    return None
+                select.select([sock], [], [], left)
+                continue
+            self.waited_s = clock() - start
+            return got
