@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -75,7 +76,9 @@ CLIENT = textwrap.dedent("""\
 
 
 def _serve(scenario: Scenario, config: server.ServeConfig, path: Path):
-    """Serve ``scenario`` with the client in a child process; (result, twin figures, wall time [s])."""
+    """Serve ``scenario`` with the client in a child process; (result, twin figures, wall time [s]).
+
+    The figures get ``cpu_share``: the twin's thread's CPU time over the run's wall time."""
     box, ready = {}, threading.Event()
 
     def on_ready(remote):
@@ -83,7 +86,10 @@ def _serve(scenario: Scenario, config: server.ServeConfig, path: Path):
         ready.set()
 
     def target():
+        before = resource.getrusage(resource.RUSAGE_THREAD)
         box["out"] = server.serve(scenario, config, on_ready=on_ready)
+        after = resource.getrusage(resource.RUSAGE_THREAD)
+        box["cpu_s"] = sum(getattr(after, f) - getattr(before, f) for f in ("ru_utime", "ru_stime"))
 
     th = threading.Thread(target=target)
     th.start()
@@ -93,6 +99,7 @@ def _serve(scenario: Scenario, config: server.ServeConfig, path: Path):
     th.join()
     child.wait()
     result, twin = box["out"]
+    twin["cpu_share"] = box["cpu_s"] / result.wall_time_s  # a little more: the wait for the controller
     return result, twin, result.wall_time_s
 
 
@@ -115,6 +122,9 @@ def _report(title: str, rt: dict) -> bool:
         f"  round trip state -> command: median {r['median']:.3f} ms, p99 {r['p99']:.3f} ms, "
         f"max {r['max']:.2f} ms; commands held {rt['steps_held']}, fallback {rt['steps_fallback']}, "
         f"stale {rt['dropped']['stale']}"
+    )
+    print(
+        f"  the twin's CPU: {100 * rt['cpu_share']:.0f} % of a core (asleep between steps, polling near them)"
     )
     return d["met_share"] >= TARGET_MET
 
@@ -148,7 +158,7 @@ def main() -> int:
         t0 = time.perf_counter()
         ref = scenario.run()
         run_s = time.perf_counter() - t0
-        _, _, lock_s = _serve(scenario, server.ServeConfig(port=0, lockstep=True, timeout_s=10), path)
+        _, lock, lock_s = _serve(scenario, server.ServeConfig(port=0, lockstep=True, timeout_s=10), path)
         loads.append(os.getloadavg()[0])
     print(
         f"machine: {os.cpu_count()} cores shared with other users' processes; 1-minute load average "
@@ -171,7 +181,7 @@ def main() -> int:
     print(
         f"lockstep against run ({sim_s:g} s simulated): run {run_s:.2f} s ({sim_s / run_s:.1f}x real time), "
         f"lockstep {lock_s:.2f} s ({sim_s / lock_s:.1f}x real time): ratio {ratio:.2f} "
-        f"(target >= {TARGET_LOCKSTEP})"
+        f"(target >= {TARGET_LOCKSTEP}); the twin's CPU {100 * lock['cpu_share']:.0f} % of a core"
     )
     ok = ok and ratio >= TARGET_LOCKSTEP
     print("PASS" if ok else "FAIL")
