@@ -200,7 +200,8 @@ class RemoteController(Controller, Law):
         self.applied = np.zeros((n_samples, 2))
         #: per step: 0 its own command, 1 the last command held, 2 fallback torques
         self.status = np.zeros(n_samples, dtype=np.int8)
-        #: per step: how late the step's work ended after the next step's start [s] (<= 0: in time)
+        #: per step: how late the step's work (its command, its step, its sample sent) ended after the
+        #: next step's start [s] (<= 0: in time)
         self.lateness_s = np.full(n_samples, np.nan)
         #: per step: wall time from sending the state to receiving its command [s] (NaN: none)
         self.round_trip_s = np.full(n_samples, np.nan)
@@ -332,12 +333,9 @@ class RemoteController(Controller, Law):
         if k != self._k + 1 or k >= self.n_samples:
             raise ValueError(f"RemoteController: expected step {self._k + 1}, got {k}")
         cfg, dt, clock = self.config, self.dt, time.perf_counter
-        now = clock()
         if k == 0:  # step 0's state goes out a step ahead of it, as every later one does
-            self._t0 = now + dt
+            self._t0 = clock() + dt
         tick = self._t0 + k * dt
-        if k > 0:
-            self.lateness_s[k - 1] = now - tick
         if self._stop is not None:
             raise StopServing(k, self._stop)
         self._cmd = None
@@ -351,6 +349,8 @@ class RemoteController(Controller, Law):
             self.sock.sendto(datagram, self.peer)
         except OSError:
             pass  # the controller's port is gone: as if the datagram were lost
+        if k > 0:  # step k - 1's work, its step and its sample sent, ends here
+            self.lateness_s[k - 1] = clock() - tick
         if cfg.lockstep:
             self._await(k)
         else:
