@@ -140,18 +140,20 @@ def udp_pair():
 
 
 def test_poller_sleeps_when_nothing_comes(udp_pair):
-    """A wait without a datagram polls for at most ``spin_s`` and sleeps the rest; the next wait does
-    not poll at all (backoff); a datagram that comes is returned with its sender."""
+    """A wait without a datagram polls for at most ``spin_s`` and sleeps the rest; after
+    ``FAILURES`` such waits the next does not poll at all (backoff); a datagram that comes is returned
+    with its sender."""
     rx, tx, address = udp_pair
     poller = polling.Poller(rx, spin_s=0.02)
     cpu, wall = time.process_time(), time.perf_counter()
-    assert poller.recvfrom(0.3) is None
-    # 20 ms of polling at most, then asleep: 60 ms of CPU leaves room for a loaded machine's noise
-    # and is still well below the 300 ms a wait spun throughout would take.
-    assert time.perf_counter() - wall >= 0.3 and time.process_time() - cpu < 0.06
+    for _ in range(polling.FAILURES):
+        assert poller.recvfrom(0.1) is None
+    # 20 ms of polling per wait at most, then asleep: 3 x 20 ms of CPU plus 40 ms for a loaded
+    # machine's noise, well below the 300 ms the waits would take spun throughout.
+    assert time.perf_counter() - wall >= 0.3 and time.process_time() - cpu < 0.1
     cpu = time.process_time()
     assert poller.recvfrom(0.3) is None
-    assert time.process_time() - cpu < 0.04  # no polling in the backoff: asleep (20 ms of noise)
+    assert time.process_time() - cpu < 0.015  # no polling in the backoff: asleep (the noise: 15 ms)
     tx.sendto(b"x", address)
     data, sender = poller.recvfrom(1.0)
     assert data == b"x" and sender == tx.getsockname()

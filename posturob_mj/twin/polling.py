@@ -5,11 +5,11 @@ idle cores halt, tens to hundreds of microseconds), twice per step of a lockstep
 busy poll of a non-blocking socket sees the datagram within a microsecond of its arrival, but takes a
 whole core while it waits, and on a machine whose cores are all busy it competes with the processes
 that want them, the partner among them. :class:`Poller` polls for at most ``spin_s`` and then sleeps in
-the kernel; a poll that came to nothing (the partner took longer than ``spin_s``: it answers once a
-millisecond, as the twin in real time, or not at all) or that the kernel interrupted to run another
-process (the cores are contended) turns polling off for ``BACKOFF_S``. So a partner that answers
-quickly on a machine with a core to spare (a lockstep loop) is polled for; anything else is slept for,
-and no core is spun for longer than ``spin_s`` in ``BACKOFF_S``.
+the kernel; ``FAILURES`` polls in a row that came to nothing (the partner took longer than ``spin_s``:
+it answers once a millisecond, as the twin in real time, or not at all) or that the kernel interrupted
+to run another process (the cores are contended) turn polling off for ``BACKOFF_S``. So a partner that
+answers quickly on a machine with a core to spare (a lockstep loop) is polled for; anything else is
+slept for, and no core is spun for longer than ``FAILURES * spin_s`` in ``BACKOFF_S``.
 """
 
 from __future__ import annotations
@@ -19,9 +19,11 @@ import select
 import socket
 import time
 
-__all__ = ["Poller", "BACKOFF_S", "PREEMPTED_S"]
+__all__ = ["Poller", "FAILURES", "BACKOFF_S", "PREEMPTED_S"]
 
-#: After a poll that came to nothing, or was preempted, no polling for this long [s].
+#: After this many polls in a row that came to nothing, or were preempted, no polling for ``BACKOFF_S``.
+FAILURES = 3
+#: [s]
 BACKOFF_S = 0.1
 #: A gap this long between two reads of the clock in a poll: the process was preempted [s] (a poll of
 #: the socket takes about a microsecond; an interrupt some microseconds).
@@ -50,6 +52,7 @@ class Poller:
         #: how long the last wait took [s] (a datagram already waiting: 0)
         self.waited_s = 0.0
         self._quiet_until = -math.inf
+        self._failures = 0
 
     def recvfrom(self, timeout_s: float) -> tuple[bytes, tuple] | None:
         """The next datagram and its sender, or ``None`` after ``timeout_s`` [s] without one.
@@ -67,11 +70,15 @@ class Poller:
                 except (BlockingIOError, InterruptedError):
                     now = clock()
                     if now - last > PREEMPTED_S or now >= end:
-                        self._quiet_until = now + BACKOFF_S
+                        self._failures += 1
+                        if self._failures >= FAILURES:
+                            self._failures = 0
+                            self._quiet_until = now + BACKOFF_S
                         break
                     last = now
                     continue
                 self.waited_s = clock() - start
+                self._failures = 0
                 return got
         while True:
             try:
