@@ -269,3 +269,45 @@ def test_experiment_file_robot_section():
         Scenario.from_dict(
             {**base, "robot": {"preset": "posturob2", "muscles": {"time_constant_s": 0}}}, where="x.toml"
         )
+
+
+@pytest.mark.slow
+def test_a_prts_velocity_switch_keeps_the_soles_load():
+    """The robot as built on robot_as_built_posturob2's PRTS for its first 8 s (its first velocity switch
+    at 2.0 s; the contact solve stopped early at the switches near 7.6 s with the model's own tolerance):
+    the sole's normal load and shear follow the rigid model's through every switch."""
+    import tomllib
+
+    from posturob_mj.experiments.scenario import Scenario, shipped
+
+    with open(shipped()["robot_as_built_posturob2"], "rb") as fh:
+        data = tomllib.load(fh)
+    scen = Scenario.from_dict({**data, "duration_s": 8.0}, where="robot_as_built_posturob2")
+
+    def run(tolerance=None):
+        engine = mujoco_engine.Engine(foot="contact", robot=scen.robot)
+        if tolerance is not None:
+            engine.model.opt.tolerance = tolerance
+        return engine.run(scen.disturbance, scen.controller.build(), duration_s=scen.duration_s)
+
+    def departures(tr):
+        ref = analytic_run_of(tr, scen.disturbance, scen.controller.build(), robot=scen.robot)
+        N, N_rigid = tr.signal("Ff") + tr.signal("Fb"), ref.signal("Ff") + ref.signal("Fb")
+        return (
+            np.abs(N / N_rigid - 1.0).max(),
+            np.abs(np.diff(tr.signal("Fs"))).max(),
+            np.abs(tr.signal("Fs") - ref.signal("Fs")).max(),
+        )
+
+    # the robot as built's contact foot solves to its own tolerance; the ideal robot keeps the model's
+    assert mujoco_engine.Engine(foot="contact", robot=scen.robot).model.opt.tolerance == 1e-14
+    assert mujoco_engine.Engine(foot="contact").model.opt.tolerance == 1e-10
+    normal, shear_step, shear = departures(run())
+    # The 2 % of the light-load contact tests (measured here 0.05 %); the shear's largest step 20 N and
+    # its largest departure from the rigid model's 10 N (measured 1.3 N and 3.2 N: the sensors' noise
+    # through the PD), where the early stops moved it by 300-700 N in one step.
+    assert normal < 0.02 and shear_step < 20.0 and shear < 10.0, (normal, shear_step, shear)
+    # The model's own tolerance, 1e-10: the load collapses at the switches near 7.6 s (measured: 84 % off
+    # the rigid model's, a 436 N shear step).
+    normal, shear_step, _ = departures(run(tolerance=1e-10))
+    assert normal > 0.5 and shear_step > 300.0, (normal, shear_step)
