@@ -163,10 +163,9 @@ def test_gain_falls_with_amplitude():
     assert np.all(gains[8.0] <= 0.8 * gains[0.5])
 
 
-# robot_as_built_posturob2 is the exception: on the robot as built, the foot's contact friction sticks and
-# slips at the PRTS's velocity switches (the joint PD's too), and under the DEC one such slip unloads the toe
-# for 5 ms at 38.4 s (docs/robot.md).
-SHIPPED_UPRIGHT = [n for n in scenario.shipped() if n != "robot_as_built_posturob2"]
+# Every one, robot_as_built_posturob2 too since its contact foot's solve converges at the PRTS's velocity
+# switches (its toe lifted for 5 ms at 38.4 s before, docs/robot.md).
+SHIPPED_UPRIGHT = sorted(scenario.shipped())
 
 
 @pytest.mark.slow
