@@ -10,6 +10,7 @@ Frames, signs and units are those of :mod:`posturob_mj.physics.analytic` (its mo
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import mmap
 import os
@@ -240,14 +241,10 @@ class Trajectory:
         """``(group/column, unit, column of a piece)`` of every signal: :data:`SIGNALS`, then the
         :data:`EXTRA_SIGNALS` the record has; ``column(piece)`` is that column of a piece of the record,
         shape (m,)."""
-        groups = [(g, SIGNALS[g], lambda r, g=g: getattr(r, g)) for g in SIGNALS]
-        groups += [(g, EXTRA_SIGNALS[g], lambda r, g=g: r.extra[g]) for g in self.extra]
-        for group, (cols, units, _), array in groups:
+        extra = ((g, EXTRA_SIGNALS[g]) for g in self.extra)
+        for group, (cols, units, _) in (*SIGNALS.items(), *extra):
             for i, (c, u) in enumerate(zip(cols, units)):
-                if len(cols) == 1:
-                    yield f"{group}/{c}", u, lambda r, array=array: np.asarray(array(r))
-                else:
-                    yield f"{group}/{c}", u, lambda r, array=array, i=i: np.asarray(array(r))[:, i]
+                yield f"{group}/{c}", u, functools.partial(_column, group, i if len(cols) > 1 else None)
 
     # ---- access by name --------------------------------------------------------------------------
     def __len__(self) -> int:
@@ -480,6 +477,12 @@ class RecordFiles:
         """Close the files without mapping them (a run that failed)."""
         for fh, *_ in self._files.values():
             fh.close()
+
+
+def _column(group: str, i: int | None, record: Trajectory) -> np.ndarray:
+    """Column ``i`` of a record's array ``group`` (None: the array of a one-column group), shape (n,)."""
+    arr = np.asarray(record.extra[group] if group in EXTRA_SIGNALS else getattr(record, group))
+    return arr if i is None else arr[:, i]
 
 
 def _json_default(o):
