@@ -11,7 +11,8 @@ peak a 3600 s run would reach on that slope when the longest run is shorter.
 Target: a 3600 s run at 1 kHz peaks under 600 MB, i.e. peak RSS flat or sub-linear in simulated time.
 Prints the table, the slope and PASS/FAIL; exits 1 on FAIL.
 Run: ``python bench/bench_memory.py [--durations 10 100 1000 3600] [--decimation 1] [--com-csv]
-[--engine mujoco|analytic]`` (``analytic``: the analytic model, rigid foot, the same experiment).
+[--engine mujoco|analytic|both]`` (``analytic``: the analytic model, ``both``: MuJoCo cross-checked by
+it, rigid foot, the same experiment).
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ print("PEAK_KB", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, rc)
 
 
 def _scenario(duration_s: float, decimation: int, com_csv: bool, engine: str) -> str:
-    foot = "rigid" if engine == "analytic" else "contact"
+    foot = "contact" if engine == "mujoco" else "rigid"
     return (
         f'name = "memory"\nduration_s = {duration_s}\nengine = "{engine}"\nfoot = "{foot}"\n'
         f"[outputs]\ncom_csv = {str(com_csv).lower()}\ndecimation = {decimation}\n"

@@ -50,9 +50,14 @@ def test_a_run_in_pieces_is_the_run_in_one_piece_bit_for_bit(name, monkeypatch, 
         cut = scenario.run(record_to=record_to)
         assert (len(cut.trajectory) - 1) // PIECE >= 2, "the run is cut into several pieces"
         assert bool(cut.trajectory.files) == (record_to is not None)
-        assert _arrays(cut.trajectory) == _arrays(whole.trajectory)
-        assert cut.trajectory.events == whole.trajectory.events
-        assert cut.trajectory.meta == whole.trajectory.meta
+        for got, expected in zip(cut.trajectories, whole.trajectories, strict=True):
+            assert _arrays(got) == _arrays(expected)
+            assert got.events == expected.events and got.meta == expected.meta
+        if whole.crosscheck is not None:  # sums over pieces: 1e-12 relative (another order of additions)
+            for name, e in whole.crosscheck.items():
+                c = cut.crosscheck[name]
+                assert c.max_abs == e.max_abs, name
+                assert (c.rms, c.rms_rel) == pytest.approx((e.rms, e.rms_rel), rel=1e-12), name
 
 
 @pytest.mark.parametrize(

@@ -315,8 +315,8 @@ class Scenario:
         record_to : path-like, optional
             A folder where MuJoCo's record is written piece by piece as it runs (``Engine.run``'s
             ``record_to``): the record is then a view of those files, and memory does not grow with
-            the run's length. Default: in memory. The analytic model's record of engine ``both``
-            (and its cross-check, which reads MuJoCo's record whole) stays in memory.
+            the run's length (engine ``both``: the analytic model's record in its folder ``analytic``).
+            Default: in memory.
 
         Returns
         -------
@@ -341,11 +341,14 @@ class Scenario:
             if self.engine == "mujoco":
                 result = RunResult(self, tm)
             else:
-                plat = analytic_sim.platform_from_samples(tm.time, tm.platform, self.disturbance.platform)
+                plat = analytic_sim.platform_from_samples(
+                    tm.time, tm.platform, self.disturbance.platform, release=tm.release
+                )
                 rest = None if progress is None else (lambda f: progress(share + (1 - share) * f))
+                to = None if record_to is None else Path(record_to) / "analytic"
                 ta = self._stopping(
                     lambda d: self._analytic(
-                        min(d, float(tm.time[-1])), platform=plat, progress=rest, build=build
+                        min(d, float(tm.time[-1])), platform=plat, progress=rest, build=build, record_to=to
                     )
                 )
                 end = float(min(tm.time[-1], ta.time[-1]))

@@ -539,7 +539,7 @@ def rk4_batch(
     return out
 
 
-def platform_from_samples(time, platform, command: Callable) -> Callable:
+def platform_from_samples(time, platform, command: Callable, *, release: Callable | None = None) -> Callable:
     """A continuous platform motion through recorded samples, for replaying a MuJoCo run.
 
     The realized motion is the commanded one plus the drive's tracking error. The command is a known
@@ -550,7 +550,8 @@ def platform_from_samples(time, platform, command: Callable) -> Callable:
     large spurious accelerations.) The command's velocity at a step's end is its left limit, so that a
     command whose velocity jumps on a sample (a sine switched on without a fade) jumps there, and the
     step before it keeps the acceleration the drive realized in it; a time ``LEFT_LIMIT_STEPS`` before a
-    sample (the analytic engine's last stage) belongs to the step that ends there.
+    sample (the analytic engine's last stage) belongs to the step that ends there. Each evaluation reads
+    only the samples of the steps it falls in.
 
     Parameters
     ----------
@@ -560,26 +561,34 @@ def platform_from_samples(time, platform, command: Callable) -> Callable:
         Recorded ``[x, x_dot, x_ddot, theta1, theta1_dot, theta1_ddot]``.
     command : callable
         ``t -> (..., 6)``, the commanded motion (``Disturbance.platform``).
+    release : callable, optional
+        Called after each evaluation has read its samples: ``Trajectory.release`` of a record on disk,
+        so that replaying a long run keeps the memory of one piece of it.
     """
     time = np.asarray(time, dtype=float)
     platform = np.asarray(platform, dtype=float)
-    E = platform - np.asarray(command(time), dtype=float)
-    dt = time[1] - time[0]
-    v_end = np.asarray(command(time[1:] - dt * LEFT_LIMIT_STEPS), dtype=float)[:, [1, 4]]
-    acc = np.zeros((len(time), 2))
-    acc[:-1] = (platform[1:, [1, 4]] - v_end - E[:-1, [1, 4]]) / dt
+    dt = float(time[1] - time[0])
+    t0, last = float(time[0]), len(time) - 1
 
     def fn(t):
         t = np.asarray(t, dtype=float)
         # Half the left limit's offset: a sample time's rounding (~2e-16 k steps at sample k) stays below
         # it for runs of up to a million steps.
-        k = np.clip(np.floor((t - time[0]) / dt + 0.5 * LEFT_LIMIT_STEPS).astype(int), 0, len(time) - 1)
-        tau = t - time[k]
+        k = np.clip(np.floor((t - t0) / dt + 0.5 * LEFT_LIMIT_STEPS).astype(int), 0, last)
+        after = np.minimum(k + 1, last)
+        time_k, plat_k, plat_after, time_after = time[k], platform[k], platform[after], time[after]
+        if release is not None:
+            release()
+        E = plat_k - np.asarray(command(time_k), dtype=float)  # the tracking error at sample k
+        # the step's constant acceleration of the error (none after the last sample)
+        v_end = np.asarray(command(time_after - dt * LEFT_LIMIT_STEPS), dtype=float)[..., [1, 4]]
+        acc = np.where((k < last)[..., None], (plat_after[..., [1, 4]] - v_end - E[..., [1, 4]]) / dt, 0.0)
+        tau = t - time_k
         out = np.array(command(t), dtype=float)
         for j, ip in enumerate((0, 3)):
-            a = acc[k, j]
-            out[..., ip] += E[k, ip] + E[k, ip + 1] * tau + 0.5 * a * tau**2
-            out[..., ip + 1] += E[k, ip + 1] + a * tau
+            a = acc[..., j]
+            out[..., ip] += E[..., ip] + E[..., ip + 1] * tau + 0.5 * a * tau**2
+            out[..., ip + 1] += E[..., ip + 1] + a * tau
             out[..., ip + 2] += a
         return out
 

@@ -32,7 +32,8 @@ class ChannelError:
 
 
 def compare(reference: Trajectory, other: Trajectory, *, mask=None) -> dict[str, ChannelError]:
-    """Errors of ``other`` against ``reference``, per output channel.
+    """Errors of ``other`` against ``reference``, per output channel, read piece by piece
+    (:meth:`Trajectory.chunks`).
 
     Parameters
     ----------
@@ -46,23 +47,35 @@ def compare(reference: Trajectory, other: Trajectory, *, mask=None) -> dict[str,
     dict
         Output name -> :class:`ChannelError`.
     """
-    if reference.time.shape != other.time.shape or not np.allclose(reference.time, other.time):
+    if reference.time.shape != other.time.shape:
         raise ValueError("other: expected the same sample times as the reference")
-    ref, oth = reference.outputs, other.outputs
-    if mask is not None:
-        ref, oth = ref[mask], oth[mask]
-    err = oth - ref
+    # read piece by piece, so that two long records on disk stay there; sums per column, as in one piece
+    count, peak, square, scale = 0, [0.0] * 10, [0.0] * 10, [0.0] * 10
+    start = 0
+    for ref_piece, oth_piece in zip(reference.chunks(), other.chunks()):
+        if not np.allclose(ref_piece.time, oth_piece.time):
+            raise ValueError("other: expected the same sample times as the reference")
+        ref, oth = np.asarray(ref_piece.outputs), np.asarray(oth_piece.outputs)
+        if mask is not None:
+            keep = np.asarray(mask)[start : start + len(ref)]
+            ref, oth = ref[keep], oth[keep]
+        start += len(ref_piece)
+        err = oth - ref
+        count += len(err)
+        for i in range(10) if len(err) else ():
+            peak[i] = float(np.maximum(peak[i], np.max(np.abs(err[:, i]))))  # NaN stays NaN
+            square[i] += np.sum(err[:, i] ** 2)
+            scale[i] += np.sum(ref[:, i] ** 2)
     out = {}
     for i, (name, unit) in enumerate(zip(analytic.OUTPUT_NAMES, analytic.OUTPUT_UNITS)):
-        e = err[:, i]
-        rms = float(np.sqrt(np.mean(e**2))) if len(e) else 0.0
-        scale = float(np.sqrt(np.mean(ref[:, i] ** 2))) if len(e) else 0.0
+        rms = float(np.sqrt(square[i] / count)) if count else 0.0
+        ref_rms = float(np.sqrt(scale[i] / count)) if count else 0.0
         out[name] = ChannelError(
             name,
             unit,
-            float(np.max(np.abs(e))) if len(e) else 0.0,
+            peak[i],
             rms,
-            rms / scale if scale > 0 else float("inf") if rms > 0 else 0.0,
+            rms / ref_rms if ref_rms > 0 else float("inf") if rms > 0 else 0.0,
         )
     return out
 

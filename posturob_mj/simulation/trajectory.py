@@ -233,9 +233,14 @@ class Trajectory:
         rows = CHUNK_ROWS if rows is None else rows
         for start in range(0, len(self), rows):
             yield self.rows(slice(start, start + rows))
-            for mapped in self.files:
-                if hasattr(mapped, "madvise"):  # Linux, macOS: drop the pages read from our resident set
-                    mapped.madvise(mmap.MADV_DONTNEED)
+            self.release()
+
+    def release(self) -> None:
+        """Drop the pages a record on disk has read from the process's memory (they stay in the
+        system's file cache, and are read again when used); nothing for a record in memory."""
+        for mapped in self.files:
+            if hasattr(mapped, "madvise"):  # Linux, macOS
+                mapped.madvise(mmap.MADV_DONTNEED)
 
     def columns(self) -> Iterator[tuple[str, str, Callable[[Trajectory], np.ndarray]]]:
         """``(group/column, unit, column of a piece)`` of every signal: :data:`SIGNALS`, then the
