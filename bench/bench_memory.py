@@ -67,9 +67,9 @@ def main(argv=None) -> int:
     ap.add_argument("--com-csv", action="store_true", help="also write com.csv (outputs.com_csv)")
     ap.add_argument(
         "--engine",
-        choices=("mujoco", "analytic"),
+        choices=("mujoco", "analytic", "both"),
         default="mujoco",
-        help="the runs' engine (analytic: rigid foot)",
+        help="the runs' engine (analytic, both: rigid foot)",
     )
     args = ap.parse_args(argv)
     rows = [(T, *peak_mb(T, args.decimation, args.com_csv, args.engine)) for T in sorted(args.durations)]

@@ -25,7 +25,9 @@ the analyses made from it, :func:`stale_files`) were removed. A folder with a ``
 therefore complete, and holds one run's files only. An existing result is never replaced without
 ``force``, and an existing folder never replaced at all; :func:`check_target` says, before a run starts,
 whether the folder can be written (a read-only folder, or a parent that is a file or not writable, is
-refused).
+refused). ``posturob-mj run`` opens the staging folder before the run (:func:`staging`) and the run
+records into its :data:`RECORD_DIR` as it goes, so that a long run's memory stays bounded; that folder
+is removed before the files are published, and the whole staging folder whatever happens.
 """
 
 from __future__ import annotations
