@@ -4,9 +4,9 @@ Trial: 60 s at 1 kHz, contact foot, platform tilt sine 1 deg 0.2 Hz, the default
 included. Measured in this one run (best of ``--repeat``):
 
 * the ideal robot's contact-foot run with the contact settings and integrator of before 2026-12-15
-  (pyramidal cone, noslip 10, RK4; written into the same compiled model) against today's defaults
-  (elliptic cone, impratio 1e4, no noslip, Euler): the bare ``mj_step`` loop and the engine run with the PD
-  inside MuJoCo; target >= 2x faster;
+  (pyramidal cone, noslip 10, RK4, solver tolerance 1e-10; written into the same compiled model) against
+  today's defaults (elliptic cone, impratio 1e4, no noslip, Euler, tolerance 1e-14): the bare ``mj_step``
+  loop and the engine run with the PD inside MuJoCo; target >= 2x faster;
 * the robot as built (``posturob2``: muscles, friction, stops, sensors; its controller sampled, since its
   command goes through the valves and its input through the sensors) against the ideal robot with the same
   sampled controller (a JointPD called from Python every step); target <= 1.5x the ideal robot's wall
@@ -33,8 +33,10 @@ from posturob_mj.stimuli.waveforms import Sine
 
 
 def _old_settings(engine: Engine) -> Engine:
-    """The contact settings and integrator of before: pyramidal cone, noslip 10, impratio 1, RK4."""
+    """The contact settings and integrator of before: pyramidal cone, noslip 10, impratio 1, RK4, and the
+    model's solver tolerance 1e-10."""
     o = engine.model.opt
+    o.tolerance = 1e-10
     o.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
     o.noslip_iterations = 10
     o.impratio = 1.0

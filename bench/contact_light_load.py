@@ -63,7 +63,9 @@ def _sphere_radius(m: mujoco.MjModel, r: float) -> None:
 
 
 def _before(m: mujoco.MjModel) -> None:
-    """The contact settings of before 2026-12-15 (with RK4): pyramidal cone, noslip 10, impratio 1."""
+    """The contact settings of before 2026-12-15 (with RK4): pyramidal cone, noslip 10, impratio 1, the
+    model's solver tolerance 1e-10."""
+    m.opt.tolerance = 1e-10
     m.opt.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
     m.opt.noslip_iterations = 10
     m.opt.impratio = 1.0
@@ -84,6 +86,7 @@ VARIANTS = {
     "sphere_r_5mm": (None, lambda m: _sphere_radius(m, 0.005)),
     "sphere_r_20mm": (None, lambda m: _sphere_radius(m, 0.02)),
     "noslip_10": (None, lambda m: setattr(m.opt, "noslip_iterations", 10)),
+    "tolerance_1e-10": (None, lambda m: setattr(m.opt, "tolerance", 1e-10)),
     "impratio_1": (None, lambda m: setattr(m.opt, "impratio", 1.0)),
     "pyramidal": (None, lambda m: setattr(m.opt, "cone", mujoco.mjtCone.mjCONE_PYRAMIDAL)),
     "RK4": ("RK4", lambda m: None),

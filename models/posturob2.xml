@@ -50,6 +50,11 @@
          jacobian="dense"       tiny model; also avoids MuJoCo 4.0.0's sparse-Cholesky bug (fixed 4.0.1);
          tolerance="1e-10"      Newton solver to near machine accuracy (the default is 1e-8; with 1e-8 the
                                 total normal force leaves the rigid model's by 0.15 % at light load).
+                               The contact foot's solve runs to 1e-14
+                               (posturob_mj.simulation.mujoco_engine.CONTACT_TOLERANCE): the tolerance
+                               is scaled by the inertia matrix's trace, which the platform drive's 1e8
+                               makes 2e8, and with 1e-10 the solve stopped with the sole's friction
+                               hundreds of newtons off at a PRTS's velocity switches (docs/robot.md).
        Contact softness: solref = "0.005 1" on the two pairs (time constant 5 ms = 5 steps, MuJoCo's
        recommended minimum of 2 steps with margin; critically damped), 4x stiffer than MuJoCo's default
        0.02 s: the foot then rocks 16x less under a load shift, which keeps the contact-mode cross-check of

@@ -202,9 +202,9 @@ def _pulse(amplitude_N: float, controller: dict):
 def test_a_push_is_caught_by_the_undelayed_ankle_damping_at_the_soles_limit():
     """docs/controllers.md: for the first 150 ms only the undelayed path answers a push, and the sole
     caps the braking torque. The default DEC (ankle damping 300 N m s/rad) stands a 230 N pulse (its
-    largest measured is 238 N: 4 % of margin over the 220 N of push_pulses) with the centre of pressure
+    largest measured is 239 N: 4 % of margin over the 220 N of push_pulses) with the centre of pressure
     at the toe and the braking torque beyond the static limit of the sole; with the other controllers'
-    80 N m s/rad it falls at 110 N (its largest measured is 95 N)."""
+    80 N m s/rad it falls at 110 N (its largest measured is 92 N)."""
     tr = _pulse(230.0, {"type": "dec"})
     kinds = {e.kind for e in tr.events}
     assert "fall" not in kinds and "cop_edge" in kinds, kinds

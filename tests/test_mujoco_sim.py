@@ -225,3 +225,46 @@ def test_light_load_sine_lifts_the_rigid_heel_only_in_its_steady_state():
     steady = Disturbance(tilt=Sine(**SINE_2DEG, t0=1.0, fade_s=2.0))
     held = analytic_simulate(disturbance=steady, controller=JointPD(), duration_s=10.0)
     assert held.signal("Fb")[held.time > 6.0].min() < 0.0
+
+
+@pytest.mark.slow
+def test_a_prts_velocity_switch_keeps_the_soles_reported_shear():
+    """The ideal robot under the delayed joint PD on COMTEST's PRTS at 4 deg peak to peak, to 9.3 s: at the
+    velocity switch near 9.16 s the contact solve stopped early with the model's 1e-10 and reported a shear
+    451 N off for 9 samples (the state unchanged); solved to CONTACT_TOLERANCE the shear follows the rigid
+    model's through every switch."""
+    from posturob_mj.experiments.scenario import Scenario
+    from posturob_mj.simulation.mujoco_engine import CONTACT_TOLERANCE
+
+    scen = Scenario.from_dict(
+        {
+            "duration_s": 9.3,
+            "foot": "contact",
+            "stimulus": {
+                "tilt": {
+                    "type": "prts",
+                    "preset": "comtest",
+                    "amplitude_deg": 4.0,
+                    "cycles": 3,
+                    "t0_s": 1.985,
+                }
+            },
+        },
+        where="prts_4deg",
+    )
+    controller = JointPD.delayed
+
+    def shear_departure(tolerance):
+        engine = Engine(foot="contact")
+        assert engine.model.opt.tolerance == CONTACT_TOLERANCE
+        engine.model.opt.tolerance = tolerance
+        run = engine.run(scen.disturbance, controller(), duration_s=scen.duration_s)
+        ref = analytic_run_of(run, scen.disturbance, controller())
+        return np.abs(run.signal("Fs") - ref.signal("Fs")).max(), np.abs(np.diff(run.signal("Fs"))).max()
+
+    shear, step = shear_departure(CONTACT_TOLERANCE)
+    # 5 N from the rigid model's and 5 N per step, about 1 % of the early stop's 451 N: the soft contact's
+    # own departure from the rigid model is 1.6 N here and the shear's largest step 0.74 N.
+    assert shear < 5.0 and step < 5.0, (shear, step)
+    shear, step = shear_departure(1e-10)
+    assert shear > 300.0 and step > 300.0, (shear, step)

@@ -299,9 +299,7 @@ def test_a_prts_velocity_switch_keeps_the_soles_load():
             np.abs(tr.signal("Fs") - ref.signal("Fs")).max(),
         )
 
-    # the robot as built's contact foot solves to its own tolerance; the ideal robot keeps the model's
     assert mujoco_engine.Engine(foot="contact", robot=scen.robot).model.opt.tolerance == 1e-14
-    assert mujoco_engine.Engine(foot="contact").model.opt.tolerance == 1e-10
     normal, shear_step, shear = departures(run())
     # The 2 % of the light-load contact tests (measured here 0.05 %); the shear's largest step 20 N and
     # its largest departure from the rigid model's 10 N (measured 1.3 N and 3.2 N: the sensors' noise

@@ -92,16 +92,16 @@ INTEGRATORS = ("RK4", "implicitfast", "Euler", "implicit")
 #: has the figures).
 DEFAULT_INTEGRATOR = {"rigid": "RK4", "contact": "Euler"}
 
-#: The constraint solver's tolerance for the robot as built's contact foot (the model's own, 1e-10, for
-#: the ideal robot and every rigid foot). MuJoCo's Newton solver stops when the cost improvement or the
-#: Newton decrement, scaled by the inverse trace of the inertia matrix, falls below the tolerance. The
-#: platform drive's 1e8 inertias make that trace 2e8 (the robot's own DOFs ~290 kg), and ``impratio`` 1e4
-#: makes the sole's friction rows 1e4 times stiffer than its normal rows (constraint-space stiffness
-#: D 2.5e6 kg against 254 kg), so a friction force hundreds of newtons off costs ~1e-10, scaled: the solve
-#: can stop there. It does at the PRTS's velocity switches, and with the joint friction and stops of the
-#: robot as built in the same solve its accelerations are off too (docs/robot.md, "A PRTS velocity
-#: switch and the contact solve"). With 1e-14 those steps converge.
-AS_BUILT_CONTACT_TOLERANCE = 1e-14
+#: The constraint solver's tolerance for the contact foot (the rigid foot keeps the model's 1e-10).
+#: MuJoCo's Newton solver stops when the cost improvement or the Newton decrement, scaled by the inverse
+#: trace of the inertia matrix, falls below the tolerance. The platform drive's 1e8 inertias make that
+#: trace 2e8 (the robot's own DOFs ~290 kg), and ``impratio`` 1e4 makes the sole's friction rows 1e4 times
+#: stiffer than its normal rows (constraint-space stiffness D 2.5e6 kg against 254 kg), so a friction
+#: force hundreds of newtons off costs ~1e-10, scaled: with 1e-10 the solve stopped there at the PRTS's
+#: velocity switches, misreporting the sole's shear (which the DEC reads), and on the robot as built,
+#: whose joint friction and stops are in the same solve, with its accelerations off too (docs/robot.md,
+#: "A PRTS velocity switch and the contact solve"). With 1e-14 those steps converge.
+CONTACT_TOLERANCE = 1e-14
 
 
 def build(
@@ -168,8 +168,8 @@ def build(
     spec.option.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator.upper()}")
     if dt is not None:
         spec.option.timestep = dt
-    if foot == "contact" and robot is not None and not robot.ideal:
-        spec.option.tolerance = AS_BUILT_CONTACT_TOLERANCE
+    if foot == "contact":
+        spec.option.tolerance = CONTACT_TOLERANCE
     model = spec.compile()
     return model, ModelIndex.from_model(model)
 
