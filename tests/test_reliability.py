@@ -207,6 +207,24 @@ def test_force_leaves_only_the_new_runs_files(short, tmp_path, capsys):
     assert sorted(p.name for p in out.iterdir()) == ["com.csv", "notes.txt", "summary.json", "trajectory.npz"]
 
 
+def test_a_full_disk_mid_write_is_one_line_and_leaves_nothing(short, tmp_path, capsys, monkeypatch):
+    import errno
+    import os
+
+    from posturob_mj.experiments import results
+
+    def full(path, text):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+
+    monkeypatch.setattr(results, "write_file", full)
+    out = tmp_path / "out"
+    rc, _, err = run_cli(capsys, "run", short, "--out", out)
+    assert rc == 1, err  # the machine failed, not the input (2)
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert os.strerror(errno.ENOSPC) in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["short.toml"], "no staging folder, no result"
+
+
 def test_replay_to_a_folder_says_it_is_a_folder(results_folder, tmp_path, capsys):
     rc, _, err = run_cli(capsys, "replay", results_folder, "--out", tmp_path, "--force")
     one_line_error(rc, err, tmp_path, "is a folder")
@@ -215,6 +233,8 @@ def test_replay_to_a_folder_says_it_is_a_folder(results_folder, tmp_path, capsys
 _SIGNAL_SCRIPT = textwrap.dedent("""\
     import signal, sys, threading
     from posturob_mj import cli
+    # as in a terminal: a shell that started this in the background may have set SIGINT to be ignored
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     from posturob_mj.experiments import results
     real = results.write
 

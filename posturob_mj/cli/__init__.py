@@ -113,6 +113,10 @@ def main(argv: list[str] | None = None) -> int:
         msg = str(err).splitlines()[0] if str(err) else type(err).__name__
         print(f"posturob-mj {args.command}: error: {msg}", file=sys.stderr)
         return 2
+    except OSError as err:
+        # the machine, not the input: a full disk, an I/O error (exit 1, one line, as a divergence)
+        print(f"posturob-mj {args.command}: error: {err}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print(f"posturob-mj {args.command}: interrupted", file=sys.stderr)
         return 130
