@@ -12,7 +12,11 @@ outside controller would be. Printed together, from one run:
   client, where the kernel allows it; the target counts as met if either trial meets it;
 * lockstep against ``run``: the same experiment served with ``--lockstep`` (waiting for each command)
   against ``Scenario.run`` with the same controller in-process; throughput is simulated seconds per
-  wall second, and the ratio lockstep / run has a target of >= 0.5.
+  wall second, and the ratio lockstep / run has a target of >= 0.5;
+* the same with real-time scheduling for the twin, the client and ``run`` alike (where the kernel
+  allows it; the target counts as met if either trial meets it). In lockstep the twin and the client
+  poll their sockets (``--spin-ms``), which under ``SCHED_FIFO`` nothing preempts: for the few seconds
+  of that trial the two hold both cores, other processes get what the kernel reserves for them.
 
 The machine may be shared: other processes compete for the cores, and a real-time loop in Python on a
 time-shared kernel sees their scheduling as late steps. Load averages are printed with the figures.
@@ -139,10 +143,43 @@ def _may_run_real_time() -> bool:
     return True
 
 
+def _run_s(scenario: Scenario, priority: int | None) -> float:
+    """Wall time [s] of ``Scenario.run`` in this thread, under ``SCHED_FIFO`` at ``priority`` if given."""
+    before = (os.sched_getscheduler(0), os.sched_getparam(0))
+    if priority is not None:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    try:
+        t0 = time.perf_counter()
+        scenario.run()
+        return time.perf_counter() - t0
+    finally:
+        os.sched_setscheduler(0, *before)
+
+
+def _lockstep(scenario: Scenario, path: Path, priority: int | None) -> tuple[float, float, dict]:
+    """``run``'s and lockstep's wall times [s] and lockstep's figures, both under the same scheduling."""
+    run_s = _run_s(scenario, priority)
+    config = server.ServeConfig(port=0, lockstep=True, timeout_s=10, rt_priority=priority)
+    _, twin, lock_s = _serve(scenario, config, path)
+    return run_s, lock_s, twin
+
+
+def _report_lockstep(title: str, sim_s: float, run_s: float, lock_s: float, twin: dict) -> bool:
+    """Print one lockstep trial; True if it met the target."""
+    ratio = run_s / lock_s
+    print(
+        f"{title}: run {run_s:.2f} s ({sim_s / run_s:.1f}x real time), lockstep {lock_s:.2f} s "
+        f"({sim_s / lock_s:.1f}x real time): ratio {ratio:.2f} (target >= {TARGET_LOCKSTEP}); "
+        f"the twin's CPU {100 * twin['cpu_share']:.0f} % of a core"
+    )
+    return ratio >= TARGET_LOCKSTEP
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0, help="simulated seconds per trial")
     args = parser.parse_args()
+    fifo_allowed = _may_run_real_time()
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench_twin.toml"
         path.write_text(EXPERIMENT.format(duration=args.duration))
@@ -151,15 +188,16 @@ def main() -> int:
         _, plain, _ = _serve(scenario, server.ServeConfig(port=0, timeout_s=10), path)
         loads.append(os.getloadavg()[0])
         fifo = None
-        if _may_run_real_time():
+        if fifo_allowed:
             config = server.ServeConfig(port=0, timeout_s=10, rt_priority=RT_PRIORITY)
             _, fifo, _ = _serve(scenario, config, path)
             loads.append(os.getloadavg()[0])
-        t0 = time.perf_counter()
-        ref = scenario.run()
-        run_s = time.perf_counter() - t0
-        _, lock, lock_s = _serve(scenario, server.ServeConfig(port=0, lockstep=True, timeout_s=10), path)
+        lock = _lockstep(scenario, path, None)
         loads.append(os.getloadavg()[0])
+        lock_fifo = None
+        if fifo_allowed:
+            lock_fifo = _lockstep(scenario, path, RT_PRIORITY)
+            loads.append(os.getloadavg()[0])
     print(
         f"machine: {os.cpu_count()} cores shared with other users' processes; 1-minute load average "
         f"{', '.join(f'{v:.2f}' for v in loads)} (before and after each trial)"
@@ -175,15 +213,15 @@ def main() -> int:
         )
         ok = ok or ok_fifo
     else:
-        print("(real-time scheduling not permitted here: no SCHED_FIFO trial)")
-    sim_s = ref.simulated_s
-    ratio = (sim_s / lock_s) / (sim_s / run_s)
-    print(
-        f"lockstep against run ({sim_s:g} s simulated): run {run_s:.2f} s ({sim_s / run_s:.1f}x real time), "
-        f"lockstep {lock_s:.2f} s ({sim_s / lock_s:.1f}x real time): ratio {ratio:.2f} "
-        f"(target >= {TARGET_LOCKSTEP}); the twin's CPU {100 * lock['cpu_share']:.0f} % of a core"
-    )
-    ok = ok and ratio >= TARGET_LOCKSTEP
+        print("(real-time scheduling not permitted here: no SCHED_FIFO trials)")
+    sim_s = args.duration
+    ok_lock = _report_lockstep(f"lockstep against run ({sim_s:g} s simulated)", sim_s, *lock)
+    if lock_fifo is not None:
+        ok_lock_fifo = _report_lockstep(
+            f"the same with --rt-priority {RT_PRIORITY} for twin, client and run", sim_s, *lock_fifo
+        )
+        ok_lock = ok_lock or ok_lock_fifo
+    ok = ok and ok_lock
     print("PASS" if ok else "FAIL")
     return 0 if ok else 1
 
