@@ -21,7 +21,7 @@ outside controller would be. Printed together, from one run:
 The machine may be shared: other processes compete for the cores, and a real-time loop in Python on a
 time-shared kernel sees their scheduling as late steps. Load averages are printed with the figures.
 
-Run: ``python bench/bench_twin.py [--duration 60]``; exit code 1 on FAIL.
+Run: ``python bench/bench_twin.py [--duration 60] [--only real_time|lockstep]``; exit code 1 on FAIL.
 """
 
 from __future__ import annotations
@@ -178,50 +178,60 @@ def _report_lockstep(title: str, sim_s: float, run_s: float, lock_s: float, twin
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0, help="simulated seconds per trial")
+    parser.add_argument(
+        "--only",
+        choices=("real_time", "lockstep"),
+        help="run only the real-time trials or only the lockstep trials (default: both)",
+    )
     args = parser.parse_args()
+    real_time, lockstep = args.only in (None, "real_time"), args.only in (None, "lockstep")
     fifo_allowed = _may_run_real_time()
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench_twin.toml"
         path.write_text(EXPERIMENT.format(duration=args.duration))
         scenario = Scenario.from_toml(path)
         loads = [os.getloadavg()[0]]
-        _, plain, _ = _serve(scenario, server.ServeConfig(port=0, timeout_s=10), path)
-        loads.append(os.getloadavg()[0])
-        fifo = None
-        if fifo_allowed:
-            config = server.ServeConfig(port=0, timeout_s=10, rt_priority=RT_PRIORITY)
-            _, fifo, _ = _serve(scenario, config, path)
+        plain = fifo = lock = lock_fifo = None
+        if real_time:
+            _, plain, _ = _serve(scenario, server.ServeConfig(port=0, timeout_s=10), path)
             loads.append(os.getloadavg()[0])
-        lock = _lockstep(scenario, path, None)
-        loads.append(os.getloadavg()[0])
-        lock_fifo = None
-        if fifo_allowed:
-            lock_fifo = _lockstep(scenario, path, RT_PRIORITY)
+            if fifo_allowed:
+                config = server.ServeConfig(port=0, timeout_s=10, rt_priority=RT_PRIORITY)
+                _, fifo, _ = _serve(scenario, config, path)
+                loads.append(os.getloadavg()[0])
+        if lockstep:
+            lock = _lockstep(scenario, path, None)
             loads.append(os.getloadavg()[0])
+            if fifo_allowed:
+                lock_fifo = _lockstep(scenario, path, RT_PRIORITY)
+                loads.append(os.getloadavg()[0])
     print(
         f"machine: {os.cpu_count()} cores shared with other users' processes; 1-minute load average "
         f"{', '.join(f'{v:.2f}' for v in loads)} (before and after each trial)"
     )
-    ok = _report(
-        f"real time, {args.duration:g} s at 1 kHz, Python client in its own process on loopback, "
-        f"ordinary scheduling:",
-        plain,
-    )
-    if fifo is not None:
-        ok_fifo = _report(
-            f"the same with --rt-priority {RT_PRIORITY} (SCHED_FIFO) for twin and client:", fifo
-        )
-        ok = ok or ok_fifo
-    else:
+    if not fifo_allowed:
         print("(real-time scheduling not permitted here: no SCHED_FIFO trials)")
-    sim_s = args.duration
-    ok_lock = _report_lockstep(f"lockstep against run ({sim_s:g} s simulated)", sim_s, *lock)
-    if lock_fifo is not None:
-        ok_lock_fifo = _report_lockstep(
-            f"the same with --rt-priority {RT_PRIORITY} for twin, client and run", sim_s, *lock_fifo
+    ok = True
+    if real_time:
+        ok = _report(
+            f"real time, {args.duration:g} s at 1 kHz, Python client in its own process on loopback, "
+            f"ordinary scheduling:",
+            plain,
         )
-        ok_lock = ok_lock or ok_lock_fifo
-    ok = ok and ok_lock
+        if fifo is not None:
+            ok_fifo = _report(
+                f"the same with --rt-priority {RT_PRIORITY} (SCHED_FIFO) for twin and client:", fifo
+            )
+            ok = ok or ok_fifo
+    if lockstep:
+        sim_s = args.duration
+        ok_lock = _report_lockstep(f"lockstep against run ({sim_s:g} s simulated)", sim_s, *lock)
+        if lock_fifo is not None:
+            ok_lock_fifo = _report_lockstep(
+                f"the same with --rt-priority {RT_PRIORITY} for twin, client and run", sim_s, *lock_fifo
+            )
+            ok_lock = ok_lock or ok_lock_fifo
+        ok = ok and ok_lock
     print("PASS" if ok else "FAIL")
     return 0 if ok else 1
 
