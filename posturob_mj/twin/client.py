@@ -64,6 +64,10 @@ class Client:
         self._poller = Poller(self.sock, spin_s)
         #: wall time [s] at which the last state arrived
         self.received_at = float("nan")
+        # reused buffers: the last datagram received (``y`` is a view of its outputs) and a command
+        self._rx = bytearray(65536)
+        self.y = np.frombuffer(self._rx, np.dtype("<f8"), 10, 40)
+        self._tx = bytearray(protocol.COMMAND_SIZE)
 
     def __enter__(self) -> Client:
         return self
@@ -81,42 +85,58 @@ class Client:
     def receive(self, timeout_s: float | None = None) -> protocol.State:
         """The next state datagram from the twin (others are skipped); ``TimeoutError`` after
         ``timeout_s`` (default: the client's) without one."""
-        clock = time.perf_counter
+        self.receive_head(timeout_s)
+        return self._state()
+
+    def _state(self) -> protocol.State:
+        """The state datagram last received, decoded (a copy of the receive buffer)."""
+        return protocol.unpack_state(bytes(self._rx[: protocol.STATE_SIZE]))
+
+    def receive_head(self, timeout_s: float | None = None) -> tuple[int, int, int, float, float, float]:
+        """As :meth:`receive`, without allocating a :class:`~posturob_mj.twin.protocol.State`: the
+        state's ``(seq, flags, n_samples, t_s, dt_s, theta1_rad)``, its outputs in :attr:`y` (a view of
+        the receive buffer, shape (10,): valid until the next receive)."""
+        clock, receive, rx, server = time.perf_counter, self._poller.recvfrom_into, self._rx, self.server
         end = clock() + (self.timeout_s if timeout_s is None else timeout_s)
         while True:
-            got = self._poller.recvfrom(end - clock())
+            got = receive(rx, end - clock())
             if got is None:
-                raise TimeoutError(f"no state from the twin at {self.server[0]}:{self.server[1]}")
+                raise TimeoutError(f"no state from the twin at {server[0]}:{server[1]}")
             self.received_at = clock()
-            data, sender = got
-            if sender != self.server:
+            if got[1] != server:
                 continue
             try:
-                return protocol.unpack_state(data)
+                return protocol.read_state_head(rx, got[0])
             except ValueError:
                 continue
 
     def send(self, seq: int, Tl_Nm: float, Tt_Nm: float) -> None:
         """The torques [N m] for step ``seq``."""
-        self.sock.sendto(protocol.pack_command(seq, Tl_Nm, Tt_Nm), self.server)
+        protocol.pack_command_into(self._tx, seq, Tl_Nm, Tt_Nm)
+        self.sock.sendto(self._tx, self.server)
 
     def states(self, *, hello_every_s: float = 0.2) -> Iterator[protocol.State]:
         """Say hello, then yield every state until the twin's final one.
 
         The hello is repeated every ``hello_every_s`` until the first state comes (the twin may start
         after the client)."""
+        self.first_head(hello_every_s)
+        state = self._state()
+        while not state.final:
+            yield state
+            state = self.receive()
+
+    def first_head(self, hello_every_s: float = 0.2) -> tuple[int, int, int, float, float, float]:
+        """Say hello until the first state comes, repeated every ``hello_every_s`` (the twin may start
+        after the client); that state's head, as :meth:`receive_head` returns it."""
         start = time.perf_counter()
         while True:
             self.hello()
             try:
-                state = self.receive(hello_every_s)
-                break
+                return self.receive_head(hello_every_s)
             except TimeoutError:
                 if time.perf_counter() - start > self.timeout_s:
                     raise
-        while not state.final:
-            yield state
-            state = self.receive()
 
 
 class LocalController:
@@ -134,26 +154,37 @@ class LocalController:
         self.controller = controller
         self.params = params
         self.loop: SampledLoop | None = None
+        self._k = -1
 
     def command(self, state: protocol.State) -> np.ndarray:
         """The torques ``[Tl, Tt]`` [N m] for the state's step."""
-        k = state.seq
+        return self.torques(state.seq, state.n_samples, state.dt_s, state.y, state.theta1_rad)
+
+    def torques(self, k: int, n_samples: int, dt_s: float, y, theta1_rad: float) -> np.ndarray:
+        """:meth:`command` from a state's fields: step ``k``, the run's ``n_samples`` and ``dt_s`` [s], the
+        outputs ``y`` (shape (10,), copied) and the tilt [rad]."""
+        loop = self.loop
+        if k == self._k + 1 and k:  # the next step, as nearly always
+            loop.observe(k - 1, y, theta1_rad)
+            self._k = k
+            self._tau = tau = loop.torque(k)
+            return tau
         if k == 0:
-            self.loop = SampledLoop(
-                self.controller, state.n_samples, state.dt_s, state.y, state.theta1_rad, params=self.params
+            self.loop = loop = SampledLoop(
+                self.controller, n_samples, dt_s, y, theta1_rad, params=self.params
             )
             self._k = -1
-        elif self.loop is None:
+        elif loop is None:
             raise ValueError(f"LocalController: the run's step 0 was missed (first state: step {k})")
         if k <= self._k:  # a repeated state: the same answer
-            return self.loop.commands[k] if self.loop.n_motor == 0 else self._tau
+            return loop.commands[k] if loop.n_motor == 0 else self._tau
         for j in range(self._k, k):  # states lost on the way: their samples taken as the newest
             if j >= 0:
-                self.loop.observe(j, state.y, state.theta1_rad)
+                loop.observe(j, y, theta1_rad)
         for j in range(self._k + 1, k):
-            self.loop.torque(j)
+            loop.torque(j)
         self._k = k
-        self._tau = self.loop.torque(k)
+        self._tau = loop.torque(k)
         return self._tau
 
 
@@ -162,8 +193,19 @@ def drive(controller: Controller, params: Parameters, server=("127.0.0.1", 5005)
     steps = 0
     with Client(server, **client) as link:
         law = LocalController(controller, params)
-        for state in link.states():
-            Tl, Tt = law.command(state)
-            link.send(state.seq, Tl, Tt)
+        state = link.first_head()
+        receive, torques, send, y, final = (
+            link.receive_head,
+            law.torques,
+            link.send,
+            link.y,
+            protocol.FLAG_FINAL,
+        )
+        while True:
+            seq, flags, n_samples, _, dt_s, theta1_rad = state
+            if flags & final:
+                return steps
+            Tl, Tt = torques(seq, n_samples, dt_s, y, theta1_rad)
+            send(seq, Tl, Tt)
             steps += 1
-    return steps
+            state = receive()

@@ -49,6 +49,8 @@ class Poller:
         self.sock = sock
         self.spin_s = float(spin_s)
         self.bufsize = bufsize
+        self._buf = bytearray(bufsize)
+        self._view = memoryview(self._buf)
         #: how long the last wait took [s] (a datagram already waiting: 0)
         self.waited_s = 0.0
         self._quiet_until = -math.inf
@@ -59,14 +61,21 @@ class Poller:
 
         ``OSError`` other than "nothing to read" (e.g. an ICMP port unreachable reported by the kernel)
         is raised, as by :meth:`socket.socket.recvfrom`."""
-        sock, clock = self.sock, time.perf_counter
+        got = self.recvfrom_into(self._buf, timeout_s)
+        return None if got is None else (bytes(self._view[: got[0]]), got[1])
+
+    def recvfrom_into(self, buf, timeout_s: float) -> tuple[int, tuple] | None:
+        """As :meth:`recvfrom`, the datagram written into the writable buffer ``buf`` (no allocation:
+        a loop reuses one buffer, as large as the largest datagram to be read): its length [bytes] and
+        its sender, or ``None`` after ``timeout_s`` [s] without one."""
+        recv, clock = self.sock.recvfrom_into, time.perf_counter
         start = clock()
         if self.spin_s > 0.0 and start >= self._quiet_until:
             end = start + min(self.spin_s, timeout_s)
             last = start
             while True:
                 try:
-                    got = sock.recvfrom(self.bufsize)
+                    got = recv(buf)
                 except (BlockingIOError, InterruptedError):
                     now = clock()
                     if now - last > PREEMPTED_S or now >= end:
@@ -82,13 +91,13 @@ class Poller:
                 return got
         while True:
             try:
-                got = sock.recvfrom(self.bufsize)
+                got = recv(buf)
             except (BlockingIOError, InterruptedError):
                 left = start + timeout_s - clock()
                 if left <= 0.0:
                     self.waited_s = clock() - start
                     return None
-                select.select([sock], [], [], left)
+                select.select([self.sock], [], [], left)
                 continue
             self.waited_s = clock() - start
             return got

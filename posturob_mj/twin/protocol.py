@@ -72,9 +72,13 @@ __all__ = [
     "State",
     "Command",
     "pack_state",
+    "pack_state_into",
     "unpack_state",
+    "read_state_head",
     "pack_command",
+    "pack_command_into",
     "parse_command",
+    "read_command",
     "DROP_REASONS",
 ]
 
@@ -142,22 +146,42 @@ def pack_state(
     seq: int, flags: int, n_samples: int, t_s: float, dt_s: float, y, theta1_rad, platform
 ) -> bytes:
     """A state datagram, :data:`STATE_SIZE` bytes; ``y`` has 10 values, ``platform`` 6."""
-    return _STATE.pack(
-        STATE_MAGIC, VERSION, seq, flags, n_samples, 0, t_s, dt_s, *y[:10], theta1_rad, *platform[:6]
+    buf = bytearray(STATE_SIZE)
+    pack_state_into(buf, seq, flags, n_samples, t_s, dt_s, y, theta1_rad, platform)
+    return bytes(buf)
+
+
+def pack_state_into(
+    buf, seq: int, flags: int, n_samples: int, t_s: float, dt_s: float, y, theta1_rad, platform
+) -> None:
+    """:func:`pack_state` written into the first :data:`STATE_SIZE` bytes of the writable buffer ``buf``
+    (no allocation: a loop reuses one buffer). ``y`` and ``platform`` are fastest as lists of floats."""
+    _STATE.pack_into(
+        buf, 0, STATE_MAGIC, VERSION, seq, flags, n_samples, 0, t_s, dt_s, *y[:10], theta1_rad, *platform[:6]
     )
+
+
+def read_state_head(data, nbytes: int | None = None) -> tuple[int, int, int, float, float, float]:
+    """``(seq, flags, n_samples, t_s, dt_s, theta1_rad)`` of the state datagram in the first ``nbytes``
+    bytes of ``data`` (default: all of it); ``y`` and ``platform`` are read from ``data`` at byte offsets
+    40 and 128 (e.g. by a view made once of a reused receive buffer). ``ValueError`` if it is not a state
+    datagram of this version."""
+    n = len(data) if nbytes is None else nbytes
+    if n != STATE_SIZE:
+        raise ValueError(f"state datagram: expected {STATE_SIZE} bytes, got {n}")
+    magic, version, seq, flags, n_samples, _, t_s, dt_s = _STATE_HEAD.unpack_from(data)
+    if magic != STATE_MAGIC or version != VERSION:
+        raise ValueError(
+            f"state datagram: expected magic {STATE_MAGIC:#x} version {VERSION}, got {magic:#x} {version}"
+        )
+    return seq, flags, n_samples, t_s, dt_s, _F64_ONE.unpack_from(data, _THETA1_AT)[0]
 
 
 def unpack_state(data: bytes) -> State:
     """Decode a state datagram; ``ValueError`` if it is not one of this version.
 
     ``y`` and ``platform`` are read-only views of ``data`` (no copy)."""
-    if len(data) != STATE_SIZE:
-        raise ValueError(f"state datagram: expected {STATE_SIZE} bytes, got {len(data)}")
-    magic, version, seq, flags, n_samples, _, t_s, dt_s = _STATE_HEAD.unpack_from(data)
-    if magic != STATE_MAGIC or version != VERSION:
-        raise ValueError(
-            f"state datagram: expected magic {STATE_MAGIC:#x} version {VERSION}, got {magic:#x} {version}"
-        )
+    seq, flags, n_samples, t_s, dt_s, theta1_rad = read_state_head(data)
     return State(
         seq,
         flags,
@@ -165,7 +189,7 @@ def unpack_state(data: bytes) -> State:
         t_s,
         dt_s,
         np.frombuffer(data, _F64, 10, _Y_AT),
-        _F64_ONE.unpack_from(data, _THETA1_AT)[0],
+        theta1_rad,
         np.frombuffer(data, _F64, 6, _PLATFORM_AT),
     )
 
@@ -175,19 +199,33 @@ def pack_command(seq: int, Tl_Nm: float, Tt_Nm: float) -> bytes:
     return _COMMAND.pack(COMMAND_MAGIC, VERSION, seq, 0, Tl_Nm, Tt_Nm)
 
 
-def parse_command(data: bytes) -> Command | str:
-    """Decode a command datagram, or say why it is dropped (one of :data:`DROP_REASONS`).
+def pack_command_into(buf, seq: int, Tl_Nm: float, Tt_Nm: float) -> None:
+    """:func:`pack_command` written into the first :data:`COMMAND_SIZE` bytes of the writable ``buf``."""
+    _COMMAND.pack_into(buf, 0, COMMAND_MAGIC, VERSION, seq, 0, Tl_Nm, Tt_Nm)
+
+
+def read_command(data, nbytes: int | None = None) -> tuple[int, float, float] | str:
+    """``(seq, Tl_Nm, Tt_Nm)`` of the command datagram in the first ``nbytes`` bytes of ``data`` (default:
+    all of it), or why it is dropped (one of :data:`DROP_REASONS`).
 
     ``"oversized"``: longer than a command; ``"malformed"``: shorter, or a wrong magic or version;
     ``"nonfinite"``: a torque is NaN or infinite. Never raises.
     """
-    if len(data) > COMMAND_SIZE:
+    n = len(data) if nbytes is None else nbytes
+    if n > COMMAND_SIZE:
         return "oversized"
-    if len(data) < COMMAND_SIZE:
+    if n < COMMAND_SIZE:
         return "malformed"
-    magic, version, seq, _, Tl, Tt = _COMMAND.unpack(data)
+    magic, version, seq, _, Tl, Tt = _COMMAND.unpack_from(data)
     if magic != COMMAND_MAGIC or version != VERSION:
         return "malformed"
     if not (math.isfinite(Tl) and math.isfinite(Tt)):
         return "nonfinite"
-    return Command(seq, Tl, Tt)
+    return seq, Tl, Tt
+
+
+def parse_command(data: bytes) -> Command | str:
+    """Decode a command datagram as a :class:`Command`, or say why it is dropped (as
+    :func:`read_command`)."""
+    got = read_command(data)
+    return got if isinstance(got, str) else Command(*got)

@@ -215,9 +215,13 @@ class RemoteController(Controller, Law):
         self._stop: str | None = None
         self._t0 = math.nan
         self._heard = math.nan
-        self._cmd: protocol.Command | None = None
+        #: the awaited command's torques (Tl, Tt) [N m] once it has come, and its arrival time [s]
+        self._cmd: tuple[float, float] | None = None
         self._cmd_at = math.nan
         self._poller = Poller(sock, config.spin_s, _RECV_BYTES)
+        # reused buffers: one received datagram, one state sent
+        self._rx = bytearray(_RECV_BYTES)
+        self._tx = bytearray(protocol.STATE_SIZE)
 
     @property
     def address(self) -> tuple[str, int]:
@@ -233,34 +237,36 @@ class RemoteController(Controller, Law):
         """Read every waiting datagram; True once the command for step ``k`` has come (kept in
         ``self._cmd``, with its arrival time). Before step ``k``'s state is sent (``expecting`` false)
         nothing is awaited, and a command for ``k`` is out of order."""
+        recv, rx = self.sock.recvfrom_into, self._rx
         while True:
             try:
-                data, sender = self.sock.recvfrom(_RECV_BYTES)
+                nbytes, sender = recv(rx)
             except (BlockingIOError, InterruptedError):
                 return self._cmd is not None
             except OSError:  # e.g. ICMP port unreachable reported on a later recv: not a datagram
                 continue
-            self._take(data, sender, k, expecting)
+            self._take(nbytes, sender, k, expecting)
 
-    def _take(self, data: bytes, sender, k: int, expecting: bool) -> None:
-        """Keep the datagram as ``self._cmd`` if it is the awaited command for step ``k`` (``expecting``:
-        step ``k``'s state is out), else count why it is dropped: an earlier step or a repeat is stale, a
-        later step (or ``k`` before its state) out of order."""
+    def _take(self, nbytes: int, sender, k: int, expecting: bool) -> None:
+        """Keep the datagram of ``nbytes`` in the receive buffer as ``self._cmd`` if it is the awaited
+        command for step ``k`` (``expecting``: step ``k``'s state is out), else count why it is dropped: an
+        earlier step or a repeat is stale, a later step (or ``k`` before its state) out of order."""
         if self.peer is not None and sender != self.peer:
             self.drops["foreign_sender"] += 1
             return
-        cmd = protocol.parse_command(data)
+        cmd = protocol.read_command(self._rx, nbytes)
         if isinstance(cmd, str):
             self.drops[cmd] += 1
             return
         if self.peer is None:
             self.peer = sender
         self._heard = now = time.perf_counter()
-        if cmd.seq == protocol.HELLO_SEQ:
+        seq = cmd[0]
+        if seq == protocol.HELLO_SEQ:
             return
-        if cmd.seq == k and expecting and self._cmd is None:
-            self._cmd, self._cmd_at = cmd, now
-        elif cmd.seq < k or cmd.seq == k and self._cmd is not None:
+        if seq == k and expecting and self._cmd is None:
+            self._cmd, self._cmd_at = cmd[1:], now
+        elif seq < k or seq == k and self._cmd is not None:
             self.drops["stale"] += 1
         else:
             self.drops["out_of_order"] += 1
@@ -268,14 +274,19 @@ class RemoteController(Controller, Law):
     def _await(self, k: int) -> None:
         """Lockstep: wait until the command for step ``k`` comes (polling first, see
         :class:`~posturob_mj.twin.polling.Poller`)."""
-        cfg = self.config
+        timeout_s, receive, rx, clock = (
+            self.config.timeout_s,
+            self._poller.recvfrom_into,
+            self._rx,
+            time.perf_counter,
+        )
         while self._cmd is None:
             if self._stop is not None:
                 raise StopServing(k, self._stop)
-            if time.perf_counter() - self._heard > cfg.timeout_s:
-                raise StopServing(k, f"controller silent for {cfg.timeout_s:g} s")
+            if clock() - self._heard > timeout_s:
+                raise StopServing(k, f"controller silent for {timeout_s:g} s")
             try:
-                got = self._poller.recvfrom(_POLL_S)
+                got = receive(rx, _POLL_S)
             except OSError:
                 continue
             if got is not None:
@@ -341,8 +352,9 @@ class RemoteController(Controller, Law):
         self._cmd = None
         self._receive(k, expecting=False)  # what came before the state: early or repeated commands
         flags = protocol.FLAG_FALLBACK if self._fallback else 0
-        datagram = protocol.pack_state(
-            k, flags, self.n_samples, k * dt, dt, y.tolist(), theta1, self._program[max(k - 1, 0)]
+        datagram = self._tx
+        protocol.pack_state_into(
+            datagram, k, flags, self.n_samples, k * dt, dt, y.tolist(), theta1, self._program[max(k - 1, 0)]
         )
         sent = clock()
         try:
@@ -389,7 +401,7 @@ class RemoteController(Controller, Law):
         if clock() - self._heard > cfg.timeout_s:
             raise StopServing(k, f"controller silent for {cfg.timeout_s:g} s")
 
-    def _apply(self, k: int, cmd: protocol.Command | None, y, theta1) -> np.ndarray:
+    def _apply(self, k: int, cmd: tuple[float, float] | None, y, theta1) -> np.ndarray:
         """The torques of step ``k``: the command, held, or the fallback; clipped to the limits."""
         t = k * self.dt
         if cmd is not None:
@@ -397,7 +409,7 @@ class RemoteController(Controller, Law):
                 self.events.append(Event(t, "resumed", "commands again: the controller's torques"))
             self._fallback = False
             self._missing = 0
-            tau = (cmd.Tl_Nm, cmd.Tt_Nm)
+            tau = cmd
             self._last = tau
         else:
             self._missing += 1
