@@ -754,16 +754,33 @@ class SampledLoop:
         self.theta1_init = float(theta1_init)
         self.first = np.asarray(self.law.torques(0.0, self.y_init, self.theta1_init), dtype=float)
         self.passive = controller.has_passive
+        #: the step whose command :meth:`ahead` computed (-1: none)
+        self._ahead = -1
 
     def torque(self, k: int) -> np.ndarray:
         """The torque ``[Tl, Tt]`` to apply over step ``k`` (call once per step, in order)."""
-        j = k - 1 - self.n_sensory
-        y, th1 = (self.y[j], self.theta1[j]) if j >= 0 else (self.y_init, self.theta1_init)
-        self.commands[k] = self.law.torques(k * self.dt, y, th1)
+        if k != self._ahead:
+            j = k - 1 - self.n_sensory
+            y, th1 = (self.y[j], self.theta1[j]) if j >= 0 else (self.y_init, self.theta1_init)
+            self.commands[k] = self.law.torques(k * self.dt, y, th1)
         tau = self.commands[k - self.n_motor] if k >= self.n_motor else self.first
         if self.passive:
             tau = tau + self.law.passive_torques(k * self.dt, self.y[k - 1] if k else self.y_init)
         return tau
+
+    def ahead(self, k: int) -> bool:
+        """Compute step ``k``'s command (the law's step) before sample ``k - 1`` exists, if it does not
+        need it: with a sensory delay of one sample or more the law sees a sample already recorded. Call
+        right after ``torque(k - 1)``; ``torque(k)`` then only adds what sample ``k - 1`` brings (the
+        passive path). The law is called with the same inputs in the same order, so the torques are
+        those without ``ahead``. True if it was computed."""
+        if self.n_sensory < 1 or not 0 < k < len(self.commands):
+            return False
+        j = k - 1 - self.n_sensory
+        y, th1 = (self.y[j], self.theta1[j]) if j >= 0 else (self.y_init, self.theta1_init)
+        self.commands[k] = self.law.torques(k * self.dt, y, th1)
+        self._ahead = k
+        return True
 
     def observe(self, k: int, y, theta1: float) -> None:
         """Record the outputs of sample ``k`` (after its torque was chosen)."""

@@ -160,6 +160,13 @@ class LocalController:
         """The torques ``[Tl, Tt]`` [N m] for the state's step."""
         return self.torques(state.seq, state.n_samples, state.dt_s, state.y, state.theta1_rad)
 
+    def ahead(self) -> None:
+        """Compute the next step's command now if its delayed inputs are known
+        (:meth:`~posturob_mj.control.controllers.SampledLoop.ahead`), so that it is ready when the state
+        comes: the reply to that state is then sooner, and the same."""
+        if self.loop is not None and self._k >= 0:
+            self.loop.ahead(self._k + 1)
+
     def torques(self, k: int, n_samples: int, dt_s: float, y, theta1_rad: float) -> np.ndarray:
         """:meth:`command` from a state's fields: step ``k``, the run's ``n_samples`` and ``dt_s`` [s], the
         outputs ``y`` (shape (10,), copied) and the tilt [rad]."""
@@ -208,4 +215,5 @@ def drive(controller: Controller, params: Parameters, server=("127.0.0.1", 5005)
             Tl, Tt = torques(seq, n_samples, dt_s, y, theta1_rad)
             send(seq, Tl, Tt)
             steps += 1
+            law.ahead()  # the next step's law while the twin steps
             state = receive()

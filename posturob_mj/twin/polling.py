@@ -10,6 +10,10 @@ it answers once a millisecond, as the twin in real time, or not at all) or that 
 to run another process (the cores are contended) turn polling off for ``BACKOFF_S``. So a partner that
 answers quickly on a machine with a core to spare (a lockstep loop) is polled for; anything else is
 slept for, and no core is spun for longer than ``FAILURES * spin_s`` in ``BACKOFF_S``.
+
+The poll asks the kernel whether a datagram is waiting (:func:`ready`, a ``poll`` with no timeout, a
+third of a microsecond) rather than trying to read one (a failed read raises, three times as long), so
+that a datagram is seen sooner and the waiting costs less.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ import select
 import socket
 import time
 
-__all__ = ["Poller", "FAILURES", "BACKOFF_S", "PREEMPTED_S"]
+__all__ = ["Poller", "ready", "FAILURES", "BACKOFF_S", "PREEMPTED_S"]
 
 #: After this many polls in a row that came to nothing, or were preempted, no polling for ``BACKOFF_S``.
 FAILURES = 3
@@ -28,6 +32,16 @@ BACKOFF_S = 0.1
 #: A gap this long between two reads of the clock in a poll: the process was preempted [s] (a poll of
 #: the socket takes about a microsecond; an interrupt some microseconds).
 PREEMPTED_S = 50e-6
+
+
+def ready(sock: socket.socket):
+    """A function of no arguments, true when a datagram (or an error) is waiting on ``sock``, without
+    waiting (``select.poll`` where the platform has it, else ``select.select``)."""
+    if hasattr(select, "poll"):
+        poll = select.poll()
+        poll.register(sock, select.POLLIN)
+        return lambda: poll.poll(0)
+    return lambda: select.select([sock], [], [], 0.0)[0]
 
 
 class Poller:
@@ -49,6 +63,7 @@ class Poller:
         self.sock = sock
         self.spin_s = float(spin_s)
         self.bufsize = bufsize
+        self._ready = ready(sock)
         self._buf = bytearray(bufsize)
         self._view = memoryview(self._buf)
         #: how long the last wait took [s] (a datagram already waiting: 0)
@@ -68,27 +83,29 @@ class Poller:
         """As :meth:`recvfrom`, the datagram written into the writable buffer ``buf`` (no allocation:
         a loop reuses one buffer, as large as the largest datagram to be read): its length [bytes] and
         its sender, or ``None`` after ``timeout_s`` [s] without one."""
-        recv, clock = self.sock.recvfrom_into, time.perf_counter
+        recv, waiting, clock = self.sock.recvfrom_into, self._ready, time.perf_counter
         start = clock()
         if self.spin_s > 0.0 and start >= self._quiet_until:
             end = start + min(self.spin_s, timeout_s)
             last = start
             while True:
-                try:
-                    got = recv(buf)
-                except (BlockingIOError, InterruptedError):
-                    now = clock()
-                    if now - last > PREEMPTED_S or now >= end:
-                        self._failures += 1
-                        if self._failures >= FAILURES:
-                            self._failures = 0
-                            self._quiet_until = now + BACKOFF_S
-                        break
-                    last = now
-                    continue
-                self.waited_s = clock() - start
-                self._failures = 0
-                return got
+                if waiting():
+                    try:
+                        got = recv(buf)
+                    except (BlockingIOError, InterruptedError):
+                        got = None
+                    if got is not None:
+                        self.waited_s = clock() - start
+                        self._failures = 0
+                        return got
+                now = clock()
+                if now - last > PREEMPTED_S or now >= end:
+                    self._failures += 1
+                    if self._failures >= FAILURES:
+                        self._failures = 0
+                        self._quiet_until = now + BACKOFF_S
+                    break
+                last = now
         while True:
             try:
                 got = recv(buf)

@@ -64,7 +64,7 @@ from posturob_mj.physics import analytic
 from posturob_mj.physics.parameters import Parameters
 from posturob_mj.simulation.trajectory import Event
 from posturob_mj.twin import protocol
-from posturob_mj.twin.polling import Poller
+from posturob_mj.twin.polling import Poller, ready
 
 __all__ = ["ServeConfig", "RemoteController", "StopServing", "serve", "open_socket", "LATENESS_BINS_MS"]
 
@@ -222,6 +222,7 @@ class RemoteController(Controller, Law):
         # reused buffers: one received datagram, one state sent
         self._rx = bytearray(_RECV_BYTES)
         self._tx = bytearray(protocol.STATE_SIZE)
+        self._ready = ready(sock)
 
     @property
     def address(self) -> tuple[str, int]:
@@ -237,8 +238,10 @@ class RemoteController(Controller, Law):
         """Read every waiting datagram; True once the command for step ``k`` has come (kept in
         ``self._cmd``, with its arrival time). Before step ``k``'s state is sent (``expecting`` false)
         nothing is awaited, and a command for ``k`` is out of order."""
-        recv, rx = self.sock.recvfrom_into, self._rx
+        recv, rx, waiting = self.sock.recvfrom_into, self._rx, self._ready
         while True:
+            if not waiting():
+                return self._cmd is not None
             try:
                 nbytes, sender = recv(rx)
             except (BlockingIOError, InterruptedError):
@@ -350,7 +353,8 @@ class RemoteController(Controller, Law):
         if self._stop is not None:
             raise StopServing(k, self._stop)
         self._cmd = None
-        self._receive(k, expecting=False)  # what came before the state: early or repeated commands
+        if self._ready():  # what came before the state: early or repeated commands
+            self._receive(k, expecting=False)
         flags = protocol.FLAG_FALLBACK if self._fallback else 0
         datagram = self._tx
         protocol.pack_state_into(
