@@ -19,8 +19,10 @@ import numpy as np
 import pytest
 
 from posturob_mj import cli
+from posturob_mj.control.controllers import IndependentChannel, SampledLoop
 from posturob_mj.experiments.scenario import Scenario
 from posturob_mj.physics.analytic import OUTPUT_NAMES
+from posturob_mj.physics.parameters import Parameters
 from posturob_mj.simulation.trajectory import SIGNALS, Trajectory
 from posturob_mj.twin import client, polling, protocol, server
 
@@ -107,6 +109,27 @@ def test_layout_is_fixed():
 )
 def test_bad_commands_are_named(data, reason):
     assert protocol.parse_command(data) == reason
+
+
+def test_law_ahead_gives_the_same_torques():
+    """SampledLoop.ahead (the client computes the next step's delayed law while the twin steps) calls
+    the law with the same inputs in the same order: the torques are bit-identical to those without it,
+    for a law with state (the independent channel's filter and integrator) and a passive path."""
+    ctrl = IndependentChannel(sensory_delay_s=0.003, motor_delay_s=0.002, passive_stiffness=(30.0, 5.0))
+    rng = np.random.default_rng(3)
+    Y, theta1 = rng.normal(0.0, 0.1, (40, 10)), rng.normal(0.0, 0.01, 40)
+    Y[:, 6] += 9.81  # the accelerometer sees gravity
+    runs = []
+    for ahead in (False, True):
+        loop = SampledLoop(ctrl, 41, 0.001, Y[0], theta1[0], params=Parameters())
+        tau = []
+        for k in range(40):
+            tau.append(loop.torque(k).copy())
+            if ahead:  # as the client does: before sample k is known
+                assert loop.ahead(k + 1)
+            loop.observe(k, Y[k], theta1[k])
+        runs.append(np.array(tau))
+    assert np.array_equal(runs[0], runs[1])
 
 
 def test_lockstep_is_run_bit_for_bit(short):
