@@ -276,6 +276,7 @@ def test_comtest_frf_is_the_runs_deg_per_deg_frf(prts_run):
     np.testing.assert_allclose(own.freq_hz, ind.result.freq_hz)
 
 
+@pytest.mark.slow
 def test_comtest_frf_has_the_reference_sign(prts_run):
     """A robot that follows the platform (a stiff PD keeps q ~ 0) is in phase with it at 0.05 Hz, as the
     human reference mean is (phase +24 deg): positive real part, |phase| < 30 deg."""

@@ -234,6 +234,7 @@ def test_plot_bode_writes_png_atomically_and_refuses_overwrite(tmp_path, noisy_f
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_plot_bode_rejects_mismatched_prediction(tmp_path, noisy_frf):
     with pytest.raises(ValueError, match="predicted"):
         F.plot_bode(noisy_frf, tmp_path / "bode.png", predicted=(np.arange(3.0), np.ones(4)))

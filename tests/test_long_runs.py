@@ -71,6 +71,7 @@ def test_a_run_in_pieces_is_the_run_in_one_piece_bit_for_bit(name, monkeypatch, 
     ],
     ids=["continuous", "sampled_with_delays_pushed", "seed_variant", "independent_channel", "open_loop"],
 )
+@pytest.mark.slow
 def test_an_analytic_run_in_pieces_is_the_run_in_one_piece_bit_for_bit(
     controller, variant, push, monkeypatch, tmp_path
 ):

@@ -162,6 +162,7 @@ def udp_pair():
     tx.close()
 
 
+@pytest.mark.slow
 def test_poller_sleeps_when_nothing_comes(udp_pair):
     """A wait without a datagram polls for at most ``spin_s`` and sleeps the rest; after
     ``FAILURES`` such waits the next does not poll at all (backoff); a datagram that comes is returned
@@ -188,6 +189,7 @@ def test_poller_sleeps_when_nothing_comes(udp_pair):
     "mode",
     [pytest.param([], id="real_time", marks=pytest.mark.slow), pytest.param(["--lockstep"], id="lockstep")],
 )
+@pytest.mark.slow
 def test_sigint_ends_a_served_run_cleanly(short, tmp_path, mode):
     """``posturob-mj serve`` under SIGINT while a controller drives it: exit 0, the record up to then,
     the reason in ``summary.json``, the client told the run ended (its states end, no timeout)."""
@@ -248,6 +250,7 @@ def test_serve_writes_runs_result_folder(short, tmp_path, capsys):
     assert "use --force" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_faults_are_dropped_counted_and_logged(tmp_path):
     """Real time: bad datagrams are dropped and counted; a silent controller is held, then the watchdog
     applies gravity-holding torques (event), commands resume (event), torques are clipped, and silence
