@@ -1,7 +1,8 @@
 """The ``posturob-mj`` command line.
 
 Each subcommand is a module of :mod:`posturob_mj.cli` that defines ``NAME``, ``HELP``,
-``add_arguments(parser)`` and ``run(args) -> int``; this module only finds them and handles errors:
+``add_arguments(parser)`` and ``run(args) -> int``; this module finds them, defines the options several
+of them share (:func:`add_scenario_argument`, :func:`add_output_arguments`) and handles errors:
 bad input (a malformed file, an unknown key, a NaN, a missing file, ...) is one line on stderr naming the
 field, exit code 2, no traceback and no partial output; a simulation that diverges is one line with the
 time it happened, exit code 1.
@@ -15,10 +16,11 @@ import pkgutil
 import signal
 import sys
 import threading
+from pathlib import Path
 
 from posturob_mj import __version__
 
-__all__ = ["main", "Terminated", "TERMINATING_SIGNALS"]
+__all__ = ["main", "Terminated", "TERMINATING_SIGNALS", "add_scenario_argument", "add_output_arguments"]
 
 
 class _ArgumentError(Exception):
@@ -42,6 +44,24 @@ class Terminated(KeyboardInterrupt):
     def __init__(self, signum: int):
         super().__init__(signum)
         self.signum = signum
+
+
+def add_scenario_argument(parser: argparse.ArgumentParser) -> None:
+    """The positional ``FILE``: an experiment file, or a shipped experiment's name."""
+    parser.add_argument(
+        "file",
+        metavar="FILE",
+        help="scenario file, or the name of a shipped scenario (see `posturob-mj list`)",
+    )
+
+
+def add_output_arguments(parser: argparse.ArgumentParser, *, default: str, replaces: str) -> None:
+    """``--out DIR`` (``default`` says where the output goes without it) and ``--force`` (``replaces``
+    says what it replaces)."""
+    parser.add_argument(
+        "--out", metavar="DIR", type=Path, default=None, help=f"output folder (default: {default})"
+    )
+    parser.add_argument("--force", action="store_true", help=f"replace {replaces}")
 
 
 def _terminate(signum, frame):

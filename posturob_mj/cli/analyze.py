@@ -23,6 +23,8 @@ import sys
 import warnings
 from pathlib import Path
 
+from posturob_mj.cli import add_output_arguments
+
 NAME = "analyze"
 HELP = (
     "frequency-response functions, COMTEST's indicators and human-likeness score of a results folder "
@@ -36,14 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="RESULTS|CSV",
         help="a results folder (trajectory.npz, summary.json, com.csv) or a COMTEST CSV",
     )
-    parser.add_argument(
-        "--out",
-        metavar="DIR",
-        type=Path,
-        default=None,
-        help="output folder (default: the results folder, or the CSV's folder)",
+    add_output_arguments(
+        parser, default="the results folder, or the CSV's folder", replaces="existing analysis files"
     )
-    parser.add_argument("--force", action="store_true", help="replace existing analysis files")
     parser.add_argument(
         "--comtest-mode",
         choices=("comtest", "corrected"),

@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from posturob_mj.cli import add_output_arguments
+
 NAME = "fit"
 HELP = (
     "fit a controller's parameters to a target FRF (COMTEST's reference human, a COMTEST file or a run) "
@@ -103,11 +105,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=30.0,
         help="the fitted loop must tolerate this much more delay (default 30 ms)",
     )
-    parser.add_argument("--out", type=Path, default=None, metavar="DIR", help="output folder")
+    add_output_arguments(parser, default="results/fit_<controller type>/", replaces="existing outputs")
     parser.add_argument(
         "--no-confirm", action="store_true", help="do not run the fitted controller in MuJoCo"
     )
-    parser.add_argument("--force", action="store_true", help="replace existing outputs")
 
 
 def _number(text: str, what: str) -> float:

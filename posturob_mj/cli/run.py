@@ -17,6 +17,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from posturob_mj.cli import add_output_arguments, add_scenario_argument
+
 NAME = "run"
 HELP = "run an experiment file (or a shipped experiment by name) and write its results"
 
@@ -25,20 +27,15 @@ PROGRESS_DELAY_S = 2.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "file",
-        metavar="FILE",
-        help="scenario file, or the name of a shipped scenario (see `posturob-mj list`)",
-    )
-    parser.add_argument(
-        "--out",
-        metavar="DIR",
-        type=Path,
-        default=None,
-        help="output folder (default: results/<scenario name>/)",
-    )
+    add_experiment_arguments(parser)
+
+
+def add_experiment_arguments(parser: argparse.ArgumentParser) -> None:
+    """``FILE``, ``--out``, ``--force``, ``--rrd`` and the live view's options: an experiment that runs
+    into a results folder (``run``, ``serve``; :func:`open_experiment` reads them)."""
+    add_scenario_argument(parser)
+    add_output_arguments(parser, default="results/<scenario name>/", replaces="an existing result")
     parser.add_argument("--rrd", action="store_true", help="also write a rerun recording, replay.rrd")
-    parser.add_argument("--force", action="store_true", help="replace an existing result")
     add_live_arguments(parser)
 
 
@@ -80,12 +77,18 @@ def live_stream(args: argparse.Namespace, scenario):
     return LiveStream(url, spawn=args.spawn, labels=["mujoco"], name=scenario.name)
 
 
-def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
+def open_experiment(args: argparse.Namespace):
+    """The experiment of :func:`add_experiment_arguments`' options, before anything runs.
 
+    Returns
+    -------
+    (scenario, out_dir, record)
+        The :class:`~posturob_mj.experiments.scenario.Scenario` ``FILE`` names, its results folder
+        (checked: it can be written, and an existing result only with ``--force``) and the rerun
+        recorder :func:`posturob_mj.replay.recording.record` when ``--rrd`` asks for one, else None.
+    """
     from posturob_mj.experiments import results
     from posturob_mj.experiments.scenario import Scenario, resolve
-    from posturob_mj.simulation.trajectory import DivergenceError
 
     scenario = Scenario.from_toml(resolve(args.file))
     out_dir = args.out if args.out is not None else Path("results") / scenario.name
@@ -93,6 +96,16 @@ def run(args: argparse.Namespace) -> int:
     record = None
     if args.rrd:
         from posturob_mj.replay.recording import record  # rerun: only when a recording is asked for
+    return scenario, out_dir, record
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from posturob_mj.experiments import results
+    from posturob_mj.simulation.trajectory import DivergenceError
+
+    scenario, out_dir, record = open_experiment(args)
     live = live_stream(args, scenario)
 
     bar = tqdm(

@@ -20,9 +20,8 @@ import argparse
 import signal
 import sys
 import threading
-from pathlib import Path
 
-from posturob_mj.cli.run import add_live_arguments, live_stream
+from posturob_mj.cli.run import add_experiment_arguments, live_stream, open_experiment
 
 NAME = "serve"
 HELP = "serve an experiment in real time to an outside controller over UDP (the twin in the loop)"
@@ -44,13 +43,7 @@ def _pair(text: str, option: str) -> tuple[float, float]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("file", metavar="FILE", help="scenario file, or the name of a shipped scenario")
-    parser.add_argument(
-        "--out", metavar="DIR", type=Path, default=None, help="output folder (default: results/<name>/)"
-    )
-    parser.add_argument("--rrd", action="store_true", help="also write a rerun recording, replay.rrd")
-    parser.add_argument("--force", action="store_true", help="replace an existing result")
-    add_live_arguments(parser)
+    add_experiment_arguments(parser)
     parser.add_argument(
         "--bind",
         metavar="ADDR",
@@ -115,15 +108,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from posturob_mj.experiments import results
-    from posturob_mj.experiments.scenario import Scenario, resolve
     from posturob_mj.twin.server import ServeConfig, serve
 
-    scenario = Scenario.from_toml(resolve(args.file))
-    out_dir = args.out if args.out is not None else Path("results") / scenario.name
-    results.check_target(out_dir, force=args.force)
-    record = None
-    if args.rrd:
-        from posturob_mj.replay.recording import record  # rerun: only when a recording is asked for
+    scenario, out_dir, record = open_experiment(args)
     for option, value in (("--watchdog-ms", args.watchdog_ms), ("--timeout-s", args.timeout_s)):
         if not value > 0:
             raise ValueError(f"{option}: expected a positive number, got {value}")

@@ -25,6 +25,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from posturob_mj.cli import add_output_arguments, add_scenario_argument
+
 NAME = "sweep"
 HELP = "run a grid of variants of an experiment file on all cores (or a Dask cluster) and tabulate them"
 
@@ -40,11 +42,7 @@ def _positive(text: str) -> int:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "file",
-        metavar="FILE",
-        help="scenario file, or the name of a shipped scenario (see `posturob-mj list`)",
-    )
+    add_scenario_argument(parser)
     parser.add_argument(
         "--set",
         dest="sets",
@@ -54,14 +52,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="a dotted key of the file and its values (TOML values, comma-separated); "
         "repeat for more keys: the grid is their cartesian product",
     )
-    parser.add_argument(
-        "--out",
-        metavar="DIR",
-        type=Path,
-        default=None,
-        help="output folder (default: results/<scenario name>_sweep/)",
-    )
-    parser.add_argument("--force", action="store_true", help="replace an existing sweep")
+    add_output_arguments(parser, default="results/<scenario name>_sweep/", replaces="an existing sweep")
     parser.add_argument(
         "--workers",
         metavar="N",
