@@ -506,8 +506,8 @@ def test_a_million_variant_sweep_runs_its_first_variant_before_building_the_rest
 
     with pytest.raises(_FirstResult):
         sweep.run(sweep.Sweep(base, grid), workers=workers, progress=stop)
-    # 300 builds of the check, then the variants handed out before the first result came back: one in
-    # this process, IN_FLIGHT_PER_WORKER per worker plus the one refilled for the first result.
+    # 300 builds of the check, then the variants handed out before the first result came back: at
+    # most one in this process, IN_FLIGHT_PER_WORKER per worker, and one more.
     assert len(built) <= 300 + sweep.IN_FLIGHT_PER_WORKER * workers + 1
 
 

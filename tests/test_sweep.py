@@ -313,6 +313,20 @@ def test_a_diverged_variant_is_a_row_and_exit_1(probe_file, tmp_path, capsys, mo
     assert rows[1]["diverged_at_s"] is None and rows[1]["simulated_s"] > 0
 
 
+@pytest.mark.slow
+def test_this_process_is_one_of_the_workers(probe_file, monkeypatch):
+    """With 2 workers the sweep starts one process more and runs variants here too: the first goes to
+    the other process at once, the second runs here while that one starts."""
+    ran_here = []
+    real = sweep._run_variant
+    monkeypatch.setattr(sweep, "_run_variant", lambda base, i, *a: ran_here.append(i) or real(base, i, *a))
+    base = Scenario.from_toml(probe_file)
+    grid = sweep.Grid.from_sets([SETS[1], SETS[3]])
+    result = sweep.run(sweep.Sweep(base, grid), workers=2)
+    assert [v.index for v in result.variants] == list(range(len(VARIANTS)))
+    assert 1 in ran_here and 0 not in ran_here, ran_here
+
+
 # ---- determinism ------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("index", range(len(VARIANTS)), ids=VARIANT_IDS)
 @pytest.mark.slow

@@ -12,8 +12,9 @@ Flow: :func:`parse_set` reads the command line's ``KEY=V1,V2,...``; :class:`Swee
 before anything runs (:meth:`Sweep.validate`); :func:`run` runs them
 
 * in this process (``workers=1``),
-* on this machine's cores: a :class:`concurrent.futures.ProcessPoolExecutor` started with the
-  ``forkserver`` (or ``spawn``) context, never ``fork`` (MuJoCo and threads do not survive a fork), or
+* on this machine's cores: this process and ``workers - 1`` more, a
+  :class:`concurrent.futures.ProcessPoolExecutor` started with the ``forkserver`` (or ``spawn``)
+  context, never ``fork`` (MuJoCo and threads do not survive a fork), or
 * on a Dask cluster (``scheduler="tcp://host:8786"``): a :class:`distributed.Client` connected to that
   scheduler, one task per variant. Dask is optional: it is imported only then.
 
@@ -516,18 +517,31 @@ IN_FLIGHT_PER_WORKER = 2
 
 
 def _local(base: _Base, tasks: Iterator[tuple], workers: int) -> Iterator[VariantResult]:
+    """Run the variants on ``workers`` processes: this one, and ``workers - 1`` started for the sweep.
+
+    This process is one of the workers: while the others start (importing the package takes about a
+    second), it already runs variants, and the sweep starts one process fewer. The others get one
+    variant each at once; after each variant this process runs itself, it collects what they have
+    finished and tops them up to :data:`IN_FLIGHT_PER_WORKER` variants each (running or waiting).
+    """
     if workers == 1:
         for t in tasks:
             yield _run_variant(base, *t)
         return
-    pool = ProcessPoolExecutor(workers, mp_context=_context(), initializer=_pool_init, initargs=(base,))
+    others = workers - 1
+    pool = ProcessPoolExecutor(others, mp_context=_context(), initializer=_pool_init, initargs=(base,))
     try:
-        running = {
-            pool.submit(_pool_task, *t) for t in itertools.islice(tasks, IN_FLIGHT_PER_WORKER * workers)
-        }
+        running = {pool.submit(_pool_task, *t) for t in itertools.islice(tasks, others)}
+        for mine in tasks:
+            yield _run_variant(base, *mine)
+            finished = {f for f in running if f.done()}
+            running -= finished
+            for f in finished:
+                yield f.result()
+            top_up = IN_FLIGHT_PER_WORKER * others - len(running)
+            running |= {pool.submit(_pool_task, *t) for t in itertools.islice(tasks, top_up)}
         while running:
             finished, running = wait(running, return_when=FIRST_COMPLETED)
-            running |= {pool.submit(_pool_task, *t) for t in itertools.islice(tasks, len(finished))}
             for f in finished:
                 yield f.result()
     finally:
@@ -587,8 +601,8 @@ def run(
         handed to a worker (at most :data:`IN_FLIGHT_PER_WORKER` per worker waiting), so the first runs
         at once whatever the size of the grid.
     workers : int, optional
-        Processes on this machine [default: :func:`default_workers`, at most one per variant];
-        1 runs in this process. Not with ``scheduler``.
+        Processes on this machine, this one included [default: :func:`default_workers`, at most one
+        per variant]; 1 runs in this process alone. Not with ``scheduler``.
     scheduler : str, optional
         Address of a Dask scheduler (``tcp://host:8786``): run the variants as tasks on its cluster,
         whose workers need ``posturob-mj`` installed (and ``save_to`` on a shared file system).
