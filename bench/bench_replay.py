@@ -10,6 +10,11 @@ Simulation and recording are timed alternately, ``--repeat`` times each, and the
 (the best is the least disturbed by other processes on a shared machine; the first recording of a process
 also pays rerun's one-off start-up and is printed separately).
 
+For scale, the script also times rerun's file sink alone on the samples such a recording must hold,
+in the cheapest layout rerun-sdk has for them (:func:`_rerun_floor`): every sample of every time series
+that is not constant over the run as one chunk of one entity, and each body's pose, the three arrows
+and the two points at every sample. A recording that keeps every sample cannot be faster than that.
+
 Run: ``python bench/bench_replay.py [--duration 60] [--pose-stride 10] [--repeat 3]``; exit code 1 on FAIL.
 """
 
@@ -22,8 +27,12 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+import rerun as rr
+
 from posturob_mj.control.controllers import JointPD
-from posturob_mj.replay.recording import record
+from posturob_mj.physics.mjcf import BODY_NAMES
+from posturob_mj.replay.recording import body_poses, record
 from posturob_mj.simulation.mujoco_engine import simulate
 from posturob_mj.stimuli.disturbance import Disturbance
 from posturob_mj.stimuli.waveforms import Sine
@@ -36,6 +45,59 @@ def _timed(fn):
     t0, c0 = time.perf_counter(), time.process_time()
     out = fn()
     return time.perf_counter() - t0, time.process_time() - c0, out
+
+
+def _plot_series(tr) -> np.ndarray:
+    """The samples of the recording's time series that are not constant over the run, shape (n, k)."""
+    columns = [
+        *np.asarray(tr.outputs).T,
+        tr.platform[:, 3],
+        tr.platform[:, 0],
+        tr.platform_command[:, 3],
+        tr.platform_command[:, 0],
+        *np.asarray(tr.inputs)[:, [0, 1, 6]].T,
+    ]
+    return np.stack([c for c in columns if np.ptp(c) > 0], 1)
+
+
+def _rerun_floor(tr, path: Path) -> float:
+    """Wall time [s] of rerun's file sink writing the recording's samples in the cheapest layout it has.
+
+    The plots: :func:`_plot_series` of ``tr`` as one chunk of one entity (one time column, no styling).
+    The 3D view: per sample, a translation and a quaternion for each body (one entity each, as a
+    transform hierarchy needs), the three ground-reaction arrows and the two points (CoP, CoM), with
+    the body poses of the run (computed before the clock starts). Nothing else: no static geometry,
+    no blueprint, no events.
+    """
+    values = _plot_series(tr)
+    n, k = values.shape
+    poses = body_poses(tr)
+    ns = np.round(np.asarray(tr.time) * 1e9).astype(np.int64).astype("timedelta64[ns]")
+    f32 = {
+        body: (poses.pos[body].astype(np.float32), poses.quat[body].astype(np.float32)) for body in BODY_NAMES
+    }
+    arrows = np.repeat(f32["foot"][0], 3, axis=0)
+    t0 = time.perf_counter()
+    rec = rr.RecordingStream("bench-replay-floor")
+    rec.set_log_time_enabled(False)
+    rec.set_log_tick_enabled(False)
+    rec.save(str(path))
+    index = [rr.TimeColumn("sim_time", duration=ns)]
+    rec.send_columns(
+        "plots", indexes=index, columns=rr.Scalars.columns(scalars=values.ravel()).partition(np.full(n, k))
+    )
+    for body, (pos, quat) in f32.items():
+        rec.send_columns(
+            body, indexes=index, columns=rr.Transform3D.columns(translation=pos, quaternion=quat)
+        )
+    rec.send_columns(
+        "foot/forces", indexes=index, columns=rr.Arrows3D.columns(vectors=arrows).partition(np.full(n, 3))
+    )
+    for point in ("foot/cop", "com"):
+        rec.send_columns(point, indexes=index, columns=rr.Points3D.columns(positions=f32["torso"][0]))
+    rec.flush()
+    rec.disconnect()
+    return time.perf_counter() - t0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -51,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     def sim():
         return simulate(duration_s=args.duration, foot="contact", controller=JointPD(), disturbance=dist)
 
-    t_sim, t_rec, t_stride, c_sim, c_rec = [], [], [], [], []
+    t_sim, t_rec, t_stride, c_sim, c_rec, t_floor = [], [], [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run.rrd"
         for _ in range(repeat):
@@ -66,6 +128,8 @@ def main(argv: list[str] | None = None) -> int:
                 _timed(lambda tr=tr: record(tr, out, overwrite=True, pose_stride=args.pose_stride))[0]
             )
             size_s = out.stat().st_size
+            t_floor.append(_rerun_floor(tr, Path(tmp) / "floor.rrd"))
+            size_f = (Path(tmp) / "floor.rrd").stat().st_size
 
     print(
         f"simulate: {args.duration:g} s contact-mode MuJoCo run, {len(tr)} samples: "
@@ -76,6 +140,12 @@ def main(argv: list[str] | None = None) -> int:
         f"first {t_rec[0]:.3f} s; {size / 1e6:.1f} MB"
     )
     print(f"record (pose_stride={args.pose_stride}): best {min(t_stride):.3f} s; {size_s / 1e6:.1f} MB")
+    n_series = _plot_series(tr).shape[1]
+    print(
+        f"rerun's file sink alone on every sample ({n_series} non-constant time series as one chunk, "
+        f"poses, arrows, points): best "
+        f"{min(t_floor):.3f} s, {size_f / 1e6:.1f} MB ({min(t_floor) / min(t_sim):.3f} of the simulation)"
+    )
     ratio = min(t_rec) / min(t_sim)
     verdict = "PASS" if ratio <= TARGET_RATIO else "FAIL"
     median = statistics.median(t_rec) / statistics.median(t_sim)
