@@ -6,8 +6,9 @@ every step, as delayed, human-like controllers do: ~0.4 s of CPU a trial), swept
 from 0.5 to 2 deg peak to peak. The same sweep (:func:`posturob_mj.experiments.sweep.run`) runs
 
 * in this process (``workers=1``): the single-thread throughput;
-* on 2 processes (``workers=2``, a ``forkserver`` process pool): its wall time includes starting the pool
-  and importing the package in each worker, as a user's ``posturob-mj sweep`` does.
+* on 2 processes (``workers=2``: this one and a ``forkserver`` process pool of one): its wall time
+  includes starting the pool and importing the package in its worker, as a user's ``posturob-mj sweep``
+  does.
 
 Target: 2 processes >= 1.7x the single-thread throughput (trials per second). Both sweeps must give the
 same figures (all but the wall time, bit for bit). Prints both throughputs, the ratio and PASS/FAIL; exits
