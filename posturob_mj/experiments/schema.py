@@ -1395,33 +1395,32 @@ def _cop_unit(ctx: Context, got: dict) -> str:
     return f"m; less than Df = {p.Df:g} and Db = {p.Db:g}"
 
 
+def _fall_angle(name: str, doc: str) -> Key:
+    """``<name>_deg``, an angle above 0 and at most 90 deg that counts as a fall (``<name>_rad`` of the
+    rules)."""
+    return Key(
+        f"{name}_deg",
+        arg=f"{name}_rad",
+        default=FROM_CLASS,
+        lo=0.0,
+        lo_open=True,
+        hi=90 * _DEG,
+        unit="deg",
+        scale=_DEG,
+        doc=doc,
+    )
+
+
 _EVENTS = Table(
     (
         Key("stop_on_fall", "boolean", default=FROM_CLASS),
         Key("stop_margin_s", default=FROM_CLASS, lo=0.0, hi=MAX_TIME_S, unit="s"),
-        Key(
-            "fall_com_angle_deg",
-            arg="fall_com_angle_rad",
-            default=FROM_CLASS,
-            lo=0.0,
-            lo_open=True,
-            hi=90 * _DEG,
-            unit="deg",
-            scale=_DEG,
-            doc="centre-of-mass angle from the vertical (at the ankle) that counts as a fall; the default "
+        _fall_angle(
+            "fall_com_angle",
+            "centre-of-mass angle from the vertical (at the ankle) that counts as a fall; the default "
             "is well beyond the edge of the support",
         ),
-        Key(
-            "fall_foot_pitch_deg",
-            arg="fall_foot_pitch_rad",
-            default=FROM_CLASS,
-            lo=0.0,
-            lo_open=True,
-            hi=90 * _DEG,
-            unit="deg",
-            scale=_DEG,
-            doc="foot pitch on the platform that counts as a fall (contact foot)",
-        ),
+        _fall_angle("fall_foot_pitch", "foot pitch on the platform that counts as a fall (contact foot)"),
         Key("slip_m", default=FROM_CLASS, lo=0.0, lo_open=True, hi=10.0, unit="m"),
         Key("slip_speed_m_s", default=FROM_CLASS, lo=0.0, lo_open=True, hi=100.0, unit="m/s"),
         Key("slip_window_s", default=FROM_CLASS, lo=0.0, lo_open=True, hi=10.0, unit="s"),
