@@ -65,27 +65,17 @@ def _controller_table(name: str) -> dict:
 
 
 def _scenario(controller: str, engine: str, amplitude_deg: float):
-    from posturob_mj.experiments.scenario import Scenario
+    """COMTEST's PRTS tilt of the shipped ``tilt_prts`` at ``amplitude_deg`` with ``controller``
+    (:func:`_controller_table`), on ``engine`` (the contact foot in MuJoCo)."""
+    from posturob_mj.experiments.scenario import Scenario, shipped
 
-    data = {
-        "name": f"hl_{Path(controller).stem}_{engine}_{amplitude_deg:g}",
-        "duration_s": 64.0,
-        "dt_s": 0.001,
+    overrides = {
         "engine": engine,
-        "stimulus": {
-            "tilt": {
-                "type": "prts",
-                "preset": "comtest",
-                "amplitude_deg": amplitude_deg,
-                "cycles": 3,
-                "t0_s": 1.985,
-            }
-        },  # ideal onset 2.01 s = 1.97 s + 40 ms
+        "foot": "contact" if engine == "mujoco" else None,
+        "stimulus.tilt.amplitude_deg": amplitude_deg,
         "controller": _controller_table(controller),
     }
-    if engine == "mujoco":
-        data["foot"] = "contact"
-    return Scenario.from_dict(data, where=data["name"])
+    return Scenario.from_toml(shipped()["tilt_prts"]).with_overrides(overrides)
 
 
 def one_run(job: tuple[str, str, float]) -> dict:

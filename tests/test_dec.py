@@ -115,25 +115,17 @@ def test_experiment_files_name_it():
 
 
 def _prts(engine: str, amplitude_deg: float, controller: dict, duration_s: float = 64.0, **extra):
-    data = {
-        "name": "dec",
-        "duration_s": duration_s,
+    """COMTEST's PRTS tilt of the shipped ``tilt_prts`` at ``amplitude_deg`` with ``controller`` (the
+    contact foot in MuJoCo); ``extra`` adds stimulus channels."""
+    overrides = {
         "engine": engine,
-        "stimulus": {
-            "tilt": {
-                "type": "prts",
-                "preset": "comtest",
-                "amplitude_deg": amplitude_deg,
-                "cycles": 3,
-                "t0_s": 1.985,
-            },
-            **extra,
-        },
+        "foot": "contact" if engine == "mujoco" else None,
+        "duration_s": duration_s,
+        "stimulus.tilt.amplitude_deg": amplitude_deg,
         "controller": controller,
     }
-    if engine == "mujoco":
-        data["foot"] = "contact"
-    return scenario.Scenario.from_dict(data, where="dec")
+    overrides |= {f"stimulus.{channel}": v for channel, v in extra.items()}
+    return scenario.Scenario.from_toml(scenario.shipped()["tilt_prts"]).with_overrides(overrides)
 
 
 @pytest.mark.slow
