@@ -6,6 +6,12 @@ fall (as ``tests/test_dec.py`` pushes); the largest amplitude without a fall is 
 with one of these varied at a time: its ankle's intrinsic damping, its push gain, its hip servo's stiffness,
 its hip's intrinsic damping, its lumped delay (split 2:1 into sensory and motor parts, as the defaults are,
 to whole steps). Run: ``python bench/push_pulse_limits.py [--match TEXT]``.
+
+``--random N`` instead draws DEC configurations at random (each of the ankle's and hip's ``kp``, ``kd``,
+intrinsic stiffness and intrinsic damping a log-uniform factor 0.5 to 2 on its default, ``push_gain`` and
+``translation_gain`` uniform in 0 to 1.5), keeps the first N whose loop is stable with at least 30 ms of
+delay margin in both regimes of the dead zones (as it is and :meth:`DEC.without_thresholds`), and runs
+each under the 220 N pulse of ``push_pulses``: ``python bench/push_pulse_limits.py --random 46 [--seed S]``.
 """
 
 from __future__ import annotations
@@ -13,7 +19,12 @@ from __future__ import annotations
 import argparse
 import time
 
+import numpy as np
+
+from posturob_mj.control import stability
+from posturob_mj.control.dec import DEC
 from posturob_mj.experiments.scenario import Scenario
+from posturob_mj.physics.parameters import Parameters
 
 CASES = {
     "stiff joint PD": {"type": "joint_pd"},
@@ -69,10 +80,67 @@ def largest(controller: dict, hi: float = 400.0, resolution_N: float = 2.0) -> f
     return lo
 
 
+#: The pairs (ankle, hip) drawn by ``--random`` as a factor on their defaults.
+RANDOM_PAIRS = ("kp", "kd", "passive_stiffness", "passive_damping")
+MIN_DELAY_MARGIN_S = 0.030
+
+
+def random_dec(rng: np.random.Generator) -> DEC:
+    """One DEC drawn as the module docstring says."""
+    pairs = {
+        n: tuple(
+            float(v * f) for v, f in zip(getattr(DEC, n), np.exp(rng.uniform(np.log(0.5), np.log(2.0), 2)))
+        )
+        for n in RANDOM_PAIRS
+    }
+    return DEC(**pairs, push_gain=float(rng.uniform(0.0, 1.5)), translation_gain=float(rng.uniform(0.0, 1.5)))
+
+
+def delay_margin_s(dec: DEC, params: Parameters) -> float:
+    """The smaller delay margin of the two regimes [s]; -inf where either nominal loop is unstable."""
+    plant = stability.plant(params)
+    worst = np.inf
+    for ctrl in (dec, dec.without_thresholds()):
+        form = ctrl.linear_form(params)
+        if stability.closed_loop_poles(form, plant, dt=1e-3)[0].real >= 0.0:
+            return -np.inf
+        worst = min(worst, stability.delay_margin(form, plant, dt=1e-3)[0])
+    return worst
+
+
+def random_search(count: int, seed: int) -> None:
+    """Draw DECs until ``count`` meet the delay margin; print each and whether it stands 220 N."""
+    rng, params = np.random.default_rng(seed), Parameters()
+    drawn = kept = stood = 0
+    while kept < count:
+        dec = random_dec(rng)
+        drawn += 1
+        dm = delay_margin_s(dec, params)
+        if dm < MIN_DELAY_MARGIN_S:
+            continue
+        kept += 1
+        config = {"type": "dec", **{n: list(getattr(dec, n)) for n in RANDOM_PAIRS}}
+        config |= {"push_gain": dec.push_gain, "translation_gain": dec.translation_gain}
+        ok = not falls(220.0, config)
+        stood += ok
+        values = " ".join(f"{n}={v[0]:.0f},{v[1]:.1f}" for n, v in config.items() if n in RANDOM_PAIRS)
+        print(
+            f"{kept:3d} {'stands' if ok else 'falls '} margin {1e3 * dm:4.0f} ms  {values} "
+            f"push_gain={dec.push_gain:.2f} translation_gain={dec.translation_gain:.2f}",
+            flush=True,
+        )
+    print(f"{stood} of {kept} stand 220 N ({drawn} drawn, seed {seed})")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--match", default="", help="only the cases whose name contains this")
+    ap.add_argument("--random", type=int, default=0, metavar="N", help="N random DECs instead (docstring)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of --random")
     args = ap.parse_args(argv)
+    if args.random:
+        random_search(args.random, args.seed)
+        return 0
     for name in [n for n in CASES if args.match in n]:
         t0 = time.perf_counter()
         print(f"{name:45s} {largest(CASES[name]):6.0f} N  ({time.perf_counter() - t0:.0f} s)", flush=True)
