@@ -37,6 +37,7 @@ from posturob_mj.simulation.trajectory import (
     RecordFiles,
     Trajectory,
     piece_bounds,
+    rigid_foot,
     run_description,
 )
 from posturob_mj.stimuli.disturbance import Disturbance
@@ -457,6 +458,7 @@ def _record_meta(dt, variant, meta) -> dict:
 
 def _record(params, t, X, U, Y, plat, command, dt, variant, meta) -> Trajectory:
     com = analytic.centre_of_mass(params, X[:, :2], plat[:, 3], plat[:, 0])
+    contact, foot = rigid_foot(len(t))
     return Trajectory(
         time=t,
         state=X,
@@ -466,8 +468,8 @@ def _record(params, t, X, U, Y, plat, command, dt, variant, meta) -> Trajectory:
         platform_command=command,
         com=com,
         cop=analytic.centre_of_pressure(params, Y[:, 8], Y[:, 9]),
-        contact=np.ones((len(t), 2), dtype=bool),
-        foot=np.zeros((len(t), 3)),
+        contact=contact,
+        foot=foot,
         params=params,
         meta=_record_meta(dt, variant, meta),
     )

@@ -68,6 +68,7 @@ from posturob_mj.simulation.trajectory import (
     RecordFiles,
     Trajectory,
     piece_bounds,
+    rigid_foot,
     run_description,
 )
 from posturob_mj.stimuli.disturbance import Disturbance
@@ -742,8 +743,7 @@ class Engine:
             foot = np.stack([QPOS[:, ix.qpos[n]] for n in ("foot_x", "foot_z", "foot_pitch")], 1)
             contact = np.stack([SD[:, self._adr["toe_touch"]] > 0, SD[:, self._adr["heel_touch"]] > 0], 1)
         else:
-            foot = np.zeros((len(t), 3))
-            contact = np.ones((len(t), 2), dtype=bool)
+            contact, foot = rigid_foot(len(t))
         cop = analytic.centre_of_pressure(p, Y[:, 8], Y[:, 9])
         cop = np.where(contact.any(1), cop, np.nan)
         tracking = np.abs(plat[:, [0, 3]] - command[:, [0, 3]]).max(0)

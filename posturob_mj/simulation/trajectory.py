@@ -40,6 +40,7 @@ __all__ = [
     "piece_bounds",
     "RecordFiles",
     "run_description",
+    "rigid_foot",
 ]
 
 PLATFORM_NAMES = ("x", "x_dot", "x_ddot", "theta1", "theta1_dot", "theta1_ddot")
@@ -498,6 +499,12 @@ def _json_default(o):
     if isinstance(o, Path):
         return str(o)
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def rigid_foot(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(contact, foot)`` of ``n`` samples of a foot welded to the platform: toe and heel always
+    touching, shape (n, 2) of bool, and the pose relative to the platform zero, shape (n, 3)."""
+    return np.ones((n, 2), dtype=bool), np.zeros((n, 3))
 
 
 def run_description(disturbance, controller) -> dict:
