@@ -287,23 +287,16 @@ def _add_muscles(spec: mujoco.MjSpec, p: Parameters, muscles: robot_model.Muscle
         proximal, distal, D, z0 = joints[j]
         side = 1.0 if name.endswith("front") else -1.0
         Lm = muscles.length_m[j]
-        spec.body(proximal).add_site(
-            name=f"{name}_origin",
-            pos=[side * D, 0.0, z0],
-            size=[0.008, 0, 0],
-            group=4,
-            rgba=[0.9, 0.5, 0.1, 1],
-        )
-        spec.body(distal).add_site(
-            name=f"{name}_insertion",
-            pos=[side * D, 0.0, Lm],
-            size=[0.008, 0, 0],
-            group=4,
-            rgba=[0.9, 0.5, 0.1, 1],
-        )
         tendon = spec.add_tendon(name=name, width=0.012, rgba=[0.9, 0.5, 0.1, 1])
-        tendon.wrap_site(f"{name}_origin")
-        tendon.wrap_site(f"{name}_insertion")
+        for end, body, z in (("origin", proximal, z0), ("insertion", distal, Lm)):
+            spec.body(body).add_site(
+                name=f"{name}_{end}",
+                pos=[side * D, 0.0, z],
+                size=[0.008, 0, 0],
+                group=4,
+                rgba=[0.9, 0.5, 0.1, 1],
+            )
+            tendon.wrap_site(f"{name}_{end}")
         c0, c1 = muscles.coefficients(j)
         A = muscles.area_m2
         gain = np.zeros(10)
