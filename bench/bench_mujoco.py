@@ -19,6 +19,7 @@ Run: ``python bench/bench_mujoco.py [--duration 60]``.
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import time
 
@@ -30,23 +31,47 @@ from posturob_mj.simulation.mujoco_engine import Engine
 from posturob_mj.stimuli.disturbance import Disturbance
 from posturob_mj.stimuli.waveforms import Sine
 
+#: The trial's stimulus: platform tilt sine 1 deg 0.2 Hz, faded in over 1 s (``bench_robot.py`` runs it too).
+TILT = Disturbance(tilt=Sine(amplitude=math.radians(1.0), freq_hz=0.2, fade_s=1.0))
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+
+def trial_arguments(description: str, argv=None) -> argparse.Namespace:
+    """``--duration`` (the trial's length [s]) and ``--repeat`` (best of N runs of each)."""
+    ap = argparse.ArgumentParser(description=description)
     ap.add_argument("--duration", type=float, default=60.0, help="trial length [s] (default 60)")
     ap.add_argument("--repeat", type=int, default=3, help="best of N runs of each (default 3)")
-    args = ap.parse_args(argv)
-    T = args.duration
-    dist = Disturbance(tilt=Sine(amplitude=math.radians(1.0), freq_hz=0.2, fade_s=1.0))
+    return ap.parse_args(argv)
 
-    inside = Engine(foot="contact", inside=JointPD())
-    m, d = inside.model, inside.data
-    n = round(T / inside.dt)
 
-    def bare():
+def best_of(repeat: int, fn):
+    """``(wall time [s], result)``: the shortest of ``repeat`` calls of ``fn`` and the last one's result."""
+    walls, out = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        walls.append(time.perf_counter() - t0)
+    return min(walls), out
+
+
+def bare_loop(engine: Engine, duration_s: float):
+    """``for k in range(n): mj_step(m, d)`` on the model ``engine`` compiled, from its reset state."""
+    m, d = engine.model, engine.data
+    n = round(duration_s / engine.dt)
+
+    def loop():
         mujoco.mj_resetData(m, d)
         for _ in range(n):
             mujoco.mj_step(m, d)
+
+    return loop
+
+
+def main(argv=None) -> int:
+    args = trial_arguments(__doc__.splitlines()[0], argv)
+    T, dist = args.duration, TILT
+
+    inside = Engine(foot="contact", inside=JointPD())
+    n = round(T / inside.dt)
 
     def engine_inside():
         return inside.run(dist, duration_s=T)
@@ -56,15 +81,8 @@ def main(argv=None) -> int:
     def engine_python():
         return python_ctrl.run(dist, JointPD(sensory_delay_s=0.001), duration_s=T)
 
-    def best(fn):
-        walls = []
-        for _ in range(args.repeat):
-            t0 = time.perf_counter()
-            out = fn()
-            walls.append(time.perf_counter() - t0)
-        return min(walls), out
-
-    w_bare, _ = best(bare)
+    best = functools.partial(best_of, args.repeat)
+    w_bare, _ = best(bare_loop(inside, T))
     w_in, tr = best(engine_inside)
     w_py, tr_py = best(engine_python)
     assert len(tr) == n + 1 and np.isfinite(tr.outputs).all()

@@ -1,7 +1,7 @@
 """Benchmark: the contact foot's speed-up, and the robot as built against the ideal robot.
 
-Trial: 60 s at 1 kHz, contact foot, platform tilt sine 1 deg 0.2 Hz, the default joint PD, recording
-included. Measured in this one run (best of ``--repeat``):
+Trial (``bench_mujoco.py``'s, timed as it times it): 60 s at 1 kHz, contact foot, platform tilt sine 1 deg
+0.2 Hz, the default joint PD, recording included. Measured in this one run (best of ``--repeat``):
 
 * the ideal robot's contact-foot run with the contact settings and integrator of before 2026-12-15
   (pyramidal cone, noslip 10, RK4, solver tolerance 1e-10; written into the same compiled model) against
@@ -18,18 +18,15 @@ what counts. Run: ``python bench/bench_robot.py [--duration 60] [--repeat 3]``.
 
 from __future__ import annotations
 
-import argparse
-import math
-import time
+import functools
 
 import mujoco
 import numpy as np
+from bench_mujoco import TILT, bare_loop, best_of, trial_arguments
 
 from posturob_mj.control.controllers import JointPD
 from posturob_mj.physics.robot import PRESETS
 from posturob_mj.simulation.mujoco_engine import Engine
-from posturob_mj.stimuli.disturbance import Disturbance
-from posturob_mj.stimuli.waveforms import Sine
 
 
 def _old_settings(engine: Engine) -> Engine:
@@ -45,39 +42,17 @@ def _old_settings(engine: Engine) -> Engine:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--duration", type=float, default=60.0, help="trial length [s] (default 60)")
-    ap.add_argument("--repeat", type=int, default=3, help="best of N runs of each (default 3)")
-    args = ap.parse_args(argv)
-    T = args.duration
-    dist = Disturbance(tilt=Sine(amplitude=math.radians(1.0), freq_hz=0.2, fade_s=1.0))
+    args = trial_arguments(__doc__.splitlines()[0], argv)
+    T, dist = args.duration, TILT
 
-    def best(fn):
-        walls, out = [], None
-        for _ in range(args.repeat):
-            t0 = time.perf_counter()
-            out = fn()
-            walls.append(time.perf_counter() - t0)
-        return min(walls), out
-
-    def bare(engine: Engine):
-        m, d = engine.model, engine.data
-        n = round(T / engine.dt)
-
-        def loop():
-            mujoco.mj_resetData(m, d)
-            for _ in range(n):
-                mujoco.mj_step(m, d)
-
-        return loop
-
+    best = functools.partial(best_of, args.repeat)
     new_in, old_in = (
         Engine(foot="contact", inside=JointPD()),
         _old_settings(Engine(foot="contact", inside=JointPD())),
     )
     rows = {}
-    rows["bare mj_step, before"], _ = best(bare(old_in))
-    rows["bare mj_step, now"], _ = best(bare(new_in))
+    rows["bare mj_step, before"], _ = best(bare_loop(old_in, T))
+    rows["bare mj_step, now"], _ = best(bare_loop(new_in, T))
     rows["ideal, PD inside MuJoCo, before"], _ = best(lambda: old_in.run(dist, duration_s=T))
     rows["ideal, PD inside MuJoCo, now"], tr = best(lambda: new_in.run(dist, duration_s=T))
     assert np.isfinite(tr.outputs).all()
