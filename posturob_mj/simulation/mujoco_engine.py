@@ -58,7 +58,7 @@ from mujoco import rollout
 from posturob_mj.control.controllers import Controller, JointPD, SampledLoop, ZeroTorque
 from posturob_mj.physics import analytic
 from posturob_mj.physics import robot as robot_model
-from posturob_mj.physics.mjcf import FOOT_MODES, ModelIndex, build_spec, platform_ctrl
+from posturob_mj.physics.mjcf import FOOT_JOINT_NAMES, FOOT_MODES, ModelIndex, build_spec, platform_ctrl
 from posturob_mj.physics.parameters import Parameters
 from posturob_mj.physics.robot import Robot
 from posturob_mj.simulation.sensors import SensorRun
@@ -156,7 +156,7 @@ def build(
         # Gravity compensation is the joint actuators' doing: it must not lift the foot off the
         # platform. On the foot's joints (contact mode) it is routed to actuator forces and clamped to
         # +-1 nN (MuJoCo requires lo < hi), i.e. removed.
-        for joint in ("foot_x", "foot_z", "foot_pitch"):
+        for joint in FOOT_JOINT_NAMES:
             if foot == "contact":
                 j = spec.joint(joint)
                 j.actgravcomp = True
@@ -682,8 +682,8 @@ class Engine:
         m, d, ix = self.model, self.data, self.ix
         held = [ix.qpos[n] for n in ("platform_x", "platform_tilt", "ankle", "hip")]
         held_v = [ix.qvel[n] for n in ("platform_x", "platform_tilt", "ankle", "hip")]
-        foot_q = [ix.qpos[n] for n in ("foot_x", "foot_z", "foot_pitch")]
-        foot_v = [ix.qvel[n] for n in ("foot_x", "foot_z", "foot_pitch")]
+        foot_q = [ix.qpos[n] for n in FOOT_JOINT_NAMES]
+        foot_v = [ix.qvel[n] for n in FOOT_JOINT_NAMES]
         q_held = d.qpos[held].copy()
         v_saved = d.qvel[held_v].copy()
         foot_start = d.qpos[foot_q].copy()
@@ -740,7 +740,7 @@ class Engine:
         X = Y[:, :4].copy()
         U = np.concatenate([TAU, plat[:, 2:6], Fe[:, None]], 1)
         if self.foot == "contact":
-            foot = np.stack([QPOS[:, ix.qpos[n]] for n in ("foot_x", "foot_z", "foot_pitch")], 1)
+            foot = np.stack([QPOS[:, ix.qpos[n]] for n in FOOT_JOINT_NAMES], 1)
             contact = np.stack([SD[:, self._adr["toe_touch"]] > 0, SD[:, self._adr["heel_touch"]] > 0], 1)
         else:
             contact, foot = rigid_foot(len(t))
