@@ -68,14 +68,18 @@ EXPERIMENT = textwrap.dedent("""\
     passive_damping = [80.0, 20.0]
     """)
 
+# The client switches to real-time scheduling after its imports, which take most of a second: under
+# SCHED_FIFO they would count towards the kernel's real-time budget (0.95 s per second per core, then
+# the core goes to other processes for the rest of the second), which the lockstep loop needs.
 CLIENT = textwrap.dedent("""\
     import os, sys
-    if sys.argv[3] != "none":
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(sys.argv[3])))
     from posturob_mj.experiments.scenario import Scenario
     from posturob_mj.twin.client import drive
     scenario = Scenario.from_toml(sys.argv[1])
-    drive(scenario.controller.build(), scenario.params, ("127.0.0.1", int(sys.argv[2])), timeout_s=60)
+    controller = scenario.controller.build()
+    if sys.argv[3] != "none":
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(sys.argv[3])))
+    drive(controller, scenario.params, ("127.0.0.1", int(sys.argv[2])), timeout_s=60)
     """)
 
 

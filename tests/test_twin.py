@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from posturob_mj import cli
-from posturob_mj.control.controllers import IndependentChannel, SampledLoop
+from posturob_mj.control.controllers import Controller, IndependentChannel, Law, SampledLoop
 from posturob_mj.experiments.scenario import Scenario
 from posturob_mj.physics.analytic import OUTPUT_NAMES
 from posturob_mj.physics.parameters import Parameters
@@ -130,6 +130,41 @@ def test_law_ahead_gives_the_same_torques():
             loop.observe(k, Y[k], theta1[k])
         runs.append(np.array(tau))
     assert np.array_equal(runs[0], runs[1])
+
+
+@pytest.mark.parametrize("sensory_s", [0.0, 0.002], ids=["undelayed", "delayed"])
+def test_loop_prepares_each_call_with_its_inputs(sensory_s):
+    """SampledLoop.observe tells a law with Law.prepare the inputs of the later torques call that will
+    see the new sample (the twin sends the state there, before the engine's bookkeeping): the same
+    time and the same values, each once, and none for a step beyond the run."""
+    calls = []
+
+    class Recording(Law):
+        def torques(self, t, y, theta1):
+            calls.append(("torques", t, tuple(y), theta1))
+            return np.zeros(2)
+
+        def prepare(self, t, y, theta1):
+            calls.append(("prepare", t, tuple(y), theta1))
+
+    class Outside(Controller):
+        sensory_delay_s = sensory_s
+
+        def law(self, params, dt):
+            return Recording()
+
+    n = 8
+    Y, theta1 = np.arange(n * 10.0).reshape(n, 10), np.arange(n) * 0.01
+    loop = SampledLoop(Outside(), n, 0.001, -np.ones(10), -0.01, params=Parameters())
+    for k in range(n):
+        loop.torque(k)
+        loop.observe(k, Y[k], theta1[k])
+    torques = [c[1:] for c in calls[1:] if c[0] == "torques"]  # calls[0]: the first command, at build
+    prepared = [c[1:] for c in calls if c[0] == "prepare"]
+    n_sensory = round(sensory_s / 0.001)
+    # every call that reads a sample (steps 1 + n_sensory ..) was prepared, in order, with its inputs
+    assert prepared == torques[1 + n_sensory :] and len(prepared) == n - 1 - n_sensory
+    assert calls.index(("prepare", *torques[-1])) < calls.index(("torques", *torques[-1]))
 
 
 def test_lockstep_is_run_bit_for_bit(short):

@@ -612,6 +612,7 @@ class Engine:
         a0, a1 = self._act[:2]
         dof = list(self._dof)
         tilt = self._pq[1]
+        ankle = ix.qpos["ankle"]
         report = max(1, (n + 1) // 100)
         told, next_tell = 0, time.perf_counter() + self.WATCH_EVERY_S
         for j in range(rows):
@@ -636,12 +637,14 @@ class Engine:
                 mujoco.mj_step(m, d)
             else:
                 mujoco.mj_forward(m, d)
+            if not math.isfinite(d.qpos[ankle]) or abs(d.qpos[ankle]) > DIVERGED_RAD:
+                raise DivergenceError((k + 1) * self.dt, "MuJoCo state not finite or out of range")
             SD[j] = d.sensordata
             if loop is not None:
+                # the sample first (a law that talks to the outside sends it on here, Law.prepare),
+                # the rest of the step's bookkeeping after
                 y = self.outputs_from_sensordata(SD[j : j + 1], QPOS[j, tilt])[0]
                 loop.observe(k, sensors.measure(k, y.tolist()) if sensors is not None else y, QPOS[j, tilt])
-            if not math.isfinite(d.qpos[ix.qpos["ankle"]]) or abs(d.qpos[ix.qpos["ankle"]]) > DIVERGED_RAD:
-                raise DivergenceError((k + 1) * self.dt, "MuJoCo state not finite or out of range")
             if progress is not None and k % report == 0:
                 progress(k / n)
             if emit is not None and (j == rows - 1 or time.perf_counter() >= next_tell):

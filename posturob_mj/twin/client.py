@@ -18,6 +18,7 @@ same controller. A minimal loop::
 
 from __future__ import annotations
 
+import gc
 import socket
 import time
 from collections.abc import Iterator
@@ -196,24 +197,34 @@ class LocalController:
 
 
 def drive(controller: Controller, params: Parameters, server=("127.0.0.1", 5005), **client) -> int:
-    """Drive the twin at ``server`` with ``controller`` until the run ends; returns the steps answered."""
+    """Drive the twin at ``server`` with ``controller`` until the run ends; returns the steps answered.
+
+    Python's cyclic garbage collector is off while it drives (as in the twin's live run): a full
+    collection of a process that has imported the simulation takes tens of milliseconds, a stall that
+    the twin would see as tens of late commands. The loop makes no reference cycles."""
     steps = 0
-    with Client(server, **client) as link:
-        law = LocalController(controller, params)
-        state = link.first_head()
-        receive, torques, send, y, final = (
-            link.receive_head,
-            law.torques,
-            link.send,
-            link.y,
-            protocol.FLAG_FINAL,
-        )
-        while True:
-            seq, flags, n_samples, _, dt_s, theta1_rad = state
-            if flags & final:
-                return steps
-            Tl, Tt = torques(seq, n_samples, dt_s, y, theta1_rad)
-            send(seq, Tl, Tt)
-            steps += 1
-            law.ahead()  # the next step's law while the twin steps
-            state = receive()
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        with Client(server, **client) as link:
+            law = LocalController(controller, params)
+            state = link.first_head()
+            receive, torques, send, y, final = (
+                link.receive_head,
+                law.torques,
+                link.send,
+                link.y,
+                protocol.FLAG_FINAL,
+            )
+            while True:
+                seq, flags, n_samples, _, dt_s, theta1_rad = state
+                if flags & final:
+                    return steps
+                Tl, Tt = torques(seq, n_samples, dt_s, y, theta1_rad).tolist()
+                send(seq, Tl, Tt)
+                steps += 1
+                law.ahead()  # the next step's law while the twin steps
+                state = receive()
+    finally:
+        if collecting:
+            gc.enable()

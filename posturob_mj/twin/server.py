@@ -218,6 +218,9 @@ class RemoteController(Controller, Law):
         #: the awaited command's torques (Tl, Tt) [N m] once it has come, and its arrival time [s]
         self._cmd: tuple[float, float] | None = None
         self._cmd_at = math.nan
+        #: the last step whose state was sent, and when [s]
+        self._sent_k = -1
+        self._sent_at = math.nan
         self._poller = Poller(sock, config.spin_s, _RECV_BYTES)
         # reused buffers: one received datagram, one state sent
         self._rx = bytearray(_RECV_BYTES)
@@ -340,42 +343,56 @@ class RemoteController(Controller, Law):
         self._coef = analytic.coefficients(params)
         return self
 
+    def prepare(self, t, y, theta1):
+        """Send the state of the step at ``t`` now: its sample exists (the engine calls this before the
+        rest of the previous step's bookkeeping, which is done while the controller computes)."""
+        k = round(t / self.dt)
+        if k == self._k + 1 and k != self._sent_k and k < self.n_samples:
+            self._send_state(k, y, theta1)
+
     def torques(self, t, y, theta1):
         k = round(t / self.dt)
         if k == self._k:
             return self.applied[k].copy()
         if k != self._k + 1 or k >= self.n_samples:
             raise ValueError(f"RemoteController: expected step {self._k + 1}, got {k}")
-        cfg, dt, clock = self.config, self.dt, time.perf_counter
+        if k != self._sent_k:
+            self._send_state(k, y, theta1)
+        if self.config.lockstep:
+            self._await(k)
+        else:
+            self._pace(k, self._t0 + k * self.dt)
+        cmd = self._cmd
+        if cmd is not None:
+            self.round_trip_s[k] = self._cmd_at - self._sent_at
+        self._k = k
+        return self._apply(k, cmd, y, theta1)
+
+    def _send_state(self, k: int, y, theta1: float) -> None:
+        """Send step ``k``'s state (``y`` shape (10,), the sample before the step, and the tilt [rad]):
+        step ``k - 1``'s work ends here. Commands that came before it are read first (early or repeated
+        ones: not step ``k``'s)."""
+        dt, clock = self.dt, time.perf_counter
         if k == 0:  # step 0's state goes out a step ahead of it, as every later one does
             self._t0 = clock() + dt
-        tick = self._t0 + k * dt
         if self._stop is not None:
             raise StopServing(k, self._stop)
         self._cmd = None
-        if self._ready():  # what came before the state: early or repeated commands
+        if self._ready():
             self._receive(k, expecting=False)
         flags = protocol.FLAG_FALLBACK if self._fallback else 0
         datagram = self._tx
         protocol.pack_state_into(
             datagram, k, flags, self.n_samples, k * dt, dt, y.tolist(), theta1, self._program[max(k - 1, 0)]
         )
-        sent = clock()
+        self._sent_at = clock()
         try:
             self.sock.sendto(datagram, self.peer)
         except OSError:
             pass  # the controller's port is gone: as if the datagram were lost
+        self._sent_k = k
         if k > 0:  # step k - 1's work, its step and its sample sent, ends here
-            self.lateness_s[k - 1] = clock() - tick
-        if cfg.lockstep:
-            self._await(k)
-        else:
-            self._pace(k, tick)
-        cmd = self._cmd
-        if cmd is not None:
-            self.round_trip_s[k] = self._cmd_at - sent
-        self._k = k
-        return self._apply(k, cmd, y, theta1)
+            self.lateness_s[k - 1] = clock() - (self._t0 + k * dt)
 
     def _pace(self, k: int, tick: float) -> None:
         """Real time: wait for step ``k``'s start, taking its command when it comes; after the start,
