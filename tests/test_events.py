@@ -104,6 +104,33 @@ def test_slip_by_displacement_and_by_speed(quiet):
     assert "slid" in slide.detail and "m/s" in speed.detail
 
 
+@pytest.mark.parametrize("end", ["toe", "heel"])
+def test_rocking_onto_an_end_is_not_a_slip(quiet, end):
+    """The foot rocks 3 deg onto its toe (heel lift) or heel (toe lift) and back, over 0.2 s each way,
+    about that end: the ankle moves L1 * sin(3 deg) = 4 mm along the platform at 0.02 m/s, the sole's
+    end not at all. Rocking 6 deg moves the ankle past the 5 mm threshold and still is no slip."""
+    for deg in (3.0, 6.0):
+        n = len(quiet)
+        pitch = np.radians(deg) * np.sin(np.pi * np.clip((np.arange(n) - 500) / 400, 0.0, 1.0)) ** 2
+        sign, d = (1.0, P.Df) if end == "toe" else (-1.0, -P.Db)
+        pitch = sign * pitch
+        foot = quiet.foot.copy()
+        foot[:, 2] = pitch
+        foot[:, 0] = d - (d * np.cos(pitch) - P.L1 * np.sin(pitch))
+        assert np.ptp(foot[:, 0]) > 0.0039 * deg / 3.0  # the ankle does move
+        assert np.max(np.abs(events.sole_slide(foot, P, foot[0]))) < 1e-15
+        assert [e for e in events.detect(dataclasses.replace(quiet, foot=foot)) if e.kind == "slip"] == []
+
+
+def test_a_pitched_foot_sliding_is_a_slip(quiet):
+    """Standing on its toe at 3 deg, the foot slides 6 mm forward: that is a slip of 6 mm."""
+    foot = _on_the_toe(quiet.foot, math.radians(3.0), 0)
+    foot[1000:, 0] += 0.006
+    slips = [e for e in events.detect(dataclasses.replace(quiet, foot=foot)) if e.kind == "slip"]
+    assert [round(e.time, 3) for e in slips] == [1.0, 1.0]  # the step: past 5 mm, and a 0.3 m/s mean
+    assert any("slid 6.0 mm" in e.detail for e in slips)
+
+
 @pytest.mark.parametrize(
     "cop, edge",
     [(P.Df - 0.004, "toe"), (-P.Db + 0.004, "heel"), (P.Df + 0.01, "toe")],
@@ -136,17 +163,24 @@ def test_fall_by_centre_of_mass_angle(quiet):
     assert falls[0].time == pytest.approx(1.1405, abs=6e-4)
 
 
+def _on_the_toe(foot: np.ndarray, pitch: float, k: int) -> np.ndarray:
+    """``foot`` with the foot pitched ``pitch`` [rad] toe-down about the toe from sample ``k`` on: the
+    ankle moves so that the toe's lowest point stays where it was."""
+    foot = foot.copy()
+    foot[k:, 2] = pitch
+    foot[k:, 0] = P.Df - (P.Df * math.cos(pitch) - P.L1 * math.sin(pitch))
+    return foot
+
+
 def test_fall_by_foot_pitch(quiet):
-    foot = quiet.foot.copy()
-    foot[700:, 2] = math.radians(20.0)
+    foot = _on_the_toe(quiet.foot, math.radians(20.0), 700)
     ev = events.detect(dataclasses.replace(quiet, foot=foot))
     assert kinds(ev) == [(0.7, "fall")]
     assert "foot pitched" in ev[0].detail
 
 
 def test_apply_truncates_after_a_fall(quiet):
-    foot = quiet.foot.copy()
-    foot[700:, 2] = math.radians(20.0)
+    foot = _on_the_toe(quiet.foot, math.radians(20.0), 700)
     tr = events.apply(dataclasses.replace(quiet, foot=foot), EventRules(stop_margin_s=0.25))
     # pytest.approx's default (1e-6 relative) only absorbs the rounding of k * dt; the sample count is exact.
     assert tr.time[-1] == pytest.approx(0.95)
@@ -156,8 +190,7 @@ def test_apply_truncates_after_a_fall(quiet):
 
 
 def test_apply_continues_when_told(quiet):
-    foot = quiet.foot.copy()
-    foot[700:, 2] = math.radians(20.0)
+    foot = _on_the_toe(quiet.foot, math.radians(20.0), 700)
     tr = events.apply(dataclasses.replace(quiet, foot=foot), EventRules(stop_on_fall=False))
     assert len(tr) == len(quiet) and "stopped_on_fall" not in tr.meta
     assert [e.kind for e in tr.events] == ["fall"]

@@ -10,9 +10,10 @@ kind           when (thresholds are the fields of :class:`EventRules`)
 toe_liftoff    contact mode: the toe's touch sensor reads zero (``Trajectory.contact[:, 0]`` false)
 heel_liftoff   contact mode: the heel's touch sensor reads zero (``Trajectory.contact[:, 1]`` false)
 touchdown      contact mode: a lifted toe or heel touches the platform again (detail says which)
-slip           contact mode: the foot has slid ``slip_m`` along the platform from where it started
-               (``foot_x``, which is relative to the platform), or slides faster than ``slip_speed_m_s``
-               (the mean speed over ``slip_window_s``, which filters the contact's micro-vibration)
+slip           contact mode: the sole has slid ``slip_m`` along the platform from where it started, or
+               slides faster than ``slip_speed_m_s`` (the mean speed over ``slip_window_s``, which filters
+               the contact's micro-vibration); the sole's place is that of the end the foot stands on
+               (:func:`sole_x`), so that a foot rocking onto its toe or heel does not count as sliding
 cop_edge       the centre of pressure comes within ``cop_margin_m`` of the toe (``Df``) or heel (``-Db``)
                edge of the sole; with a rigid foot it may also pass the edge (the foot would tip)
 fall           the ankle-to-centre-of-mass line leans more than ``fall_com_angle_rad`` from the vertical,
@@ -52,6 +53,7 @@ __all__ = [
     "MAX_EVENTS_PER_KIND",
     "unphysical",
     "UNPHYSICAL_DEPTH_M",
+    "sole_slide",
 ]
 
 #: A run reports at most this many events of one kind (a chattering contact would otherwise flood it).
@@ -81,9 +83,10 @@ class EventRules:
     fall_foot_pitch_rad : float
         Foot pitch on the platform that counts as a fall [rad], > 0 (contact mode).
     slip_m : float
-        Slide of the foot along the platform from its initial place that counts as a slip [m], > 0.
+        Slide of the sole along the platform from its initial place that counts as a slip [m], > 0
+        (the sole's place: the end it stands on, :func:`sole_slide`).
     slip_speed_m_s : float
-        Sliding speed that counts as a slip [m/s], > 0.
+        Sliding speed of the sole that counts as a slip [m/s], > 0.
     slip_window_s : float
         Window of the mean sliding speed [s], > 0.
     cop_margin_m : float
@@ -159,6 +162,44 @@ class _Where:
         return runs[0][0] if runs else None
 
 
+def _end_x(foot: np.ndarray, forward: np.ndarray | float, params) -> np.ndarray:
+    """Platform x [m] of the sole point ``forward`` of the ankle (and ``L1`` below it), for foot poses
+    ``foot`` (n, 3): the point ``(forward, -L1)`` of the foot frame pitched by ``foot_pitch`` about +Y."""
+    x, pitch = foot[:, 0], foot[:, 2]
+    return x + forward * np.cos(pitch) - params.L1 * np.sin(pitch)
+
+
+def sole_slide(foot: np.ndarray, params, start: np.ndarray) -> np.ndarray:
+    """How far the sole has slid along the platform since the foot pose ``start`` [m].
+
+    The sole's place is that of the end the foot stands on: the toe's lowest point while the foot
+    pitches toe-down (``foot_pitch >= 0``), the heel's otherwise, each against its own place at
+    ``start``. A foot rocking onto its toe or heel leaves that end in place (up to the roll of its
+    contact sphere, the sphere's radius times the pitch: below 1 mm at a fall's pitch), where the ankle
+    (``foot_x``) moves about ``L1`` times the pitch. The two ends are at the same height where the pitch
+    changes sign, and there their displacements agree to second order in the pitch.
+
+    Parameters
+    ----------
+    foot : ndarray, shape (n, 3)
+        ``[foot_x, foot_z, foot_pitch]`` relative to the platform [m, m, rad]
+        (:attr:`~posturob_mj.simulation.trajectory.Trajectory.foot`).
+    params : Parameters
+        The toe and heel are ``Df`` forward of and ``Db`` behind the ankle, ``L1`` below it.
+    start : ndarray, shape (3,)
+        The foot pose the slide is measured from (the run's first).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        Signed displacement along the platform's x [m].
+    """
+    start = np.asarray(start, dtype=float)[None, :]
+    toe = _end_x(foot, params.Df, params) - _end_x(start, params.Df, params)
+    heel = _end_x(foot, -params.Db, params) - _end_x(start, -params.Db, params)
+    return np.where(foot[:, 2] >= 0.0, toe, heel)
+
+
 def detect(traj: Trajectory, rules: EventRules = EventRules()) -> tuple[Event, ...]:
     """The events of a run, in time order.
 
@@ -191,24 +232,24 @@ def detect(traj: Trajectory, rules: EventRules = EventRules()) -> tuple[Event, .
 
     names = ("toe_off", "heel_off", "slide", "sliding", "cop_toe", "cop_heel", "lean", "pitch")
     where = {name: _Where() for name in names}
-    foot_x0 = float(traj.foot[0, 0])
+    foot0 = np.asarray(traj.foot[0], dtype=float)
     w = max(1, round(rules.slip_window_s / dt))
-    before = np.empty(0)  # foot_x of the (at most w) samples before the piece
+    before = np.empty(0)  # the sole's slide at the (at most w) samples before the piece
     for piece in traj.chunks():
         start = where["lean"].n
         if contact_mode:
             contact = np.asarray(piece.contact)
             where["toe_off"].add(~contact[:, 0])
             where["heel_off"].add(~contact[:, 1])
-            foot_x = np.asarray(piece.foot)[:, 0]
-            where["slide"].add(np.abs(foot_x - foot_x0) > rules.slip_m)
+            slide = sole_slide(np.asarray(piece.foot), p, foot0)
+            where["slide"].add(np.abs(slide) > rules.slip_m)
             if n > w:
                 # the mean sliding speed over the window before each sample from the w-th on
-                speed = np.zeros(len(foot_x))
-                ext = np.concatenate([before, foot_x])
+                speed = np.zeros(len(slide))
+                ext = np.concatenate([before, slide])
                 lo = max(0, w - start)
                 back = len(before) - w
-                speed[lo:] = np.abs(foot_x[lo:] - ext[back + lo : back + len(foot_x)]) / (w * dt)
+                speed[lo:] = np.abs(slide[lo:] - ext[back + lo : back + len(slide)]) / (w * dt)
                 where["sliding"].add(speed > rules.slip_speed_m_s)
                 before = ext[-w:]
             where["pitch"].add(np.abs(np.asarray(piece.foot)[:, 2]) > rules.fall_foot_pitch_rad)
@@ -225,18 +266,22 @@ def detect(traj: Trajectory, rules: EventRules = EventRules()) -> tuple[Event, .
                 add(f"{part}_liftoff", a, f"{part} off the platform")
                 if b < n:
                     add("touchdown", b, f"{part} back on the platform")
+
+        def slide_at(k: int) -> float:
+            return float(sole_slide(np.asarray(traj.foot[k : k + 1], dtype=float), p, foot0)[0])
+
         k = where["slide"].first(1)
         if k is not None:
-            slide = abs(float(traj.foot[k, 0]) - foot_x0)
             add(
                 "slip",
                 k,
-                f"foot slid {slide * 1e3:.1f} mm along the platform (threshold {rules.slip_m * 1e3:g} mm)",
+                f"sole slid {abs(slide_at(k)) * 1e3:.1f} mm along the platform "
+                f"(threshold {rules.slip_m * 1e3:g} mm)",
             )
         if n > w:
             for a, _ in where["sliding"].runs(min_len)[:MAX_EVENTS_PER_KIND]:
-                speed = abs(float(traj.foot[a, 0]) - float(traj.foot[a - w, 0])) / (w * dt)
-                add("slip", a, f"foot sliding at {speed:.3g} m/s (threshold {rules.slip_speed_m_s:g} m/s)")
+                speed = abs(slide_at(a) - slide_at(a - w)) / (w * dt)
+                add("slip", a, f"sole sliding at {speed:.3g} m/s (threshold {rules.slip_speed_m_s:g} m/s)")
 
     for edge, name, part in ((p.Df, "cop_toe", "toe"), (p.Db, "cop_heel", "heel")):
         for a, _ in where[name].runs(min_len)[:MAX_EVENTS_PER_KIND]:
