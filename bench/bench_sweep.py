@@ -10,10 +10,12 @@ from 0.5 to 2 deg peak to peak. The same sweep (:func:`posturob_mj.experiments.s
   includes starting the pool and importing the package in its worker, as a user's ``posturob-mj sweep``
   does.
 
-Target: 2 processes >= 1.7x the single-thread throughput (trials per second). Both sweeps must give the
-same figures (all but the wall time, bit for bit). Prints both throughputs, the ratio and PASS/FAIL; exits
+The two sweeps alternate, ``--repeat`` times each, and the fastest of each is compared (the least
+disturbed by other processes on a shared machine; every repeat is printed). Target: 2 processes >= 1.7x
+the single-thread throughput (trials per second). Every sweep must give the same figures (all but the
+wall time, bit for bit). Prints both throughputs, the ratio and PASS/FAIL; exits
 1 on FAIL.
-Run: ``python bench/bench_sweep.py [--trials 64] [--duration 10] [--workers 2] [--delay 0.01]``.
+Run: ``python bench/bench_sweep.py [--trials 64] [--duration 10] [--workers 2] [--delay 0.01] [--repeat 2]``.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ def main(argv=None) -> int:
         help="the joint PD's sensory delay [s] (default 0.01; 0 runs it inside MuJoCo, ~0.25 s "
         "of CPU a trial, where the pool's start, ~1.3 s, weighs more)",
     )
+    ap.add_argument("--repeat", type=int, default=2, help="sweeps of each kind, alternating (default 2)")
     args = ap.parse_args(argv)
 
     base = Scenario.from_toml(resolve("tilt_prts")).with_overrides(
@@ -52,13 +55,17 @@ def main(argv=None) -> int:
     sw.validate()
 
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
-    one = sweep.run(sw, workers=1)
-    many = sweep.run(sw, workers=args.workers)
+    ones, manys = [], []
+    for _ in range(max(1, args.repeat)):
+        ones.append(sweep.run(sw, workers=1))
+        manys.append(sweep.run(sw, workers=args.workers))
+    one = min(ones, key=lambda r: r.wall_time_s)
+    many = min(manys, key=lambda r: r.wall_time_s)
 
     def figures(r):
         return [{k: v for k, v in x.figures.items() if k != "wall_time_s"} for x in r.variants]
 
-    same = figures(one) == figures(many)
+    same = all(figures(r) == figures(one) for r in ones + manys)
     rate1 = args.trials / one.wall_time_s
     rate_n = args.trials / many.wall_time_s
     ratio = rate_n / rate1
@@ -68,11 +75,14 @@ def main(argv=None) -> int:
         f"{args.delay * 1e3:g} ms sensory delay; {args.trials} trials ({sim:g} s simulated in all)"
     )
     print(f"{'run':<28}{'wall [s]':>10}{'trials/s':>10}{'real-time x':>13}{'cores got':>11}")
-    for name, r, rate in (("1 process", one, rate1), (f"{many.workers} processes", many, rate_n)):
+    rows = [(f"1 process, #{i + 1}", r) for i, r in enumerate(ones)]
+    rows += [(f"{many.workers} processes, #{i + 1}", r) for i, r in enumerate(manys)]
+    for name, r in rows:
+        rate = args.trials / r.wall_time_s
         # cores got: the runs' CPU time over the wall time; below 1 (or 2) when others share the machine
         cores = sum(x.cpu_time_s for x in r.variants) / r.wall_time_s
         print(f"{name:<28}{r.wall_time_s:>10.2f}{rate:>10.2f}{sim / r.wall_time_s:>13.1f}{cores:>11.2f}")
-    print(f"same figures in both: {'yes' if same else 'NO'}")
+    print(f"same figures in all: {'yes' if same else 'NO'}")
     if load > 0.5:
         print(
             f"warning: the machine was busy before the bench (load average {load:.2f}); other "
@@ -80,7 +90,8 @@ def main(argv=None) -> int:
         )
     ok = same and ratio >= TARGET
     print(
-        f"{many.workers} processes: {ratio:.2f}x the single-thread throughput (target >= {TARGET}x) "
+        f"{many.workers} processes: {ratio:.2f}x the single-thread throughput, fastest of each "
+        f"(target >= {TARGET}x) "
         f"{'PASS' if ok else 'FAIL'}"
     )
     return 0 if ok else 1
