@@ -19,7 +19,14 @@ outside controller would be. Printed together, from one run:
   of that trial the two hold both cores, other processes get what the kernel reserves for them.
 
 The machine may be shared: other processes compete for the cores, and a real-time loop in Python on a
-time-shared kernel sees their scheduling as late steps. Load averages are printed with the figures.
+time-shared kernel sees their scheduling as late steps. Load averages are printed with the figures, and
+for each trial what the machine did meanwhile: the virtual machine's steal time (``/proc/stat``: its
+host running something else while a core of this machine had work) and the twin thread's time on the
+run queue (``/proc/thread-self/schedstat``: runnable, not running). The late steps of a real-time trial
+are grouped into stalls (runs of consecutive late steps), each said to have begun while the twin slept
+(its wake-up came after the step's start) or while it was awake, with the twin's time on the run
+queue during them (sampled at each step): what is left of a stall, the twin neither queued nor woken on
+time, is time this machine's kernel did not see pass.
 
 Run: ``python bench/bench_twin.py [--duration 60] [--only real_time|lockstep]``; exit code 1 on FAIL.
 """
@@ -27,6 +34,7 @@ Run: ``python bench/bench_twin.py [--duration 60] [--only real_time|lockstep]``;
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import resource
 import subprocess
@@ -36,6 +44,8 @@ import textwrap
 import threading
 import time
 from pathlib import Path
+
+import numpy as np
 
 from posturob_mj.experiments.scenario import Scenario
 from posturob_mj.twin import server
@@ -83,19 +93,94 @@ CLIENT = textwrap.dedent("""\
     """)
 
 
+def _steal_ms() -> float:
+    """The virtual machine's steal time since boot, summed over its cores [ms]: time its host ran
+    something else while a core of this machine had work (``/proc/stat``, the ``cpu`` line's 8th value,
+    in clock ticks); NaN where the kernel does not say."""
+    try:
+        with open("/proc/stat") as f:
+            fields = f.readline().split()
+        return int(fields[8]) * 1e3 / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return math.nan
+
+
+def _run_queue_ms() -> float:
+    """The calling thread's time runnable but waiting for a core, since it started [ms]
+    (``/proc/thread-self/schedstat``, 2nd value, ns); NaN where the kernel does not say."""
+    try:
+        with open("/proc/thread-self/schedstat") as f:
+            return int(f.read().split()[1]) * 1e-6
+    except (OSError, IndexError, ValueError):
+        return math.nan
+
+
+def _stalls(lateness_s, woke_late_s, queued_ns, spin_s: float) -> dict:
+    """The stalls behind the late steps of a real-time run.
+
+    Each run of consecutive late steps (lateness > 0) is one stall, counted by its worst lateness
+    (its first step's, as the schedule then catches up). For each: ``worst_ms``; ``asleep``, whether it
+    began while the twin slept (its sleep before the first late step ended after that step's start,
+    ``woke_late_s`` > ``spin_s``); ``queued_ms``, how long the twin was runnable but waiting for a core
+    during that step (from ``queued_ns``, the thread's run-queue time at the start of each step's wait,
+    NaN if not sampled)."""
+    late = np.where(np.isfinite(lateness_s), lateness_s, -1.0)
+    edges = np.flatnonzero(np.diff(np.concatenate([[False], late > 0.0, [False]]).astype(np.int8)))
+    starts, stops = edges[::2], edges[1::2]
+    following = np.minimum(starts + 1, len(queued_ns) - 1)
+    return {
+        "worst_ms": np.array([late[a:b].max() * 1e3 for a, b in zip(starts, stops)]),
+        "asleep": np.nan_to_num(woke_late_s[starts], nan=0.0) > spin_s,
+        "queued_ms": np.nan_to_num((queued_ns[following] - queued_ns[starts]) * 1e-6, nan=0.0),
+    }
+
+
+def _sample_run_queue(remote) -> np.ndarray:
+    """Sample the twin thread's run-queue time [ns] at the start of each real-time step's wait (call
+    from the twin's thread): the returned array is filled as the run goes (NaN: not reached).
+
+    The benchmark's own instrument: it wraps the twin's wait for each step (one read of
+    ``/proc/thread-self/schedstat``, about a microsecond, in the slack before the step)."""
+    queued = np.full(remote.n_samples, np.nan)
+    try:
+        fd = os.open("/proc/thread-self/schedstat", os.O_RDONLY)
+    except OSError:
+        return queued
+    pace = remote._pace
+
+    def paced(k: int, tick: float) -> None:
+        queued[k] = int(os.pread(fd, 64, 0).split()[1])
+        pace(k, tick)
+
+    remote._pace = paced
+    return queued
+
+
 def _serve(scenario: Scenario, config: server.ServeConfig, path: Path):
     """Serve ``scenario`` with the client in a child process; (result, twin figures, wall time [s]).
 
-    The figures get ``cpu_share``: the twin's thread's CPU time over the run's wall time."""
+    The figures get ``cpu_share``: the twin's thread's CPU time over the run's wall time; ``machine``:
+    from the run's first step to its last progress report (99 % of the steps), its wall time
+    ``window_s``, the machine's steal ``steal_ms`` and the twin's wait for a core ``run_queue_ms``; and in
+    real time ``stalls``: the stalls behind the late steps (:func:`_stalls`)."""
     box, ready = {}, threading.Event()
+    marks = []  # (wall [s], steal [ms], run queue [ms]) at the first and the last progress report
 
-    def on_ready(remote):
+    def on_ready(remote):  # in the twin's thread
         box["port"] = remote.address[1]
+        box["remote"] = remote
+        box["queued_ns"] = _sample_run_queue(remote) if not config.lockstep else None
         ready.set()
+
+    def progress(fraction: float) -> None:  # in the twin's thread, every 1 % of the steps
+        if not marks or fraction >= 0.99:
+            marks[1:] = [(time.perf_counter(), _steal_ms(), _run_queue_ms())]
+            if len(marks) == 1:
+                marks.insert(0, marks[0])
 
     def target():
         before = resource.getrusage(resource.RUSAGE_THREAD)
-        box["out"] = server.serve(scenario, config, on_ready=on_ready)
+        box["out"] = server.serve(scenario, config, on_ready=on_ready, progress=progress)
         after = resource.getrusage(resource.RUSAGE_THREAD)
         box["cpu_s"] = sum(getattr(after, f) - getattr(before, f) for f in ("ru_utime", "ru_stime"))
 
@@ -108,6 +193,11 @@ def _serve(scenario: Scenario, config: server.ServeConfig, path: Path):
     child.wait()
     result, twin = box["out"]
     twin["cpu_share"] = box["cpu_s"] / result.wall_time_s  # a little more: the wait for the controller
+    (t0, steal0, queue0), (t1, steal1, queue1) = marks
+    twin["machine"] = {"window_s": t1 - t0, "steal_ms": steal1 - steal0, "run_queue_ms": queue1 - queue0}
+    if not config.lockstep:
+        remote = box["remote"]
+        twin["stalls"] = _stalls(remote.lateness_s, remote.woke_late_s, box["queued_ns"], config.spin_s)
     return result, twin, result.wall_time_s
 
 
@@ -134,7 +224,33 @@ def _report(title: str, rt: dict) -> bool:
     print(
         f"  the twin's CPU: {100 * rt['cpu_share']:.0f} % of a core (asleep between steps, polling near them)"
     )
+    _report_machine(rt)
+    st = rt["stalls"]
+    worst, asleep, queued = st["worst_ms"], st["asleep"], st["queued_ms"]
+    if worst.size:
+        print(
+            f"  the late steps come from {worst.size} stalls of the twin, {worst.sum():.1f} ms in all "
+            f"(each counted by its worst lateness; {np.count_nonzero(worst >= 1.0)} of 1 ms or more, "
+            f"the longest {worst.max():.2f} ms). {np.count_nonzero(asleep)} ({worst[asleep].sum():.1f} ms) "
+            f"began while it slept, woken after the step's start; {np.count_nonzero(~asleep)} "
+            f"({worst[~asleep].sum():.1f} ms) while it was awake. During them it was runnable but not "
+            f"running for {queued.sum():.1f} ms (on the run queue: its core busy with another process, "
+            f"or a halted virtual core not yet resumed by the host); the rest it was not runnable (its "
+            f"timer's wake-up late) or ran as far as this machine's kernel knows (the host held the core)"
+        )
     return d["met_share"] >= TARGET_MET
+
+
+def _report_machine(twin: dict) -> None:
+    """Print the machine's steal and the twin's wait for a core during a trial."""
+    m = twin["machine"]
+    cores = os.cpu_count() or 1
+    print(
+        f"  over {m['window_s']:.2f} s of the run: the host took {m['steal_ms']:.0f} ms from this "
+        f"machine's cores (steal, {100 * m['steal_ms'] / (1e3 * m['window_s'] * cores):.2f} % of their "
+        f"time; the kernel counts it in {1e3 / os.sysconf('SC_CLK_TCK'):.0f} ms ticks); the twin waited "
+        f"{m['run_queue_ms']:.1f} ms on the run queue (runnable, not running)"
+    )
 
 
 def _may_run_real_time() -> bool:
@@ -176,6 +292,7 @@ def _report_lockstep(title: str, sim_s: float, run_s: float, lock_s: float, twin
         f"({sim_s / lock_s:.1f}x real time): ratio {ratio:.2f} (target >= {TARGET_LOCKSTEP}); "
         f"the twin's CPU {100 * twin['cpu_share']:.0f} % of a core"
     )
+    _report_machine(twin)
     return ratio >= TARGET_LOCKSTEP
 
 

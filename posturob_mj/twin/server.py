@@ -205,6 +205,10 @@ class RemoteController(Controller, Law):
         self.lateness_s = np.full(n_samples, np.nan)
         #: per step: wall time from sending the state to receiving its command [s] (NaN: none)
         self.round_trip_s = np.full(n_samples, np.nan)
+        #: per step (real time): how late the twin's sleep before the step ended, after its planned end
+        #: ``spin_s`` before the step's start [s] (NaN: it did not sleep); beyond ``spin_s``, it woke
+        #: after the step's start
+        self.woke_late_s = np.full(n_samples, np.nan)
         self.drops = dict.fromkeys(protocol.DROP_REASONS, 0)
         self.clipped = 0
         self.events: list[Event] = []
@@ -403,9 +407,11 @@ class RemoteController(Controller, Law):
         controller that answered the last step is polled for, a silent one slept for."""
         cfg, clock = self.config, time.perf_counter
         wake = tick - cfg.spin_s
-        while clock() < wake:
-            if self._wait(wake - clock()):
-                self._receive(k)
+        if clock() < wake:
+            while clock() < wake:
+                if self._wait(wake - clock()):
+                    self._receive(k)
+            self.woke_late_s[k] = clock() - wake
         while clock() < tick:
             self._receive(k)
         if self._receive(k):
