@@ -12,7 +12,9 @@ outside controller would be. Printed together, from one run:
   client, where the kernel allows it; the target counts as met if either trial meets it;
 * lockstep against ``run``: the same experiment served with ``--lockstep`` (waiting for each command)
   against ``Scenario.run`` with the same controller in-process; throughput is simulated seconds per
-  wall second, and the ratio lockstep / run has a target of >= 0.5;
+  wall second, and the ratio lockstep / run has a target of >= 0.5. The two are run ``--repeat`` times
+  each, alternated, and the fastest of each compared (every run is printed): on a shared virtual machine
+  the speed of either changes by tens of per cent from one second to the next;
 * the same with real-time scheduling for the twin, the client and ``run`` alike (where the kernel
   allows it; the target counts as met if either trial meets it). In lockstep the twin and the client
   poll their sockets (``--spin-ms``), which under ``SCHED_FIFO`` nothing preempts: for the few seconds
@@ -28,7 +30,8 @@ are grouped into stalls (runs of consecutive late steps), each said to have begu
 queue during them (sampled at each step): what is left of a stall, the twin neither queued nor woken on
 time, is time this machine's kernel did not see pass.
 
-Run: ``python bench/bench_twin.py [--duration 60] [--only real_time|lockstep]``; exit code 1 on FAIL.
+Run: ``python bench/bench_twin.py [--duration 60] [--only real_time|lockstep] [--repeat 3]``; exit code 1
+on FAIL.
 """
 
 from __future__ import annotations
@@ -276,21 +279,33 @@ def _run_s(scenario: Scenario, priority: int | None) -> float:
         os.sched_setscheduler(0, *before)
 
 
-def _lockstep(scenario: Scenario, path: Path, priority: int | None) -> tuple[float, float, dict]:
-    """``run``'s and lockstep's wall times [s] and lockstep's figures, both under the same scheduling."""
-    run_s = _run_s(scenario, priority)
-    config = server.ServeConfig(port=0, lockstep=True, timeout_s=10, rt_priority=priority)
-    _, twin, lock_s = _serve(scenario, config, path)
-    return run_s, lock_s, twin
+def _lockstep(scenario: Scenario, path: Path, priority: int | None, repeat: int):
+    """``repeat`` wall times [s] of ``run`` and of lockstep, alternated, both under the same scheduling,
+    and the fastest lockstep run's figures."""
+    runs, locks, fastest = [], [], None
+    for _ in range(repeat):
+        runs.append(_run_s(scenario, priority))
+        config = server.ServeConfig(port=0, lockstep=True, timeout_s=10, rt_priority=priority)
+        _, twin, lock_s = _serve(scenario, config, path)
+        if not locks or lock_s < min(locks):
+            fastest = twin
+        locks.append(lock_s)
+    return runs, locks, fastest
 
 
-def _report_lockstep(title: str, sim_s: float, run_s: float, lock_s: float, twin: dict) -> bool:
-    """Print one lockstep trial; True if it met the target."""
+def _report_lockstep(title: str, sim_s: float, runs: list, locks: list, twin: dict) -> bool:
+    """Print one lockstep trial (the fastest of its runs of each, and every run); True if it met the
+    target."""
+    run_s, lock_s = min(runs), min(locks)
     ratio = run_s / lock_s
     print(
         f"{title}: run {run_s:.2f} s ({sim_s / run_s:.1f}x real time), lockstep {lock_s:.2f} s "
-        f"({sim_s / lock_s:.1f}x real time): ratio {ratio:.2f} (target >= {TARGET_LOCKSTEP}); "
-        f"the twin's CPU {100 * twin['cpu_share']:.0f} % of a core"
+        f"({sim_s / lock_s:.1f}x real time), the fastest of {len(runs)} each: ratio {ratio:.2f} "
+        f"(target >= {TARGET_LOCKSTEP}); the twin's CPU {100 * twin['cpu_share']:.0f} % of a core"
+    )
+    print(
+        "  every run, run / lockstep [s] (ratio): "
+        + ", ".join(f"{r:.2f} / {lk:.2f} ({r / lk:.2f})" for r, lk in zip(runs, locks))
     )
     _report_machine(twin)
     return ratio >= TARGET_LOCKSTEP
@@ -304,7 +319,15 @@ def main() -> int:
         choices=("real_time", "lockstep"),
         help="run only the real-time trials or only the lockstep trials (default: both)",
     )
+    parser.add_argument(
+        "--repeat",
+        type=int,
+        default=3,
+        help="lockstep: runs of each, run and lockstep alternated; the fastest of each compared (default 3)",
+    )
     args = parser.parse_args()
+    if args.repeat < 1:
+        parser.error(f"--repeat: expected a positive number of runs, got {args.repeat}")
     real_time, lockstep = args.only in (None, "real_time"), args.only in (None, "lockstep")
     fifo_allowed = _may_run_real_time()
     with tempfile.TemporaryDirectory() as tmp:
@@ -321,10 +344,10 @@ def main() -> int:
                 _, fifo, _ = _serve(scenario, config, path)
                 loads.append(os.getloadavg()[0])
         if lockstep:
-            lock = _lockstep(scenario, path, None)
+            lock = _lockstep(scenario, path, None, args.repeat)
             loads.append(os.getloadavg()[0])
             if fifo_allowed:
-                lock_fifo = _lockstep(scenario, path, RT_PRIORITY)
+                lock_fifo = _lockstep(scenario, path, RT_PRIORITY, args.repeat)
                 loads.append(os.getloadavg()[0])
     print(
         f"machine: {os.cpu_count()} cores shared with other users' processes; 1-minute load average "
