@@ -613,6 +613,12 @@ class Engine:
         dof = list(self._dof)
         tilt = self._pq[1]
         ankle = ix.qpos["ankle"]
+        # the push is applied over a step where it acts, and over the step after (to take it off)
+        held = np.asarray(Fe) != 0.0
+        push = held.copy()
+        push[1:] |= held[:-1]
+        push[0] |= start > 0 and fe_before != 0.0
+        push = push.tolist()
         report = max(1, (n + 1) // 100)
         told, next_tell = 0, time.perf_counter() + self.WATCH_EVERY_S
         for j in range(rows):
@@ -620,6 +626,8 @@ class Engine:
             QPOS[j] = d.qpos
             QVEL[j] = d.qvel
             ACT[j] = d.act
+            if push[j]:  # before the torque: it does not need it (a law outside computes meanwhile)
+                self._apply_push(Fe[j])
             d.ctrl[:] = ctrl[j]
             if self.inside is not None:
                 d.qfrc_applied[dof] = ff[j]
@@ -631,8 +639,6 @@ class Engine:
                     d.ctrl[mslice] = pc
                 else:
                     d.ctrl[a0], d.ctrl[a1] = tau[0] + ff[j, 0], tau[1] + ff[j, 1]
-            if Fe[j] != 0.0 or (k and (Fe[j - 1] if j else fe_before) != 0.0):
-                self._apply_push(Fe[j])
             if k < n:
                 mujoco.mj_step(m, d)
             else:

@@ -467,7 +467,7 @@ class RemoteController(Controller, Law):
             self.clipped += 1
         applied = self.applied[k]
         applied[0], applied[1] = Tl, Tt
-        return applied.copy()
+        return applied  # a row never written again
 
     # ---- after the run -------------------------------------------------------------------------------
     def replayer(self, steps: int) -> Controller:
