@@ -345,6 +345,7 @@ class RemoteController(Controller, Law):
         self.params, self.dt = params, dt
         self.window_s = self.config.window_s if self.config.window_s is not None else 0.5 * dt
         self._coef = analytic.coefficients(params)
+        self._limits = tuple(float(v) for v in self.config.torque_limit_Nm)
         return self
 
     def prepare(self, t, y, theta1):
@@ -430,6 +431,15 @@ class RemoteController(Controller, Law):
 
     def _apply(self, k: int, cmd: tuple[float, float] | None, y, theta1) -> np.ndarray:
         """The torques of step ``k``: the command, held, or the fallback; clipped to the limits."""
+        if cmd is not None and not self._fallback:  # as nearly always: the command, if within the limits
+            Tl, Tt = cmd
+            lim_l, lim_t = self._limits
+            if -lim_l <= Tl <= lim_l and -lim_t <= Tt <= lim_t:
+                self._missing = 0
+                self._last = cmd
+                applied = self.applied[k]
+                applied[0], applied[1] = Tl, Tt
+                return applied  # a row never written again
         t = k * self.dt
         if cmd is not None:
             if self._fallback:
