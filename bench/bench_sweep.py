@@ -74,14 +74,22 @@ def main(argv=None) -> int:
         f"trial: tilt_prts, {args.duration:g} s simulated at 1 kHz, contact foot, joint PD with "
         f"{args.delay * 1e3:g} ms sensory delay; {args.trials} trials ({sim:g} s simulated in all)"
     )
-    print(f"{'run':<28}{'wall [s]':>10}{'trials/s':>10}{'real-time x':>13}{'cores got':>11}")
+    print(
+        f"{'run':<28}{'wall [s]':>10}{'trials/s':>10}{'real-time x':>13}{'cores got':>11}"
+        f"{'CPU/trial [s]':>15}"
+    )
     rows = [(f"1 process, #{i + 1}", r) for i, r in enumerate(ones)]
     rows += [(f"{many.workers} processes, #{i + 1}", r) for i, r in enumerate(manys)]
     for name, r in rows:
         rate = args.trials / r.wall_time_s
-        # cores got: the runs' CPU time over the wall time; below 1 (or 2) when others share the machine
-        cores = sum(x.cpu_time_s for x in r.variants) / r.wall_time_s
-        print(f"{name:<28}{r.wall_time_s:>10.2f}{rate:>10.2f}{sim / r.wall_time_s:>13.1f}{cores:>11.2f}")
+        # cores got: the runs' CPU time over the wall time; below 1 (or 2) when others share the machine.
+        # CPU per trial: more with 2 processes than with 1 where the two cores share hardware (caches,
+        # a physical core's other thread on the host), which no sweep can win back.
+        cpu = sum(x.cpu_time_s for x in r.variants)
+        print(
+            f"{name:<28}{r.wall_time_s:>10.2f}{rate:>10.2f}{sim / r.wall_time_s:>13.1f}"
+            f"{cpu / r.wall_time_s:>11.2f}{cpu / len(r.variants):>15.3f}"
+        )
     print(f"same figures in all: {'yes' if same else 'NO'}")
     if load > 0.5:
         print(
