@@ -46,8 +46,9 @@ def test_a_run_in_pieces_is_the_run_in_one_piece_bit_for_bit(name, monkeypatch, 
     scenario = _short(name, 3.0 if name == "push_pulses" else 2.0)
     whole = scenario.run()
     monkeypatch.setattr(trajectory, "CHUNK_ROWS", PIECE)
-    for record_to in (None, tmp_path / "record"):
-        cut = scenario.run(record_to=record_to)
+    # background: the boundaries' work in slices after the steps, as a served real-time run does it
+    for record_to, background in ((None, False), (tmp_path / "record", False), (tmp_path / "sliced", True)):
+        cut = scenario.run(record_to=record_to, background=background)
         assert (len(cut.trajectory) - 1) // PIECE >= 2, "the run is cut into several pieces"
         assert bool(cut.trajectory.files) == (record_to is not None)
         for got, expected in zip(cut.trajectories, whole.trajectories, strict=True):

@@ -23,6 +23,7 @@ from posturob_mj.control.controllers import Controller, IndependentChannel, Law,
 from posturob_mj.experiments.scenario import Scenario
 from posturob_mj.physics.analytic import OUTPUT_NAMES
 from posturob_mj.physics.parameters import Parameters
+from posturob_mj.simulation import trajectory
 from posturob_mj.simulation.trajectory import SIGNALS, Trajectory
 from posturob_mj.twin import client, polling, protocol, server
 
@@ -183,6 +184,30 @@ def test_lockstep_is_run_bit_for_bit(short):
         assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True), name
     assert served.trajectory.meta["controller"] == "remote"
     assert twin["dropped"] == dict.fromkeys(protocol.DROP_REASONS, 0)
+
+
+@pytest.mark.slow
+def test_real_time_across_piece_boundaries_records_its_torques(tmp_path, monkeypatch):
+    """A real-time served run in pieces of 300 samples (a piece boundary's work done in slices after the
+    steps, ``Engine.run``'s ``background``) records what a run in one piece computes from the torques
+    the twin applied, every array bit for bit (which commands came in time depends on the machine's
+    load; what the engine made of them must not depend on the pieces or the slices)."""
+    path = tmp_path / "twin_pieces.toml"
+    path.write_text(SHORT.format(duration=1.0))
+    scenario = Scenario.from_toml(path)
+    monkeypatch.setattr(trajectory, "CHUNK_ROWS", 300)  # 1001 samples: 4 pieces, 3 boundaries
+    th, box, address = serve_in_thread(scenario, server.ServeConfig(port=0, timeout_s=5))
+    steps = client.drive(scenario.controller.build(), scenario.params, address, timeout_s=10)
+    th.join(30)
+    assert "error" not in box, box.get("error")
+    served, twin = box["result"]
+    assert steps == scenario.n_steps + 1 and twin["stopped"] is None and twin["mode"] == "real_time"
+    monkeypatch.undo()
+    remote = box["remote"]
+    reference = scenario.run(controller=lambda: remote.replayer(scenario.n_steps)).trajectory
+    for name in SIGNALS:
+        a, b = np.asarray(getattr(reference, name)), np.asarray(getattr(served.trajectory, name))
+        assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True), name
 
 
 @pytest.fixture

@@ -300,6 +300,7 @@ class Scenario:
         controller: Callable[[], Controller] | None = None,
         watch: Callable[[Trajectory], None] | None = None,
         record_to: str | Path | None = None,
+        background: bool = False,
     ) -> RunResult:
         """Run the experiment.
 
@@ -317,6 +318,10 @@ class Scenario:
             ``record_to``): the record is then a view of those files, and memory does not grow with
             the run's length (engine ``both``: the analytic model's record in its folder ``analytic``).
             Default: in memory.
+        background : bool
+            MuJoCo's piece boundaries (the finished piece's record, the next one's inputs) done in a
+            worker thread, not between two steps (``Engine.run``'s ``background``): for a loop paced by
+            the wall clock. The record is the same.
 
         Returns
         -------
@@ -337,7 +342,7 @@ class Scenario:
         else:
             share = 1.0 if self.engine == "mujoco" else 0.8
             report = None if progress is None else (lambda f: progress(share * f))
-            tm = self._stopping(lambda d: self._mujoco(d, report, build, watch, record_to))
+            tm = self._stopping(lambda d: self._mujoco(d, report, build, watch, record_to, background))
             if self.engine == "mujoco":
                 result = RunResult(self, tm)
             else:
@@ -391,6 +396,7 @@ class Scenario:
         build: Callable[[], Controller] | None = None,
         watch: Callable[[Trajectory], None] | None = None,
         record_to: str | Path | None = None,
+        background: bool = False,
     ) -> Trajectory:
         controller = (build or self.controller.build)()
         sampled = self.robot.muscles is not None or self.robot.sensors.active
@@ -413,6 +419,7 @@ class Scenario:
             progress=progress,
             watch=watch,
             record_to=record_to,
+            background=background,
         )
 
     def _stopping(self, simulate: Callable[[float], Trajectory]) -> Trajectory:

@@ -272,6 +272,7 @@ class Engine:
         progress: Callable[[float], None] | None = None,
         watch: Callable[[Trajectory], None] | None = None,
         record_to: str | os.PathLike | None = None,
+        background: bool = False,
     ) -> Trajectory:
         """Run from ``x0`` and return the trajectory record (see :func:`simulate`).
 
@@ -281,6 +282,13 @@ class Engine:
         (:class:`~posturob_mj.simulation.trajectory.RecordFiles`) and the record returned is a view of
         those files, so that a long run's memory stays that of one piece; else the pieces are joined in
         memory. Either way the record is the same, bit for bit.
+
+        ``background``: the work of a piece boundary, the finished piece's checks and record (and its
+        writing to ``record_to``) and the next piece's inputs, is not done between two steps but in
+        slices of :attr:`SPARE_ROWS` samples, one after each step of the step-by-step loop (the next
+        piece's inputs during the piece before, the finished piece's record during the next), so that
+        no step waits for it: for a loop paced by the wall clock (``posturob-mj serve``). The record is
+        the same, bit for bit; memory holds one more piece.
 
         MuJoCo's warnings (it resets a NaN or huge state and carries on) are collected instead of
         printed, and any warning fails the run: :class:`DivergenceError` at the warning's time.
@@ -303,6 +311,7 @@ class Engine:
                 progress=progress,
                 watch=watch,
                 record_to=record_to,
+                background=background,
             )
         except DivergenceError:
             if not messages:
@@ -317,7 +326,18 @@ class Engine:
         return traj
 
     def _run(
-        self, disturbance, controller, *, duration_s, x0, torques, meta, progress, watch, record_to
+        self,
+        disturbance,
+        controller,
+        *,
+        duration_s,
+        x0,
+        torques,
+        meta,
+        progress,
+        watch,
+        record_to,
+        background,
     ) -> Trajectory:
         m, d, dt, ix = self.model, self.data, self.dt, self.ix
         n = round(duration_s / dt)
@@ -430,13 +450,109 @@ class Engine:
         if sensed:
             extra_names.append("measured")
         record = [] if record_to is None else RecordFiles(record_to, n + 1, extra_names)
+        live_sensors = sensors  # the controller's readings (None without a controller): the loop's
+        tracking = np.zeros(2)
+        piece = None
+
+        def check(a: int, QPOS) -> None:
+            """Fail at the first sample of ``a ..`` (rows of ``QPOS``) whose state is not finite or absurd."""
+            bad = ~np.isfinite(QPOS).all(1) | (np.abs(QPOS[:, ix.qpos["ankle"]]) > DIVERGED_RAD)
+            if bad.any():
+                raise DivergenceError((a + np.argmax(bad)) * dt, "MuJoCo state not finite or out of range")
+
+        def finish(a, b, t, command, Fe, ff, ctrl, QPOS, QVEL, SD, ACT, qvel_next) -> None:
+            """The record of samples ``a .. b - 1``, appended to ``record``."""
+            nonlocal sensors, tracking, piece
+            TAU = SD[:, [self._sensor["ankle_torque_applied"], self._sensor["hip_torque_applied"]]]
+            if self.inside is not None:
+                TAU = TAU + ff  # the open-loop pattern went in as applied joint forces
+            COM = SD[:, self._sensor["com"] : self._sensor["com"] + 3]
+            piece = self._record(t, QPOS, QVEL, SD, TAU, COM, command, Fe, dt, meta, qvel_next)
+            error = piece.meta["platform_tracking_error_max"]
+            tracking = np.maximum(tracking, [error["x_m"], error["theta1_rad"]])
+            extra = {}
+            if self._muscles is not None:
+                extra["pressure"] = ACT[:, [int(m.actuator_actadr[i]) for i in self._mact]]
+                extra["pressure_command"] = ctrl[:, self._mact]
+            if sensed:
+                if sensors is None:  # no controller read them: the same readings, after each piece
+                    sensors = SensorRun(self.robot.sensors, n + 1, dt, piece.outputs[0])
+                if loop is None:
+                    for k in range(a, b):
+                        sensors.measure(k, piece.outputs[k - a])
+                extra["measured"] = sensors.measured[a:b]
+            record.append(dataclasses.replace(piece, extra=extra))
+
+        # In the background (a loop paced by the wall clock), a piece boundary's work is done in the
+        # steps' slack instead, a slice of SPARE_ROWS samples after each step (``_loop``'s ``spare``):
+        # the next piece's inputs while a piece runs, the finished piece's checks and record during the
+        # next. The record is made and the inputs computed of the same rows, in pieces of the piece (the
+        # record does not depend on its pieces, :func:`piece_bounds`).
+        work: list = []  # generators of slices, done in order
+        calls = 0
+
+        def spare() -> None:
+            """One slice of the pending work, every SPARE_EVERY-th call (after a step that ran late, the
+            steps between catch up)."""
+            nonlocal calls
+            calls += 1
+            if calls % self.SPARE_EVERY:
+                return
+            while work:
+                if next(work[0], None) is not None:
+                    return
+                del work[0]
+
+        def slices(rows: int):
+            return piece_bounds(rows, self.SPARE_ROWS)
+
+        def held_before(a: int) -> float:
+            """The push held over the step before sample ``a`` [N] (for the step-by-step loop)."""
+            return 0.0 if a == 0 else float(disturbance.force_held(np.array([a - 1]) * dt, dt)[0])
+
+        def prepare(a: int, b: int, into: list):
+            """Piece ``a .. b - 1``'s inputs, controls and push before, slice by slice, into ``into``."""
+            arrays = None
+            for s, e in slices(b - a):
+                got = inputs(a + s, a + e)
+                got = (*got, controls(got[2], got[4]))
+                if arrays is None:
+                    arrays = [np.empty((b - a, *v.shape[1:]), v.dtype) for v in got]
+                for whole, v in zip(arrays, got):
+                    whole[s:e] = v
+                yield True
+            into.extend([*arrays, held_before(a)])
+
+        def record_piece(a, b, t, command, Fe, ff, ctrl, QPOS, QVEL, SD, ACT, qvel_next):
+            """Piece ``a .. b - 1``'s checks and record, slice by slice."""
+            for s, e in slices(b - a):
+                check(a + s, QPOS[s:e])
+                after = QVEL[e] if e < b - a else qvel_next
+                rows = (t, command, Fe, ff, ctrl, QPOS, QVEL, SD, ACT)
+                finish(a + s, a + e, *(v[s:e] for v in rows), after)
+                yield True
+
         try:
             x = None
-            tracking = np.zeros(2)
             ankle_before = None
-            for a, b in pieces:
-                t, command, drive, Fe, ff = first if a == 0 else inputs(a, b)
-                ctrl = controls(drive, ff)
+            ahead = None  # background: the next piece's inputs, once prepared
+            for i, (a, b) in enumerate(pieces):
+                fe_before = None
+                if a == 0:
+                    t, command, drive, Fe, ff = first
+                    ctrl = controls(drive, ff)
+                elif ahead is None:
+                    t, command, drive, Fe, ff = inputs(a, b)
+                    ctrl = controls(drive, ff)
+                else:
+                    while not ahead:  # a piece too short for its slack: the rest of the work now
+                        calls = -1
+                        spare()
+                    t, command, drive, Fe, ff, ctrl, fe_before = ahead
+                    ahead = None
+                if background and i + 1 < len(pieces):
+                    ahead = []
+                    work.append(prepare(*pieces[i + 1], ahead))
                 emit = None
                 if watch is not None:
 
@@ -458,18 +574,24 @@ class Engine:
                     QPOS, QVEL, SD, ACT, x = self._rollout(ctrl, qfrc, x, a, n, progress, emit)
                     qvel_next = x[1 + m.nq : 1 + m.nq + m.nv] if b <= n else None
                 else:
-                    fe_before = (
-                        0.0 if a == 0 else float(disturbance.force_held(np.array([a - 1]) * dt, dt)[0])
-                    )
+                    if fe_before is None:
+                        fe_before = held_before(a)
                     QPOS, QVEL, SD, ACT = self._loop(
-                        ctrl, ff, Fe, fe_before, loop, a, n, progress, sensors, emit
+                        ctrl,
+                        ff,
+                        Fe,
+                        fe_before,
+                        loop,
+                        a,
+                        n,
+                        progress,
+                        live_sensors,
+                        emit,
+                        spare if background else None,
                     )
                     qvel_next = d.qvel.copy() if b <= n else None
-                bad = ~np.isfinite(QPOS).all(1) | (np.abs(QPOS[:, ix.qpos["ankle"]]) > DIVERGED_RAD)
-                if bad.any():
-                    raise DivergenceError(
-                        (a + np.argmax(bad)) * dt, "MuJoCo state not finite or out of range"
-                    )
+                if not background:
+                    check(a, QPOS)
                 # MuJoCo resets a NaN or huge state to the model's reference and carries on, with a
                 # warning: never a silent restart in the record.
                 ankle = QPOS[:, ix.qpos["ankle"]]
@@ -487,25 +609,14 @@ class Engine:
                             when, f"MuJoCo reset a bad state ({w.name[7:]}, DOF {d.warning[w].lastinfo})"
                         )
                 ankle_before = ankle[-1]
-                TAU = SD[:, [self._sensor["ankle_torque_applied"], self._sensor["hip_torque_applied"]]]
-                if self.inside is not None:
-                    TAU = TAU + ff  # the open-loop pattern went in as applied joint forces
-                COM = SD[:, self._sensor["com"] : self._sensor["com"] + 3]
-                piece = self._record(t, QPOS, QVEL, SD, TAU, COM, command, Fe, dt, meta, qvel_next)
-                error = piece.meta["platform_tracking_error_max"]
-                tracking = np.maximum(tracking, [error["x_m"], error["theta1_rad"]])
-                extra = {}
-                if self._muscles is not None:
-                    extra["pressure"] = ACT[:, [int(m.actuator_actadr[i]) for i in self._mact]]
-                    extra["pressure_command"] = ctrl[:, self._mact]
-                if sensed:
-                    if sensors is None:  # no controller read them: the same readings, after each piece
-                        sensors = SensorRun(self.robot.sensors, n + 1, dt, piece.outputs[0])
-                    if loop is None:
-                        for k in range(a, b):
-                            sensors.measure(k, piece.outputs[k - a])
-                    extra["measured"] = sensors.measured[a:b]
-                record.append(dataclasses.replace(piece, extra=extra))
+                done = (a, b, t, command, Fe, ff, ctrl, QPOS, QVEL, SD, ACT, qvel_next)
+                if background:
+                    work.append(record_piece(*done))
+                else:
+                    finish(*done)
+            while work:  # the last piece's record: no step is waiting
+                calls = -1
+                spare()
         except BaseException:
             if record_to is not None:
                 record.close()
@@ -517,6 +628,11 @@ class Engine:
         fields = {"params": self.params, "meta": meta}
         return Trajectory.joined(record, **fields) if record_to is None else record.trajectory(**fields)
 
+    #: Samples per slice of a piece boundary's work done in the steps' slack (``run``'s ``background``):
+    #: a slice of the record or of the inputs takes a fraction of a 1 ms step.
+    SPARE_ROWS = 256
+    #: Steps per slice of that work.
+    SPARE_EVERY = 4
     #: Steps per call of MuJoCo's rollout: the progress callback is told between calls.
     ROLLOUT_CHUNK = 5000
     #: Steps per call of the rollout while a live view watches (it is told after each call).
@@ -591,9 +707,11 @@ class Engine:
         SD = np.concatenate(sensors)
         return QPOS, QVEL, SD, ACT, x
 
-    def _loop(self, ctrl, ff, Fe, fe_before, loop, start, n, progress, sensors=None, emit=None):
+    def _loop(self, ctrl, ff, Fe, fe_before, loop, start, n, progress, sensors=None, emit=None, spare=None):
         """Step by step from Python, samples ``start .. start + len(ctrl) - 1``: a sampled controller,
         or a push (whose arm follows the torso); ``fe_before`` is the push held over the step before.
+        ``spare``, if given, is called after each step's sample has gone to the controller (a slice of
+        other work, done in the step's slack).
 
         With muscles, the torque command of each step goes through
         :func:`posturob_mj.physics.robot.allocate` into the valves' commands (``ctrl``, which it fills);
@@ -651,6 +769,8 @@ class Engine:
                 # the rest of the step's bookkeeping after
                 y = self.outputs_from_sensordata(SD[j : j + 1], QPOS[j, tilt])[0]
                 loop.observe(k, sensors.measure(k, y.tolist()) if sensors is not None else y, QPOS[j, tilt])
+            if spare is not None:
+                spare()
             if progress is not None and k % report == 0:
                 progress(k / n)
             if emit is not None and (j == rows - 1 or time.perf_counter() >= next_tell):

@@ -82,10 +82,11 @@ EXTRA_SIGNALS: dict[str, tuple[tuple[str, ...], tuple[str, ...], str]] = {
 CHUNK_ROWS = 2**16
 
 
-def piece_bounds(n: int) -> list[tuple[int, int]]:
+def piece_bounds(n: int, rows: int | None = None) -> list[tuple[int, int]]:
     """Samples ``[start, stop)`` of the pieces of a record of ``n`` samples that an engine makes one by
-    one: :data:`CHUNK_ROWS` each, the last at least two (so that it holds a step) unless ``n`` < 2."""
-    bounds = list(range(0, n, CHUNK_ROWS)) + [n]
+    one: ``rows`` each (default :data:`CHUNK_ROWS`), the last at least two (so that it holds a step)
+    unless ``n`` < 2."""
+    bounds = list(range(0, n, CHUNK_ROWS if rows is None else rows)) + [n]
     if len(bounds) > 2 and bounds[-1] - bounds[-2] < 2:
         del bounds[-2]
     return list(zip(bounds[:-1], bounds[1:]))

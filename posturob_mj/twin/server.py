@@ -613,7 +613,10 @@ def serve(
         scheduling = _real_time(config.rt_priority)
         try:
             remote.wait_for_hello()
-            result = scenario.run(progress=progress, controller=controller, watch=watch)
+            # in real time, a piece boundary's work goes to a worker thread, not between two steps
+            result = scenario.run(
+                progress=progress, controller=controller, watch=watch, background=not config.lockstep
+            )
             steps = n
         except StopServing as stop:
             stopped = stop
