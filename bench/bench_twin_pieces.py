@@ -1,0 +1,120 @@
+"""Benchmark: a served real-time run across a piece boundary, the boundary's work between two steps or
+in the steps' slack.
+
+A run is simulated and recorded in pieces of ``CHUNK_ROWS`` samples (2^16, 65.5 s at 1 kHz). At a
+boundary the finished piece's checks and record and the next piece's inputs are made: tens of
+milliseconds of work. Done between two steps (as ``run`` does it) it stalls a real-time loop; a served
+real-time run does it in slices after the steps instead (``Engine.run``'s ``background``). The trial is
+``bench_twin.py``'s (MuJoCo, contact foot, tilt sine, a push, the human-like joint PD in the Python
+client in its own process on loopback), served for ``--duration`` s (70 by default: one boundary, at
+65.536 s), with the boundary's work between two steps and in the slack, alternated ``--repeat`` times.
+
+Printed for each run and boundary: the lateness of the steps at the boundary (how late each step's work
+ended after the next step's start; > 0 a deadline miss), the worst of the steps before, at and after it
+(``boundary stall``: work between two steps makes the step after it late by the work's length, and the
+next steps catch up), and the late steps over the steps after the boundary where its slices run
+(``2 rows / SPARE_ROWS * SPARE_EVERY``) against the run's late steps per as many steps elsewhere (other
+processes' stalls: the machine is shared).
+
+Target: in the slack, a boundary stall under 1 ms (a step). Exit code 1 on FAIL.
+Run: ``python bench/bench_twin_pieces.py [--duration 70] [--rows 65536] [--repeat 1]`` (``--rows``: smaller
+pieces, a shorter run crosses more boundaries; a stall between two steps scales with the piece's size).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import bench_twin  # noqa: E402  (the trial and its client, from the same folder)
+
+from posturob_mj.experiments.scenario import Scenario  # noqa: E402
+from posturob_mj.simulation import mujoco_engine, trajectory  # noqa: E402
+from posturob_mj.twin import server  # noqa: E402
+
+TARGET_MS = 1.0
+
+
+def _serve(scenario: Scenario, path: Path, sliced: bool) -> tuple[np.ndarray, dict]:
+    """Serve once, the boundaries' work in the slack (``sliced``) or between two steps; (lateness per step
+    [s], the twin's figures)."""
+    made = []
+    init, run = server.RemoteController.__init__, mujoco_engine.Engine.run
+
+    def capture(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        made.append(self)
+
+    def engine_run(self, *args, **kwargs):
+        kwargs["background"] = sliced
+        return run(self, *args, **kwargs)
+
+    server.RemoteController.__init__, mujoco_engine.Engine.run = capture, engine_run
+    try:
+        _, twin, _ = bench_twin._serve(scenario, server.ServeConfig(port=0, timeout_s=10), path)
+    finally:
+        server.RemoteController.__init__, mujoco_engine.Engine.run = init, run
+    return made[0].lateness_s, twin
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=70.0, help="simulated seconds per run")
+    parser.add_argument("--rows", type=int, default=trajectory.CHUNK_ROWS, help="samples per piece")
+    parser.add_argument("--repeat", type=int, default=1, help="runs of each, alternated (default 1)")
+    args = parser.parse_args()
+    trajectory.CHUNK_ROWS = args.rows
+    sliced_steps = 2 * args.rows // mujoco_engine.Engine.SPARE_ROWS * mujoco_engine.Engine.SPARE_EVERY
+    ok = True
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bench_twin_pieces.toml"
+        path.write_text(bench_twin.EXPERIMENT.format(duration=args.duration))
+        scenario = Scenario.from_toml(path)
+        boundaries = [a for a, _ in trajectory.piece_bounds(scenario.n_steps + 1)][1:]
+        if not boundaries:
+            parser.error(
+                f"--duration {args.duration:g} s: no piece boundary in {scenario.n_steps + 1} samples"
+            )
+        for _ in range(args.repeat):
+            for sliced in (False, True):
+                load = os.getloadavg()[0]
+                late, twin = _serve(scenario, path, sliced)
+                d = twin["deadline"]
+                how = "in the steps' slack" if sliced else "between two steps"
+                print(
+                    f"boundary work {how}: {args.duration:g} s in pieces of {args.rows} samples, "
+                    f"1-minute load {load:.2f} -> {os.getloadavg()[0]:.2f}; the whole run "
+                    f"{100 * d['met_share']:.3f} % of steps on time, {d['misses']} late, worst "
+                    f"{d['worst_late_ms']:.2f} ms"
+                )
+                timed = np.where(np.isfinite(late), late, -1.0)
+                outside = np.ones(len(timed), bool)
+                for b in boundaries:
+                    outside[b - 3 : b + sliced_steps] = False
+                rate = np.count_nonzero(timed[outside] > 0) / max(np.count_nonzero(outside), 1)
+                for b in boundaries:
+                    stall_ms = timed[b - 1 : b + 2].max() * 1e3
+                    window = timed[b - 3 : b + sliced_steps]
+                    print(
+                        f"  at sample {b}: steps {b - 1}..{b + 3} late by "
+                        f"{', '.join(f'{v * 1e3:.2f}' for v in timed[b - 1 : b + 4])} ms; boundary stall "
+                        f"{stall_ms:.2f} ms (target < {TARGET_MS:g} ms in the slack); "
+                        f"{np.count_nonzero(window > 0)} late steps in the {len(window)} from {b - 3} "
+                        f"(elsewhere {rate * len(window):.1f} per as many), the worst "
+                        f"{window.max() * 1e3:.2f} ms"
+                    )
+                    if sliced:
+                        ok = ok and stall_ms < TARGET_MS
+    print("PASS" if ok else "FAIL")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
