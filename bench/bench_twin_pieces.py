@@ -13,7 +13,8 @@ Printed for each run and boundary: the lateness of the steps at the boundary (ho
 ended after the next step's start; > 0 a deadline miss), the worst of the steps before, at and after it
 (``boundary stall``: work between two steps makes the step after it late by the work's length, and the
 next steps catch up), and the late steps over the steps after the boundary where its slices run
-(``2 rows / SPARE_ROWS * SPARE_EVERY``) against the run's late steps per as many steps elsewhere (other
+(four times their number, ``2 rows / SPARE_ROWS``: a slice runs after a step that leaves time
+for it) against the run's late steps per as many steps elsewhere (other
 processes' stalls: the machine is shared).
 
 Target: in the slack, a boundary stall under 1 ms (a step). Exit code 1 on FAIL.
@@ -71,7 +72,7 @@ def main() -> int:
     parser.add_argument("--repeat", type=int, default=1, help="runs of each, alternated (default 1)")
     args = parser.parse_args()
     trajectory.CHUNK_ROWS = args.rows
-    sliced_steps = 2 * args.rows // mujoco_engine.Engine.SPARE_ROWS * mujoco_engine.Engine.SPARE_EVERY
+    sliced_steps = 4 * (2 * args.rows // mujoco_engine.Engine.SPARE_ROWS)
     ok = True
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench_twin_pieces.toml"

@@ -136,6 +136,12 @@ class Law(abc.ABC):
         computes while the engine keeps its records. The default does nothing (and is not called)."""
         return None
 
+    def slack_s(self) -> float:
+        """How long [s] until the next step must start, for a law paced by the wall clock (the twin's
+        :class:`~posturob_mj.twin.server.RemoteController` in real time): an engine does other work
+        between two steps only while there is time for it. The default: no clock, ``inf``."""
+        return math.inf
+
     def continuous_torques(self, x, theta1):
         """Torques from the state and the platform tilt, for ``continuous`` laws.
 

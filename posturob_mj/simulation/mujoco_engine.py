@@ -285,7 +285,8 @@ class Engine:
 
         ``background``: the work of a piece boundary, the finished piece's checks and record (and its
         writing to ``record_to``) and the next piece's inputs, is not done between two steps but in
-        slices of :attr:`SPARE_ROWS` samples, one after each step of the step-by-step loop (the next
+        slices of :attr:`SPARE_ROWS` samples, one after a step of the step-by-step loop whenever the
+        controller's clock leaves :attr:`SPARE_SLACK_S` before the next (``Law.slack_s``; the next
         piece's inputs during the piece before, the finished piece's record during the next), so that
         no step waits for it: for a loop paced by the wall clock (``posturob-mj serve``). The record is
         the same, bit for bit; memory holds one more piece.
@@ -484,20 +485,22 @@ class Engine:
             record.append(dataclasses.replace(piece, extra=extra))
 
         # In the background (a loop paced by the wall clock), a piece boundary's work is done in the
-        # steps' slack instead, a slice of SPARE_ROWS samples after each step (``_loop``'s ``spare``):
+        # steps' slack instead, a slice of SPARE_ROWS samples after a step (``_loop``'s ``spare``):
         # the next piece's inputs while a piece runs, the finished piece's checks and record during the
         # next. The record is made and the inputs computed of the same rows, in pieces of the piece (the
         # record does not depend on its pieces, :func:`piece_bounds`).
         work: list = []  # generators of slices, done in order
-        calls = 0
+        slack_s = loop.law.slack_s if loop is not None else None
 
         def spare() -> None:
-            """One slice of the pending work, every SPARE_EVERY-th call (after a step that ran late, the
-            steps between catch up)."""
-            nonlocal calls
-            calls += 1
-            if calls % self.SPARE_EVERY:
+            """One slice of the pending work, if the law's clock leaves SPARE_SLACK_S before the next
+            step (a step that ran late is caught up first)."""
+            if not work or slack_s is not None and slack_s() < self.SPARE_SLACK_S:
                 return
+            drain()
+
+        def drain() -> None:
+            """One slice of the pending work."""
             while work:
                 if next(work[0], None) is not None:
                     return
@@ -546,8 +549,7 @@ class Engine:
                     ctrl = controls(drive, ff)
                 else:
                     while not ahead:  # a piece too short for its slack: the rest of the work now
-                        calls = -1
-                        spare()
+                        drain()
                     t, command, drive, Fe, ff, ctrl, fe_before = ahead
                     ahead = None
                 if background and i + 1 < len(pieces):
@@ -615,8 +617,7 @@ class Engine:
                 else:
                     finish(*done)
             while work:  # the last piece's record: no step is waiting
-                calls = -1
-                spare()
+                drain()
         except BaseException:
             if record_to is not None:
                 record.close()
@@ -631,8 +632,9 @@ class Engine:
     #: Samples per slice of a piece boundary's work done in the steps' slack (``run``'s ``background``):
     #: a slice of the record or of the inputs takes a fraction of a 1 ms step.
     SPARE_ROWS = 256
-    #: Steps per slice of that work.
-    SPARE_EVERY = 4
+    #: A slice is done only while this long is left before the next step [s] (``Law.slack_s``; 0.15 to
+    #: 0.25 ms a slice, median, up to 0.5 ms).
+    SPARE_SLACK_S = 6e-4
     #: Steps per call of MuJoCo's rollout: the progress callback is told between calls.
     ROLLOUT_CHUNK = 5000
     #: Steps per call of the rollout while a live view watches (it is told after each call).

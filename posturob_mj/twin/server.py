@@ -373,6 +373,12 @@ class RemoteController(Controller, Law):
         self._k = k
         return self._apply(k, cmd, y, theta1)
 
+    def slack_s(self) -> float:
+        """Real time: how long [s] until the next step's start (negative: it is late); lockstep ``inf``."""
+        if self.config.lockstep:
+            return math.inf
+        return self._t0 + (self._k + 1) * self.dt - time.perf_counter()
+
     def _send_state(self, k: int, y, theta1: float) -> None:
         """Send step ``k``'s state (``y`` shape (10,), the sample before the step, and the tilt [rad]):
         step ``k - 1``'s work ends here. Commands that came before it are read first (early or repeated
