@@ -514,7 +514,8 @@ class Engine:
             return 0.0 if a == 0 else float(disturbance.force_held(np.array([a - 1]) * dt, dt)[0])
 
         def prepare(a: int, b: int, into: list):
-            """Piece ``a .. b - 1``'s inputs, controls and push before, slice by slice, into ``into``."""
+            """Piece ``a .. b - 1``'s inputs, controls, push before and pushed steps, slice by slice, into
+            ``into``."""
             arrays = None
             for s, e in slices(b - a):
                 got = inputs(a + s, a + e)
@@ -524,7 +525,13 @@ class Engine:
                 for whole, v in zip(arrays, got):
                     whole[s:e] = v
                 yield True
-            into.extend([*arrays, held_before(a)])
+            fe_before = held_before(a)
+            pushed_steps = self._pushed_steps(arrays[3], fe_before, a)
+            push = []
+            for s, e in piece_bounds(b - a, 16 * self.SPARE_ROWS):
+                yield True
+                push += pushed_steps[s:e].tolist()
+            into.extend([*arrays, fe_before, push])
 
         def record_piece(a, b, t, command, Fe, ff, ctrl, QPOS, QVEL, SD, ACT, qvel_next):
             """Piece ``a .. b - 1``'s checks and record, slice by slice."""
@@ -540,7 +547,7 @@ class Engine:
             ankle_before = None
             ahead = None  # background: the next piece's inputs, once prepared
             for i, (a, b) in enumerate(pieces):
-                fe_before = None
+                fe_before = push = None
                 if a == 0:
                     t, command, drive, Fe, ff = first
                     ctrl = controls(drive, ff)
@@ -550,7 +557,7 @@ class Engine:
                 else:
                     while not ahead:  # a piece too short for its slack: the rest of the work now
                         drain()
-                    t, command, drive, Fe, ff, ctrl, fe_before = ahead
+                    t, command, drive, Fe, ff, ctrl, fe_before, push = ahead
                     ahead = None
                 if background and i + 1 < len(pieces):
                     ahead = []
@@ -590,6 +597,7 @@ class Engine:
                         live_sensors,
                         emit,
                         spare if background else None,
+                        push,
                     )
                     qvel_next = d.qvel.copy() if b <= n else None
                 if not background:
@@ -709,11 +717,26 @@ class Engine:
         SD = np.concatenate(sensors)
         return QPOS, QVEL, SD, ACT, x
 
-    def _loop(self, ctrl, ff, Fe, fe_before, loop, start, n, progress, sensors=None, emit=None, spare=None):
+    def _loop(
+        self,
+        ctrl,
+        ff,
+        Fe,
+        fe_before,
+        loop,
+        start,
+        n,
+        progress,
+        sensors=None,
+        emit=None,
+        spare=None,
+        push=None,
+    ):
         """Step by step from Python, samples ``start .. start + len(ctrl) - 1``: a sampled controller,
         or a push (whose arm follows the torso); ``fe_before`` is the push held over the step before.
         ``spare``, if given, is called after each step's sample has gone to the controller (a slice of
-        other work, done in the step's slack).
+        other work, done in the step's slack); ``push``, the steps' :func:`_pushed_steps` as a list, if
+        already made.
 
         With muscles, the torque command of each step goes through
         :func:`posturob_mj.physics.robot.allocate` into the valves' commands (``ctrl``, which it fills);
@@ -733,12 +756,8 @@ class Engine:
         dof = list(self._dof)
         tilt = self._pq[1]
         ankle = ix.qpos["ankle"]
-        # the push is applied over a step where it acts, and over the step after (to take it off)
-        held = np.asarray(Fe) != 0.0
-        push = held.copy()
-        push[1:] |= held[:-1]
-        push[0] |= start > 0 and fe_before != 0.0
-        push = push.tolist()
+        if push is None:
+            push = self._pushed_steps(Fe, fe_before, start).tolist()
         report = max(1, (n + 1) // 100)
         told, next_tell = 0, time.perf_counter() + self.WATCH_EVERY_S
         for j in range(rows):
@@ -781,6 +800,17 @@ class Engine:
                 told += len(range(told, j + 1, self.WATCH_STRIDE)) * self.WATCH_STRIDE
                 next_tell = time.perf_counter() + self.WATCH_EVERY_S
         return QPOS, QVEL, SD, ACT
+
+    @staticmethod
+    def _pushed_steps(Fe, fe_before: float, start: int) -> np.ndarray:
+        """The steps of samples ``start ..`` over which the push is applied, shape (m,) of bool: where it
+        acts (``Fe``, shape (m,) [N]), and over the step after (to take it off; ``fe_before``, the push
+        held over the step before ``start``)."""
+        held = np.asarray(Fe) != 0.0
+        push = held.copy()
+        push[1:] |= held[:-1]
+        push[0] |= start > 0 and fe_before != 0.0
+        return push
 
     def _apply_push(self, Fe: float) -> None:
         """Fe [N] along world x at the push site, as a force and moment at the torso's centre of mass."""
