@@ -319,9 +319,9 @@ class Scenario:
             the run's length (engine ``both``: the analytic model's record in its folder ``analytic``).
             Default: in memory.
         background : bool
-            MuJoCo's piece boundaries (the finished piece's record, the next one's inputs) done in a
-            worker thread, not between two steps (``Engine.run``'s ``background``): for a loop paced by
-            the wall clock. The record is the same.
+            MuJoCo's piece boundaries (the finished piece's record, the next one's inputs) done in
+            slices in the steps' slack, not between two steps (``Engine.run``'s ``background``): for a
+            loop paced by the wall clock. The record is the same.
 
         Returns
         -------

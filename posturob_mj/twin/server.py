@@ -619,7 +619,7 @@ def serve(
         scheduling = _real_time(config.rt_priority)
         try:
             remote.wait_for_hello()
-            # in real time, a piece boundary's work goes to a worker thread, not between two steps
+            # in real time, a piece boundary's work is done in the steps' slack, not between two steps
             result = scenario.run(
                 progress=progress, controller=controller, watch=watch, background=not config.lockstep
             )
