@@ -451,7 +451,10 @@ class Engine:
         if sensed:
             extra_names.append("measured")
         record = [] if record_to is None else RecordFiles(record_to, n + 1, extra_names)
-        live_sensors = sensors  # the controller's readings (None without a controller): the loop's
+        # The sensor readings the step-by-step loop takes (None without a controller). ``finish`` makes
+        # ``sensors`` for the record when no controller read them; with the record made in the
+        # background, that happens while the next piece runs, and the loop must not start reading.
+        live_sensors = sensors
         tracking = np.zeros(2)
         piece = None
 
