@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ast
 import functools
+import random
 import re
 import shutil
 import signal
@@ -168,6 +169,13 @@ def free_port(kind: int = socket.SOCK_DGRAM) -> int:
     with socket.socket(socket.AF_INET, kind) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def private_loopback() -> str:
+    """A loopback address of its own in 127.0.0.0/8 (Linux answers on all of it): a twin bound there
+    gets no datagram another test sends to 127.0.0.1, such as a flood or a client still sending to a
+    port that has since been freed and bound again by this twin."""
+    return "127.{}.{}.{}".format(*random.SystemRandom().choices(range(1, 255), k=3))
 
 
 def listening(argv: list[str], port: int, timeout_s: float) -> subprocess.Popen | None:

@@ -3,6 +3,7 @@ lockstep against ``run`` bit for bit, the result folder, and the faults of a rea
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import signal
@@ -18,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import free_port, listening
+from helpers import free_port, listening, private_loopback
 
 from posturob_mj import cli
 from posturob_mj.control.controllers import Controller, Law, SampledLoop
@@ -62,7 +63,10 @@ def twin_experiment(tmp_path):
 
 def serve_in_thread(scenario, config, **serving):
     """``server.serve`` in a thread (``serving``: its other arguments); returns (thread, its result box,
-    the bound address)."""
+    the bound address). A twin on the default address is bound to a private loopback address instead,
+    so that its drop counts are of this test's datagrams alone."""
+    if config.bind == server.ServeConfig.bind:
+        config = dataclasses.replace(config, bind=private_loopback())
     box, ready = {}, threading.Event()
 
     def on_ready(remote):

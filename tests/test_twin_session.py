@@ -63,7 +63,7 @@ def assert_same_record(reference, served) -> None:
 # hellos with their own nonces, commands for guessed steps with and without those nonces, junk.
 FLOOD = textwrap.dedent("""\
     import socket, struct, sys, time
-    port = int(sys.argv[1])
+    host, port = sys.argv[1], int(sys.argv[2])
     socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(4)]
     def cmd(seq, nonce, tl=0.0):
         return struct.pack("<4I2d", 0x43325250, 1, seq, nonce, tl, 0.0)
@@ -73,7 +73,7 @@ FLOOD = textwrap.dedent("""\
             nonce = 1000 + j
             for d in (cmd(0xFFFFFFFF, nonce), cmd(i % 50, nonce, 300.0), cmd(i % 7, 0, -300.0), b"junk"):
                 try:
-                    s.sendto(d, ("127.0.0.1", port))
+                    s.sendto(d, (host, port))
                 except OSError:
                     pass
         if i == 0:
@@ -92,7 +92,7 @@ def test_a_flood_before_the_controller_cannot_take_the_twin(sampled, exchange):
     reference = scenario.run().trajectory
     th, box, address = serve_in_thread(scenario, server.ServeConfig(port=0, lockstep=True, timeout_s=20))
     flood = subprocess.Popen(
-        [sys.executable, "-c", FLOOD, str(address[1])], stdout=subprocess.PIPE, text=True
+        [sys.executable, "-c", FLOOD, address[0], str(address[1])], stdout=subprocess.PIPE, text=True
     )
     try:
         # once the flood has begun (its interpreter's start takes a loaded machine up to half a second),
@@ -372,9 +372,7 @@ def test_c_example_client_drives_the_twin(sampled, tmp_path, exchange):
     # no state sent again (a loaded machine can delay an answer by the default 50 ms): every state once
     config = server.ServeConfig(port=0, lockstep=True, timeout_s=20, resend_s=10.0)
     th, box, address = serve_in_thread(scenario, config)
-    done = subprocess.run(
-        [str(exe), "127.0.0.1", str(address[1])], capture_output=True, text=True, timeout=60
-    )
+    done = subprocess.run([str(exe), address[0], str(address[1])], capture_output=True, text=True, timeout=60)
     th.join(30)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == f"answered {scenario.n_steps + 1} states"
