@@ -9,7 +9,12 @@ whole group's).
 Run: ``nice -n 19 .venv/bin/python bench/population_refit.py closed --workers 2 --log LOG.pkl``, then
 ``... closed --log LOG.pkl --write DIR``. ``--subjects 0:25`` and ``--subjects 25:`` (each with its own
 copy of the log of the means) share a condition between two processes; concatenate their logs
-(``cat A B > LOG``) for ``--write``.
+(``cat A B > LOG``) for ``--write``. ``--subjects 0::5`` fits every fifth subject.
+
+``--subject-rounds N`` gives each subject's search N rounds (``population_fit.SUBJECT_RESTARTS``, the
+fit's default 2; a search stops earlier where a round gains less than ``human_fit.CONVERGED_COST``): with a
+``--log`` that holds the means' fits of a run with the default, the subjects start from the same means,
+and the two runs' files say what the budget changes.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ def read_group(eyes: str) -> population.Group:
 
 def _fit(group, args) -> None:
     kinds = human_fit.KINDS
+    population_fit.SUBJECT_RESTARTS = args.subject_rounds
     done = read_log(args.log) if args.resume and os.path.exists(args.log) else {}
     if done:
         print(f"resuming {args.log}: {len(done)} fits done", flush=True)
@@ -58,8 +64,7 @@ def _fit(group, args) -> None:
         for t in population_fit._subject_tasks(group, kinds, True, not args.no_relaxed, means)
         if t[0] not in done
     ]
-    first, last = args.subjects
-    chosen = group.subjects[first:last]
+    chosen = group.subjects[slice(*args.subjects)]
     # the mean's fit without the constraints goes with the process that fits the file's last subjects
     mean_relaxed = [t for t in tasks if t[0][0] == "mean"] if chosen[-1:] == group.subjects[-1:] else []
     by_subject = sorted((t for t in tasks if t[0][0] in chosen), key=lambda t: group.subjects.index(t[0][0]))
@@ -106,16 +111,29 @@ def _write(group, args) -> None:
     print(f"wrote {out}: {len(done)} of {len(group.subjects)} subjects")
 
 
-def _span(text: str) -> tuple[int | None, int | None]:
-    """``I:J`` as the pair of a slice's ends (either may be empty)."""
-    first, sep, last = text.partition(":")
+def _span(text: str) -> tuple[int | None, ...]:
+    """``I:J`` or ``I:J:K`` as a slice's start, stop and step (any may be empty)."""
+    parts = text.split(":")
     try:
-        if not sep:
+        if not 2 <= len(parts) <= 3:
             raise ValueError
-        return (int(first) if first else None, int(last) if last else None)
+        span = tuple(int(p) if p else None for p in parts)
+        if len(span) == 3 and span[2] is not None and span[2] < 1:
+            raise ValueError
+        return span
     except ValueError:
-        msg = f"expected I:J (a slice of the file's subjects), got {text!r}"
+        msg = f"expected I:J or I:J:K with K > 0 (a slice of the file's subjects), got {text!r}"
         raise argparse.ArgumentTypeError(msg) from None
+
+
+def _rounds(text: str) -> int:
+    try:
+        n = int(text)
+        if n < 1:
+            raise ValueError
+        return n
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
 
 
 def main() -> None:
@@ -132,9 +150,16 @@ def main() -> None:
         "--subjects",
         type=_span,
         default=(0, None),
-        metavar="I:J",
-        help="fit the file's subjects I to J-1 only (a Python slice), so that processes with their own "
-        "logs can share a condition: concatenated, their logs are one log",
+        metavar="I:J[:K]",
+        help="fit the file's subjects I to J-1 only (a Python slice, every K-th), so that processes with "
+        "their own logs can share a condition: concatenated, their logs are one log",
+    )
+    ap.add_argument(
+        "--subject-rounds",
+        type=_rounds,
+        default=population_fit.SUBJECT_RESTARTS,
+        metavar="N",
+        help=f"rounds of each subject's search (default {population_fit.SUBJECT_RESTARTS}, the fit's)",
     )
     ap.add_argument("--write", metavar="DIR", help="write the outputs of the fits in --log instead")
     args = ap.parse_args()
