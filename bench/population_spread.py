@@ -6,7 +6,9 @@ constraints can be set against its spread without them (``bench/population_table
 
 Run: ``nice -n 19 .venv/bin/python bench/population_spread.py closed --refit-log LOG.pkl --every 5
 --out docs/fits/population_spread_eyes_closed.csv`` (the refit's log gives the mean's fits the subjects
-start from; ``--every 5`` takes every fifth subject in the file's order, from ``--start``).
+start from; ``--every 5`` takes every fifth subject in the file's order, from ``--start``). These are the
+refit's own ``unconstrained`` tasks: where its log holds them (a refit without ``--no-relaxed``),
+``--from-log`` writes them from there instead of fitting them again.
 """
 
 from __future__ import annotations
@@ -42,6 +44,9 @@ def main(argv=None) -> None:
     ap.add_argument("--every", type=int, default=5, help="every n-th subject in the file's order")
     ap.add_argument("--start", type=int, default=0, help="the first subject taken (0: the file's first)")
     ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument(
+        "--from-log", action="store_true", help="take the fits from --refit-log (its unconstrained fits)"
+    )
     ap.add_argument("--out", required=True, type=Path, help="the CSV to write (refused if it exists)")
     args = ap.parse_args(argv)
     if args.every < 1:
@@ -78,10 +83,18 @@ def main(argv=None) -> None:
     ]
     args.out.parent.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
+    if args.from_log:
+        missing = [key for key, _ in tasks if (*key, "unconstrained") not in log]
+        if missing:
+            msg = f"--refit-log {args.refit_log}: no unconstrained fit of {missing[0][0]!r} ({missing[0][1]})"
+            sys.exit(print(msg, file=sys.stderr) or 2)
+        fits = (((s, k), log[(s, k, "unconstrained")]) for (s, k), _ in tasks)
+    else:
+        fits = population_fit._run_tasks(tasks, args.workers, None, None)
     with args.out.open("x", newline="") as fh:  # each fit written as it finishes: a stopped run keeps them
         w = csv.DictWriter(fh, fieldnames=COLUMNS)
         w.writeheader()
-        for (s, k), fit in population_fit._run_tasks(tasks, args.workers, None, None):
+        for (s, k), fit in fits:
             w.writerow(_row(s, group.eyes, fit))
             fh.flush()
             load = open("/proc/loadavg").read().split()[0]

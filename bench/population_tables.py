@@ -1,9 +1,10 @@
 """The tables of ``docs/human-data.md``'s population results, rendered from the per-subject files the
 population fit wrote (``population.csv`` of ``bench/population_refit.py ... --write DIR``, copied to
 ``docs/fits/population_eyes_<eyes>.csv``): the median [interquartile range] of every fitted parameter and
-result per controller, the held-out comparison, and the spread of each parameter across subjects with
-and without the margin constraints (``bench/population_spread.py``'s file). ``tests/test_readme_figures.py``
-checks that the page holds these renderings of the shipped files.
+result per controller, the held-out comparison, each parameter's spread over the subjects, and the
+spread of each parameter across subjects with and without the margin constraints
+(``bench/population_spread.py``'s file). ``tests/test_readme_figures.py`` checks that the page holds these
+renderings of the shipped files.
 
 Run: ``.venv/bin/python bench/population_tables.py`` (prints the Markdown); ``... population_tables.py
 CSV ...`` renders the parameter table and the held-out comparison of other per-subject files.
@@ -152,6 +153,20 @@ def spread_table(rows: dict, free_rows: dict) -> str:
     return "".join(lines)
 
 
+def spreads(rows: dict) -> str:
+    """Each free parameter's IQR over all the subjects of ``rows`` as a share of its range in the fit
+    (:data:`human_fit.FREE`), per controller, in the order of ``FREE``."""
+    parts = []
+    for k in KINDS:
+        shares = ", ".join(
+            f"`{n}` {_box_share(np.array([float(r[n]) for r in rows[k].values()]), n):.2g}"
+            for n in human_fit.FREE[k]
+        )
+        parts.append(f"{k}: {shares}")
+    n = len(next(iter(rows.values())))
+    return f"each parameter's IQR over the {n} subjects as a share of its range, " + "; ".join(parts)
+
+
 def spread_errors(rows: dict, free_rows: dict) -> str:
     """The median fit errors of the subjects of ``free_rows`` with and without the constraints."""
     parts = []
@@ -176,12 +191,12 @@ def main(argv=None) -> None:
         sys.exit(2)
     for path in files:
         rows = read(Path(path))
-        print(f"{path}\n\n{parameter_table(rows)}\n{held_out(rows)}\n")
+        print(f"{path}\n\n{parameter_table(rows)}\n{held_out(rows)}\n\n{spreads(rows)}\n")
     if files:
         return
     for eyes in ("closed", "open"):
         rows = read(FITS / f"population_eyes_{eyes}.csv")
-        print(f"Eyes {eyes}\n\n{parameter_table(rows)}\n{held_out(rows)}\n")
+        print(f"Eyes {eyes}\n\n{parameter_table(rows)}\n{held_out(rows)}\n\n{spreads(rows)}\n")
         spread = FITS / f"population_spread_eyes_{eyes}.csv"
         if spread.exists():
             free = read(spread)

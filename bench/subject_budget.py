@@ -40,6 +40,12 @@ def step(a: human_fit.SubjectFit, b: human_fit.SubjectFit) -> float:
     return max(abs(b.values[n] - a.values[n]) / (bounds[n][1] - bounds[n][0]) for n in a.values)
 
 
+def _stops(fits: list) -> str:
+    """How many of ``fits`` stopped each way (:data:`human_fit.STOPS`)."""
+    stops = [f.stop for f in fits]
+    return ", ".join(f"{s} {stops.count(s)}" for s in human_fit.STOPS if s in stops)
+
+
 def _quartiles(x) -> str:
     q = np.percentile(x, [50, 25, 75])
     return f"{q[0]:.3g} [{q[1]:.3g}, {q[2]:.3g}]"
@@ -54,10 +60,9 @@ def compare(base: dict, more: dict) -> list[tuple[str, str, str]]:
             pairs = [(base[(s, kind, what)], more[(s, kind, what)]) for s in subjects]
             start = base[("mean", kind, what)]
             label = f"{kind}, {what}"
-            for name, pick in (("default", 0), ("more", 1)):
-                stops = [p[pick].stop for p in pairs]
-                counts = ", ".join(f"{s} {stops.count(s)}" for s in human_fit.STOPS if s in stops)
-                rows.append((f"{label}: stops ({name})", counts, ""))
+            rows.append(
+                (f"{label}: how the searches stopped", *(_stops([p[i] for p in pairs]) for i in (0, 1)))
+            )
             gain = [cost(a) - cost(b) for a, b in pairs]
             rows.append(
                 (
@@ -80,20 +85,16 @@ def compare(base: dict, more: dict) -> list[tuple[str, str, str]]:
                     *(f"{np.median(m):.3g}, {max(m):.3g}" for m in moved),
                 )
             )
-    for name, log in (("default", base), ("more", more)):
+    cells = []
+    for log in (base, more):
         d = np.array(
             [
                 log[(s, "dec", "heldout")].error[1] - log[(s, "independent_channel", "heldout")].error[1]
                 for s in subjects
             ]
         )
-        rows.append(
-            (
-                f"held out: DEC error at 1 deg less the independent channel's [SD] ({name})",
-                f"{_quartiles(d)}; DEC better for {int(np.sum(d < 0))} of {len(d)}",
-                "",
-            )
-        )
+        cells.append(f"{_quartiles(d)}; DEC better for {int(np.sum(d < 0))} of {len(d)}")
+    rows.append(("held out: DEC error at 1 deg less the independent channel's [SD], median [IQR]", *cells))
     return rows
 
 
