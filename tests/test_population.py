@@ -214,17 +214,17 @@ def test_a_fit_does_not_depend_on_the_fits_its_process_ran_before(pop):
     assert np.array_equal(again.error, first.error)
 
 
-#: The eyes-closed mean's held joint fits of the current code (the refit with the refined grid margins,
-#: ``docs/fits/population_means_refined_margins.json``: ``bench/population_refit.py closed``, 2026-12-24
-#: 21:41 UTC on 07c1d93), the start of every eyes-closed subject's joint fit: on the held constraints'
-#: boundary (phase margin 22.13 deg and lower gain margin 0.678 bind), where SLSQP alone does not move.
-#: (The shipped means, fitted with the grid before, lie outside by the refined lower gain margin, the DEC's
-#: by 0.0086 of its slack, the independent channel's by 2e-6, so SLSQP moves from them into the
-#: constraints: 0.015 and 0.32 of a bound.)
+#: The eyes-closed mean's held joint fits (``docs/fits/population_means_published_share.json``: the refit
+#: with the refined grid margins, ``bench/population_refit.py closed``, 2026-12-24 21:41 UTC on 07c1d93),
+#: the start of every eyes-closed subject's joint fit: on the held constraints' boundary (phase margin
+#: 22.13 deg and lower gain margin 0.678 bind), where SLSQP alone does not move. (The means of the grid
+#: before its refinement lie outside by the refined lower gain margin, the DEC's by 0.0086 of its slack,
+#: the independent channel's by 2e-6, so SLSQP moves from them into the constraints: 0.015 and 0.32 of a
+#: bound.)
 MEAN_CLOSED = {
     kind: rec["values"]
     for kind, rec in json.loads(
-        (ROOT / "docs" / "fits" / "population_means_refined_margins.json").read_text()
+        (ROOT / "docs" / "fits" / "population_means_published_share.json").read_text()
     )["eyes_closed"].items()
 }
 

@@ -96,13 +96,15 @@ def test_the_held_out_comparison_is_the_per_subject_files():
 def test_the_population_pages_tables_are_rendered_from_the_per_subject_files(eyes):
     """``docs/human-data.md`` holds ``bench/population_tables.py``'s rendering of the shipped per-subject
     file of each eyes condition (median [IQR] of every fitted parameter and result, both controllers; the
-    held-out comparison), and for eyes closed the spread of each parameter with and without the margin
-    constraints (``docs/fits/population_spread_eyes_closed.csv``): every figure from the files, exactly."""
+    held-out comparison; each parameter's spread over the subjects), and for eyes closed the spread of
+    each parameter with and without the margin constraints (``docs/fits/population_spread_eyes_closed.csv``):
+    every figure from the files, exactly."""
     tables = bench_script("population_tables")
     page = (ROOT / "docs" / "human-data.md").read_text()
     rows = tables.read(FITS / f"population_eyes_{eyes}.csv")
     assert tables.parameter_table(rows) in page
     assert tables.held_out(rows) in page
+    assert tables.spreads(rows) in page
     spread = FITS / f"population_spread_eyes_{eyes}.csv"
     if eyes == "closed":
         assert spread.exists(), spread
