@@ -1,8 +1,9 @@
 """``docs/human-data.md`` (*A larger budget for the subjects' searches*): its table's costs and held-out
 comparison are those of the two per-subject files, the refit's (``docs/fits/population_eyes_closed.csv``,
-2 rounds a search) and the same 10 subjects fitted with 10 rounds from the same means
+2 rounds a search) and the same 49 subjects fitted with 10 rounds from the same means
 (``population_eyes_closed_subject_rounds10.csv``). The table is ``bench/subject_budget.py``'s, made from
-the runs' logs; this checks its figures against the files the logs wrote."""
+the runs' logs; this checks its figures against the files the logs wrote, and the page's spread of the
+parameters under 10 rounds (``bench/population_tables.py``'s rendering)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import re
 from pathlib import Path
 
 import numpy as np
+from helpers import bench_script
 
 ROOT = Path(__file__).resolve().parents[1]
 FITS = ROOT / "docs" / "fits"
@@ -41,13 +43,13 @@ def _cell(label: str) -> list[str]:
 def test_the_tables_costs_and_held_out_comparison_are_the_files():
     """Per controller and fit, the median cost and its quartiles under each budget, to the table's 3
     significant digits (half a unit of the last, relative 5e-3); the held-out comparison's count exactly
-    and its median to 3 digits. The 10 subjects are the refit's every fifth."""
+    and its median to 3 digits; the 49 subjects are the refit's."""
     base, more = (
         _rows(FITS / "population_eyes_closed.csv"),
         _rows(FITS / "population_eyes_closed_subject_rounds10.csv"),
     )
     subjects = sorted({s for s, _ in more})
-    assert len(subjects) == 10 and all((s, k) in base for s, k in more)
+    assert len(subjects) == 49 and all((s, k) in base for s, k in more)
     for kind in ("dec", "independent_channel"):
         for what in ("joint", "heldout"):
             cells = _cell(f"{kind}, {what}: cost 0.5 sum z^2, median [IQR]")
@@ -65,6 +67,13 @@ def test_the_tables_costs_and_held_out_comparison_are_the_files():
             ]
         )
         median = float(cell.split(" ")[0])
-        better = int(re.search(r"DEC better for (\d+) of 10", cell).group(1))
+        better = int(re.search(r"DEC better for (\d+) of 49", cell).group(1))
         assert better == int(np.sum(d < 0))
         assert median == np.float64(float(f"{np.median(d):.3g}"))
+
+
+def test_the_page_holds_the_spread_under_the_larger_budget():
+    """The page's spread of each parameter over the 49 subjects under 10 rounds is
+    ``bench/population_tables.py``'s rendering of the file, character for character."""
+    tables = bench_script("population_tables")
+    assert tables.spreads(tables.read(FITS / "population_eyes_closed_subject_rounds10.csv")) in PAGE
