@@ -75,11 +75,6 @@ COLUMNS = (
 )
 
 
-def _cost(fit: human_fit.SubjectFit, H: np.ndarray, sd: np.ndarray) -> float:
-    """The search's cost of ``fit`` over both amplitudes: ``0.5 sum |h - H|^2 / sd^2``."""
-    return 0.5 * float(np.sum(np.abs((fit.h - H) / sd) ** 2))
-
-
 def _homotopy(kind, H, sd, mean_values, steps: int, rounds: int) -> human_fit.SubjectFit:
     """The ``homotopy`` search (module docstring), as a :class:`SubjectFit` at the held share."""
     ev = population_fit._evaluator()
@@ -153,7 +148,7 @@ def _run(subject, kind, method, H, sd, mean_values, steps, rounds) -> dict:
         "subject": subject,
         "controller": kind,
         "method": method,
-        "cost": _cost(fit, H, sd),
+        "cost": fit.cost,
         "fit_error_0.5deg": float(fit.error[0]),
         "fit_error_1deg": float(fit.error[1]),
         "meets_held": human_fit.meets_held(fit),

@@ -54,14 +54,8 @@ def _utc() -> str:
     return time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())
 
 
-def _cost(fit: human_fit.SubjectFit, H: np.ndarray, sd: np.ndarray) -> float:
-    """The search's cost, ``0.5 sum |h - H|^2 / sd^2`` over the fitted amplitudes."""
-    idx = [human_fit.AMPLITUDES_DEG.index(a) for a in fit.amplitudes_deg]
-    return 0.5 * float(np.sum(np.abs((fit.h - H) / sd)[idx] ** 2))
-
-
 def _fit_record(fit, H, sd, n, cpu_s, wall_s, load) -> dict:
-    c = _cost(fit, H, sd)
+    c = fit.cost
     return {
         "values": fit.values,
         "cost": c,
@@ -101,7 +95,7 @@ def _fits(rec, group, kind, save) -> human_fit.SubjectFit:
         fits.append(fit)
         rec.setdefault("starts", []).append({"start": st, **_fit_record(fit, H, sd, n, cpu, wall, load)})
         save()
-    best = min(fits, key=lambda f: (not (f.feasible or human_fit.meets_held(f)), _cost(f, H, sd)))
+    best = min(fits, key=lambda f: (not (f.feasible or human_fit.meets_held(f)), f.cost))
     rec["fit"] = rec["starts"][fits.index(best)]
     save()
     return best
@@ -380,7 +374,7 @@ def main() -> int:
         fit = human_fit.fit_subject(
             group.mean(), group.sd(), args.kind, start=rec["fit"]["values"], restarts=0, polish=0
         )
-        if not math.isclose(_cost(fit, group.mean(), group.sd()), rec["fit"]["cost"], rel_tol=1e-6):
+        if not math.isclose(fit.cost, rec["fit"]["cost"], rel_tol=1e-6):
             print(f"--resume: {args.out}'s fit is not reproduced by this code", file=sys.stderr)
             return 2
     else:

@@ -3,7 +3,7 @@ whose subjects started from the same means' fits, one with the fit's default rou
 (``--subject-rounds``), compared subject by subject on the subjects both hold.
 
 For each controller and fit (joint: both amplitudes; held out: 0.5 deg alone) it prints how the searches
-stopped, the cost ``0.5 sum z^2`` of each (from the RMS errors in SD: 11 bins and 2 markers per amplitude,
+stopped, the cost ``0.5 sum z^2`` of each (``SubjectFit.cost``, from the RMS errors in SD,
 ``human_fit.fit_subject``), how far the larger budget's fit lies from the default's (the largest change of
 a parameter as a share of its bound, ``human_fit.FREE``) and from the mean's fit both started from, and
 the held-out comparison (the DEC's error at 1 deg less the independent channel's) under each budget.
@@ -23,15 +23,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from population_refit import read_log  # noqa: E402
 
 from posturob_mj.analysis import human_fit  # noqa: E402
-
-#: Bins times markers at one amplitude: the cost is ``0.5 * BINS_MARKERS * error**2`` per amplitude.
-BINS_MARKERS = 22
-
-
-def cost(fit: human_fit.SubjectFit) -> float:
-    """The search's cost ``0.5 sum z^2`` over the amplitudes ``fit`` was fitted to."""
-    idx = [human_fit.AMPLITUDES_DEG.index(a) for a in fit.amplitudes_deg]
-    return 0.5 * BINS_MARKERS * float(np.sum(fit.error[idx] ** 2))
 
 
 def step(a: human_fit.SubjectFit, b: human_fit.SubjectFit) -> float:
@@ -63,12 +54,12 @@ def compare(base: dict, more: dict) -> list[tuple[str, str, str]]:
             rows.append(
                 (f"{label}: how the searches stopped", *(_stops([p[i] for p in pairs]) for i in (0, 1)))
             )
-            gain = [cost(a) - cost(b) for a, b in pairs]
+            gain = [a.cost - b.cost for a, b in pairs]
             rows.append(
                 (
                     f"{label}: cost 0.5 sum z^2, median [IQR]",
-                    _quartiles([cost(a) for a, _ in pairs]),
-                    _quartiles([cost(b) for _, b in pairs]),
+                    _quartiles([a.cost for a, _ in pairs]),
+                    _quartiles([b.cost for _, b in pairs]),
                 )
             )
             rows.append(

@@ -380,3 +380,17 @@ def test_bootstrap_intervals_of_the_mean_do_not_span_orders_of_magnitude():
         else:
             bound = human_fit.FREE["independent_channel"][name]
             assert hi - lo < 0.1 * (bound[1] - bound[0]), (name, value, lo, hi)
+
+
+def test_a_fits_cost_is_its_search_cost_over_the_fitted_amplitudes():
+    """``SubjectFit.cost`` from the RMS errors equals ``0.5 sum |h - H|^2 / sd^2`` over the fitted
+    amplitudes' bins and markers (rel 1e-12: the two differ by floating-point rounding alone)."""
+    rng = np.random.default_rng(0)
+    shape = (2, 2, 11)
+    h, H = (rng.standard_normal(shape) + 1j * rng.standard_normal(shape) for _ in range(2))
+    sd = rng.uniform(0.2, 2.0, shape)
+    err, within = human_fit._errors(h, H, sd)
+    z2 = np.abs((h - H) / sd) ** 2
+    for amps, idx in (((0.5, 1.0), [0, 1]), ((0.5,), [0])):
+        fit = human_fit.SubjectFit("dec", amps, {}, h, err, within, [], True, 0)
+        assert fit.cost == pytest.approx(0.5 * float(np.sum(z2[idx])), rel=1e-12)

@@ -323,6 +323,13 @@ class SubjectFit:
         return self.stop == "converged"
 
     @property
+    def cost(self) -> float:
+        """The search's cost ``0.5 sum z^2`` over the fitted amplitudes (all bins, both markers), from the
+        RMS errors: ``0.5 * 22 * error**2`` per amplitude."""
+        idx = [AMPLITUDES_DEG.index(a) for a in self.amplitudes_deg]
+        return 0.5 * self.h[0].size * float(np.sum(self.error[idx] ** 2))
+
+    @property
     def least_margins(self) -> dict:
         """The worst phase, gain (both ways) and delay margin over the regimes."""
         m = self.margins
