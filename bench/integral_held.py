@@ -1,29 +1,31 @@
-"""The population mean's fits with the ankle's integral gain held at a cited value: what fixing it costs.
+"""The population mean's fits with the ankle's integral gain held at a cited value: what fixing it cost.
 
-The eyes-closed profile of the independent channel's integral gain ``ki.0`` spans 6.2-74 N m/(rad s)
-(``docs/human-data.md``, *The population means' intervals*): not identified by the page's rule, and the
-rule asks for such a parameter to be fixed at a cited value. The cited values are no integral, 0
-(Peterka's model as PMC5664365 fits it; the two published tables read, PMC5664365 Table 1 and Pasma et
-al. 2018 Table 3, ``published_sets.SETS``), and the lab's own start value, 77 (``Ki`` of COMTEST
-``ANALYSIS/MATLAB/Model_SingelPendelCOMrot.m``, ``fit.LAB_START``). For each controller (the DEC's loop
-gains are not identified either) and each value, the 49 subjects' mean is fitted at both amplitudes as
-the population fit fits it (``population_fit``'s mean budgets, the held margin constraints) with ``ki.0``
-held there (``human_fit.fit_subject(hold=...)``), from the starts the mean's fit takes (``ROBUST_START``
-and, for the DEC, its tilt threshold 0) and from the shipped mean fit
-(``docs/fits/population_means_published_share.json``); the best inside the held constraints is kept. Each
-is also fitted to 0.5 deg alone the same way, and predicts 1 deg (the held-out error).
+The fits fix the integral gain at 0 (``human_fit.FIXED``'s source). Before, it was free, and the eyes-closed
+profile of the independent channel's ``ki.0`` spanned 6.2-74 N m/(rad s) (``docs/human-data.md``, *The
+integral gain held at its cited values*): not identified by the page's rule, which asks for such a
+parameter to be fixed at a cited value. The cited values are no integral, 0 (Peterka's model as PMC5664365
+fits it; the two published tables read, PMC5664365 Table 1 and Pasma et al. 2018 Table 3,
+``published_sets.SETS``), and the lab's own start value, 77 (``Ki`` of COMTEST
+``ANALYSIS/MATLAB/Model_SingelPendelCOMrot.m``, ``fit.LAB_START``). For each controller and each value,
+the 49 subjects' mean is fitted at both amplitudes as the population fit fits it (``population_fit``'s mean
+budgets, the held margin constraints) with ``ki.0`` free as it was (:data:`FREE_WITH_INTEGRAL`) and held
+there (``human_fit.fit_subject(hold=...)``), from the starts the mean's fit takes (``ROBUST_START`` and,
+for the DEC, its tilt threshold 0) and from the mean's fit with the integral free (:data:`FREE_MEANS`); the
+best inside the held constraints is kept. Each is also fitted to 0.5 deg alone the same way, and predicts
+1 deg (the held-out error).
 
 ``--write FILE`` records the fits (``docs/fits/population_integral_held_closed.json``); ``--markdown
 FILE`` prints the page's table from it, with the free fit beside (``tests/test_integral_held.py`` checks
 the table against the file and the file's errors against its parameters on the lab's data).
 
 The subjects: ``--means-log LOG`` writes the means' fits with no integral (both kinds, joint and held out,
-as above) as a log of ``bench/population_refit.py``; ``bench/population_refit.py EYES --resume --log LOG
---kinds KIND --hold ki.0=0 --no-relaxed`` fits the 49 subjects from them with no integral; ``--subjects
-LOG [LOG ...] --write FILE`` records their fits (``docs/fits/population_eyes_closed_no_integral.json``)
-and ``--markdown-subjects FILE`` prints the page's comparison with the shipped fits
-(``docs/fits/population_eyes_<eyes>.csv``): the median errors and the held-out comparison, the DEC's error
-at 1 deg less the independent channel's.
+as above) as a log of ``bench/population_refit.py``, from which ``bench/population_refit.py EYES --resume
+--log LOG --kinds KIND --hold ki.0=0 --no-relaxed`` fitted the 49 subjects with no integral while it was
+free (on e221079); ``--subjects LOG [LOG ...] --write FILE`` records such fits
+(``docs/fits/population_eyes_closed_no_integral.json``) and ``--markdown-subjects FILE`` prints the page's
+comparison with the subjects' fits with the integral free (``docs/fits/population_eyes_<eyes>_integral_free
+.csv``): the median errors and the held-out comparison, the DEC's error at 1 deg less the independent
+channel's.
 
 Run: ``.venv/bin/python bench/integral_held.py --write docs/fits/population_integral_held_closed.json``
 (measured run time in ``docs/human-data.md``).
@@ -43,11 +45,13 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from population_means import LABELS, MEANS, lab_file  # noqa: E402
+from population_means import LABELS, lab_file  # noqa: E402
 from population_refit import read_log  # noqa: E402
 
 from posturob_mj.analysis import human_fit, population  # noqa: E402
 from posturob_mj.experiments import population_fit  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
 
 #: The cited values of the integral gain [N m/(rad s)] and where each is from.
 CITED = {
@@ -56,29 +60,52 @@ CITED = {
 }
 
 
-def shipped(eyes: str, kind: str) -> dict:
-    """The shipped mean fit's entry of ``kind`` (values, errors, shares within one SD)."""
-    return json.loads(MEANS.read_text())[f"eyes_{eyes}"][kind]
+#: The means' fits and the subjects' files of the population fit with the integral gain free, before it
+#: was fixed at 0 (``bench/population_means.py``'s and ``bench/population_refit.py``'s form).
+FREE_MEANS = ROOT / "docs" / "fits" / "population_means_integral_free.json"
+
+
+def _with_integral(bounds: dict) -> dict:
+    """``bounds`` with the ankle's integral gain free, 0-400 N m/(rad s), after its ankle damping."""
+    out = {}
+    for name, bound in bounds.items():
+        out[name] = bound
+        if name == "kd.0":
+            out["ki.0"] = (0.0, 400.0)
+    return out
+
+
+#: ``human_fit.FREE`` as those fits had it.
+FREE_WITH_INTEGRAL = {kind: _with_integral(bounds) for kind, bounds in human_fit.FREE.items()}
+
+
+def free_mean(eyes: str, kind: str) -> dict:
+    """The mean fit's entry of ``kind`` with the integral free (values, errors, shares within one SD)."""
+    return json.loads(FREE_MEANS.read_text())[f"eyes_{eyes}"][kind]
 
 
 def fit_held(eyes: str, kind: str, ki: float, amplitudes_deg: tuple = population.AMPLITUDES_DEG):
     """The mean's fit of ``kind`` at ``amplitudes_deg`` with ``ki.0`` held at ``ki`` (module docstring):
     its :class:`~posturob_mj.analysis.human_fit.SubjectFit` and the CPU time it took [s]."""
     group = population.read(lab_file()).group(eyes)
-    starts = human_fit.starts_for(kind, human_fit.ROBUST_START[kind]) + [shipped(eyes, kind)["values"]]
+    starts = human_fit.starts_for(kind, human_fit.ROBUST_START[kind]) + [free_mean(eyes, kind)["values"]]
     t0 = time.process_time()
-    fit = human_fit.fit_from_starts(
-        group.mean(),
-        group.sd(),
-        kind,
-        starts,
-        hold={"ki.0": ki},
-        amplitudes_deg=amplitudes_deg,
-        max_nfev=population_fit.MEAN_ITERATIONS,
-        restarts=population_fit.MEAN_RESTARTS,
-        polish=population_fit.MEAN_POLISH,
-        near_start=True,
-    )
+    saved, human_fit.FREE = human_fit.FREE, FREE_WITH_INTEGRAL  # a held parameter is a free one
+    try:
+        fit = human_fit.fit_from_starts(
+            group.mean(),
+            group.sd(),
+            kind,
+            starts,
+            hold={"ki.0": ki},
+            amplitudes_deg=amplitudes_deg,
+            max_nfev=population_fit.MEAN_ITERATIONS,
+            restarts=population_fit.MEAN_RESTARTS,
+            polish=population_fit.MEAN_POLISH,
+            near_start=True,
+        )
+    finally:
+        human_fit.FREE = saved
     return fit, time.process_time() - t0
 
 
@@ -116,7 +143,7 @@ def markdown(data: dict) -> str:
         lines.append(
             f"| {LABELS[kind]} | free: {v['ki.0']:.3g} | {cost:.2f} | {e[0]:.2f} / {e[1]:.2f} | "
             f"{w[0]:.0%} / {w[1]:.0%} | {free['heldout_error_1deg']:.2f} | "
-            f"{v['kp.0']:.0f}, {v['kd.0']:.0f} | the shipped fit |"
+            f"{v['kp.0']:.0f}, {v['kd.0']:.0f} | the fit with it free |"
         )
         for r in (r for r in data["fits"] if r["kind"] == kind):
             e, w, v = r["error"], r["within_sd"], r["values"]
@@ -149,11 +176,11 @@ def subject_records(logs: list[Path]) -> dict:
     return out
 
 
-def shipped_subjects(eyes: str) -> dict:
-    """The shipped subjects' fits (``docs/fits/population_eyes_<eyes>.csv``) in the form of
-    :func:`subject_records`, per controller and subject (errors and held-out error only)."""
+def free_subjects(eyes: str) -> dict:
+    """The subjects' fits with the integral free (``docs/fits/population_eyes_<eyes>_integral_free.csv``) in
+    the form of :func:`subject_records`, per controller and subject (errors and held-out error only)."""
     out: dict = {}
-    with (MEANS.parent / f"population_eyes_{eyes}.csv").open(newline="") as f:
+    with (FREE_MEANS.parent / f"population_eyes_{eyes}_integral_free.csv").open(newline="") as f:
         for row in csv.DictReader(f):
             out.setdefault(row["controller"], {})[row["subject"]] = {
                 "error": [float(row["fit_error_0.5deg"]), float(row["fit_error_1deg"])],
@@ -171,9 +198,9 @@ def _comparison(dec: dict, ic: dict) -> str:
 
 
 def markdown_subjects(data: dict) -> str:
-    """The page's comparison of the subjects' fits with no integral and the shipped ones (free integral)."""
-    shipped = shipped_subjects(data["eyes"])
-    sets = {"free (shipped)": shipped, "held at 0": data["subjects"]}
+    """The page's comparison of the subjects' fits with no integral and with the integral free."""
+    free = free_subjects(data["eyes"])
+    sets = {"free": free, "held at 0": data["subjects"]}
     lines = [
         "| controller, `ki.0` | subjects | joint fit: median error 0.5 / 1 deg [SD] | "
         "held out: median error at 1 deg [SD] |",
@@ -194,8 +221,8 @@ def markdown_subjects(data: dict) -> str:
     lines.append("independent channel's [SD]):")
     lines.append("")
     for dec_label, ic_label in (
-        ("free (shipped)", "free (shipped)"),
-        ("free (shipped)", "held at 0"),
+        ("free", "free"),
+        ("free", "held at 0"),
         ("held at 0", "held at 0"),
     ):
         dec, ic = sets[dec_label].get("dec"), sets[ic_label].get("independent_channel")
@@ -258,7 +285,7 @@ def main(argv: list[str] | None = None) -> int:
     data = {
         "eyes": args.eyes,
         "wall_s": time.monotonic() - t0,
-        "free": {kind: shipped(args.eyes, kind) for kind in human_fit.KINDS},
+        "free": {kind: free_mean(args.eyes, kind) for kind in human_fit.KINDS},
         "fits": fits,
     }
     if args.write is not None:

@@ -115,9 +115,7 @@ def table(eyes: str, path: Path = MEANS) -> str:
     lines = [f"| the mean, eyes {eyes} | " + " | ".join(LABELS[k] for k in kinds) + " |\n"]
     lines.append("|---|" + "---|" * len(kinds) + "\n")
     lines.append(row("gravity model share (DEC: the ankle's)", gamma))
-    lines.append(
-        row("`kp.0`, `kd.0`, `ki.0`", lambda v, r, k: ", ".join(_g(v[p]) for p in ("kp.0", "kd.0", "ki.0")))
-    )
+    lines.append(row("`kp.0`, `kd.0`", lambda v, r, k: ", ".join(_g(v[p]) for p in ("kp.0", "kd.0"))))
     lines.append(row("`kp.1`, `kd.1`", lambda v, r, k: ", ".join(_g(v[p]) for p in ("kp.1", "kd.1"))))
     lines.append(row("tilt threshold / `w_vest`", sensory))
     lines.append(row("the DEC's tilt estimate passes, of the PRTS ramp, 0.5 / 1 deg", passes))

@@ -15,7 +15,7 @@ copy of the log of the means) share a condition between two processes; concatena
 fit's default 2; a search stops earlier where a round gains less than ``human_fit.CONVERGED_COST``): with a
 ``--log`` that holds the means' fits of a run with the default, the subjects start from the same means,
 and the two runs' files say what the budget changes. ``--kinds independent_channel`` fits one controller
-only (no ``--write``); ``--hold ki.0=0`` holds a free parameter at a value in every fit.
+only (no ``--write``); ``--hold w_vest=1`` holds a free parameter at a value in every fit.
 """
 
 from __future__ import annotations

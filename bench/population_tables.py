@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from posturob_mj.analysis import human_fit
+from posturob_mj.experiments import curve_fit
 
 ROOT = Path(__file__).resolve().parents[1]
 FITS = ROOT / "docs" / "fits"
@@ -72,9 +73,9 @@ def _values(rows: dict, column: str, kind: str) -> np.ndarray:
 def _cell(rows: dict, column: str, kind: str, scale: float) -> str:
     """A parameter's median [IQR] over ``rows``, or ``V (fixed)`` where the fit fixes it (the file then has
     no column of it: ``population_fit.COLUMNS`` holds the free parameters), V the fixed value."""
-    name = _column(column, kind)
-    if name not in next(iter(rows.values())) and name in human_fit.fixed(kind):
-        return f"{_g(scale * human_fit.fixed(kind)[name])} (fixed)"
+    name, fixed = _column(column, kind), human_fit.fixed(kind)
+    if name not in next(iter(rows.values())) and name.partition(".")[0] in fixed:
+        return f"{_g(scale * curve_fit._element(fixed, name))} (fixed)"
     return quartiles(scale * _values(rows, column, kind))
 
 

@@ -288,8 +288,9 @@ def test_fit_recovers_an_independent_channel_and_holds_the_reachable_margins(eva
     which no controller meets, the fit holds the published human sets' share of every margin
     (:func:`held_share`) and says it is not feasible."""
     # ankle 42.1 and hip 50.65 N m/rad with the gravity model whole before the fits fixed it at 0: its
-    # static stiffness (608 and 118 N m/rad, controllers._gravity_stiffness) moved into kp
-    true = {"w_vest": 0.976, "kp.0": 650.1, "kd.0": 300.5, "ki.0": 45.4, "kp.1": 168.65, "kd.1": 19.87}
+    # static stiffness (608 and 118 N m/rad, controllers._gravity_stiffness) moved into kp; no integral, as
+    # the fits fix it
+    true = {"w_vest": 0.976, "kp.0": 650.1, "kd.0": 300.5, "kp.1": 168.65, "kd.1": 19.87}
     ctrl = human_fit.build("independent_channel", true)
     assert evaluator.margins(ctrl.linear_form(evaluator.params)).stable
     h = evaluator.frf(ctrl.linear_form(evaluator.params))

@@ -75,9 +75,9 @@ def test_the_records_fits_hold_the_cited_values_and_score_what_it_says(eyes):
 
 
 @pytest.mark.parametrize("eyes", EYES)
-def test_the_subjects_table_is_the_records_and_the_shipped_files(eyes):
-    """The page's comparison of the subjects' fits with no integral and the shipped ones is
-    ``markdown_subjects`` of the record (which reads the shipped per-subject file for the free fits)."""
+def test_the_subjects_table_is_the_records_and_the_files_with_the_integral_free(eyes):
+    """The page's comparison of the subjects' fits with no integral and with the integral free is
+    ``markdown_subjects`` of the record (which reads the per-subject file of the fits with it free)."""
     held = bench_script("integral_held")
     record = FITS / f"population_eyes_{eyes}_no_integral.json"
     assert held.markdown_subjects(json.loads(record.read_text())) in PAGE.read_text()

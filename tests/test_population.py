@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from comtest_octave import population_csv
+from helpers import bench_script
 
 from posturob_mj.analysis import human_fit, population
 from posturob_mj.cli import main
@@ -283,14 +284,15 @@ MEAN_OPEN_DEC_HELDOUT = {
 
 
 @pytest.mark.slow
-def test_a_start_a_rounding_outside_the_constraints_is_searched_from_next_to_it(pop):
+def test_a_start_a_rounding_outside_the_constraints_is_searched_from_next_to_it(pop, monkeypatch):
     """np BS eyes open, the DEC fitted to 0.5 deg alone from the mean's held-out fit, which lies outside the
     held constraints by a rounding (its least slack between -1e-5 and the tolerance ``_FEASIBLE``: -2e-8 by
     the grid it was fitted with, -1.4e-6 by the refined one, whose crossings near the margins are
-    interpolated over a finer grid): the
-    population fit's task searches from next to it and ends with a 0.5 deg error no larger than the
-    start's (1.884 SD; measured 1.874), not from ``ROBUST_START`` (where it ended at 2.465, 2026-12-24 12:38
-    UTC). The error is compared to the start's plus 1e-9, the rounding of the same sum."""
+    interpolated over a finer grid): the population fit's task searches from next to it and ends with a
+    0.5 deg error no larger than the start's (1.884 SD; measured 1.874), not from ``ROBUST_START`` (where
+    it ended at 2.465, 2026-12-24 12:38 UTC). The error is compared to the start's plus 1e-9, the rounding
+    of the same sum. The fit of that run had the ankle's integral gain free, and so has this one."""
+    monkeypatch.setattr(human_fit, "FREE", bench_script("integral_held").FREE_WITH_INTEGRAL)
     group = pop.group("open")
     i = group.subjects.index("np  BS")
     H, sd, start = group.h[i], group.sd(), MEAN_OPEN_DEC_HELDOUT

@@ -19,7 +19,7 @@ def _group() -> population.Group:
 
 def test_held_tasks_keep_their_budgets_and_carry_the_hold(monkeypatch):
     refit = bench_script("population_refit")
-    group, kinds, hold = _group(), ("independent_channel",), {"ki.0": 0.0}
+    group, kinds, hold = _group(), ("independent_channel",), {"w_vest": 1.0}
     means = population_fit._mean_tasks(group, kinds, 0, 0)
     mean_budget = (population_fit.MEAN_ITERATIONS, population_fit.MEAN_RESTARTS, population_fit.MEAN_POLISH)
     for (key, args), (key2, held) in zip(means, refit._held(means, hold), strict=True):

@@ -1,9 +1,10 @@
 """``docs/human-data.md`` (*A larger budget for the subjects' searches*): its table's costs and held-out
-comparison are those of the two per-subject files, the refit's (``docs/fits/population_eyes_closed.csv``,
-2 rounds a search) and the same 49 subjects fitted with 10 rounds from the same means
-(``population_eyes_closed_subject_rounds10.csv``). The table is ``bench/subject_budget.py``'s, made from
-the runs' logs; this checks its figures against the files the logs wrote, and the page's spread of the
-parameters under 10 rounds (``bench/population_tables.py``'s rendering)."""
+comparison are those of the two per-subject files of the fits with the integral gain free, the refit's
+(``docs/fits/population_eyes_closed_integral_free.csv``, 2 rounds a search) and the same 49 subjects
+fitted with 10 rounds from the same means (``population_eyes_closed_subject_rounds10.csv``). The table is
+``bench/subject_budget.py``'s, made from the runs' logs; this checks its figures against the files the
+logs wrote, and the page's spread of the parameters under 10 rounds (``bench/population_tables.py``'s
+rendering)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 from helpers import bench_script
+
+from posturob_mj.analysis import human_fit
 
 ROOT = Path(__file__).resolve().parents[1]
 FITS = ROOT / "docs" / "fits"
@@ -45,7 +48,7 @@ def test_the_tables_costs_and_held_out_comparison_are_the_files():
     significant digits (half a unit of the last, relative 5e-3); the held-out comparison's count exactly
     and its median to 3 digits; the 49 subjects are the refit's."""
     base, more = (
-        _rows(FITS / "population_eyes_closed.csv"),
+        _rows(FITS / "population_eyes_closed_integral_free.csv"),
         _rows(FITS / "population_eyes_closed_subject_rounds10.csv"),
     )
     subjects = sorted({s for s, _ in more})
@@ -72,8 +75,10 @@ def test_the_tables_costs_and_held_out_comparison_are_the_files():
         assert median == np.float64(float(f"{np.median(d):.3g}"))
 
 
-def test_the_page_holds_the_spread_under_the_larger_budget():
+def test_the_page_holds_the_spread_under_the_larger_budget(monkeypatch):
     """The page's spread of each parameter over the 49 subjects under 10 rounds is
-    ``bench/population_tables.py``'s rendering of the file, character for character."""
+    ``bench/population_tables.py``'s rendering of the file, character for character (its free parameters
+    those of the fits of the time, the integral gain among them)."""
     tables = bench_script("population_tables")
+    monkeypatch.setattr(human_fit, "FREE", bench_script("integral_held").FREE_WITH_INTEGRAL)
     assert tables.spreads(tables.read(FITS / "population_eyes_closed_subject_rounds10.csv")) in PAGE

@@ -51,13 +51,19 @@ at 0, Peterka's model and the lab's (``Model_SingelPendelCOMrot.m``,
 :func:`posturob_mj.analysis.fit.lab_controller`): the population's FRFs do not identify it, it trades
 against the ankle's ``kp``, which carries the same static stiffness (profile likelihood in
 ``docs/human-data.md``). The DEC's ankle module's share is free over the range the experiment file
-allows, 0 to 1 (1 is Mergner 2010's DEC, which compensates its whole gravity estimate). The model acts
-on the vestibular angle, in space, so that with it whole the leg's gain at low frequency is at most 1
+allows, 0 to 1 (1 is Mergner 2010's DEC, which compensates its whole gravity estimate). The model acts on
+the vestibular angle, in space, so that with it whole the leg's gain at low frequency is at most 1
 whatever the margins (:mod:`posturob_mj.analysis.margin_bounds`), where without it a loop reaches
 :math:`W_p k/(k - 1)`; and it acts through the vestibular estimate's filter, so it costs margin
 (:data:`REACHABLE`). The DEC's hip module keeps its gravity model whole (below 1 the torso leans, away
-from the upright posture its linear form assumes); its tilt estimate is compensated whole
-(``tilt_gain = 1``, Mergner 2010), only its threshold is fitted.
+from the upright posture its linear form assumes); its tilt estimate is compensated whole (``tilt_gain =
+1``, Mergner 2010), only its threshold is fitted. Neither controller has an integral term (``ki`` 0):
+Peterka's independent-channel model has none, nor the parameter sets system identification fits
+(PMC5664365, Table 1; Pasma et al. 2018, Table 3). Free, the population means' profiles did not identify
+it: an integral adds a slow real mode, decaying at about ``ki`` / 300 per second, that the fits' floor on
+the decay of real modes (0.02 1/s, :mod:`posturob_mj.analysis.fit`) excludes for small gains, so the
+profile stopped at that floor, not at the data; and held at 0 the means' fits cost at most 1.15 more,
+inside their 95 % regions (``docs/human-data.md``).
 
 Where no controller meets the constraints (:data:`REACHABLE`, the worst ratio of a margin to its bound
 a search of the whole box of :data:`FREE` reaches, < 1: on this robot with the 0.1 s delay, for both
@@ -133,7 +139,6 @@ FREE = MappingProxyType(
             "w_vest": (0.0, 1.0),
             "kp.0": (0.0, 1500.0),
             "kd.0": (0.0, 800.0),
-            "ki.0": (0.0, 400.0),
             "kp.1": (0.0, 400.0),
             "kd.1": (0.0, 150.0),
         },
@@ -141,7 +146,6 @@ FREE = MappingProxyType(
             "gravity_compensation.0": (0.0, 1.0),
             "kp.0": (0.0, 1500.0),
             "kd.0": (0.0, 800.0),
-            "ki.0": (0.0, 400.0),
             "kp.1": (0.0, 400.0),
             "kd.1": (0.0, 150.0),
             "tilt_threshold_rad_s": (0.0, math.radians(1.0)),
@@ -154,19 +158,17 @@ ROBUST_START = MappingProxyType(
     {
         IndependentChannel.NAME: {
             "w_vest": 0.0,
-            "kp.0": 944.95,
-            "kd.0": 330.28,
-            "ki.0": 8.73,
-            "kp.1": 189.99,
-            "kd.1": 11.45,
+            "kp.0": 942.9,
+            "kd.0": 331.1,
+            "kp.1": 189.8,
+            "kd.1": 11.52,
         },
         DEC.NAME: {
             "gravity_compensation.0": 0.0,
-            "kp.0": 927.74,
-            "kd.0": 323.58,
-            "ki.0": 8.39,
+            "kp.0": 924.9,
+            "kd.0": 322.4,
             "kp.1": 73.87,
-            "kd.1": 13.56,
+            "kd.1": 13.51,
             "tilt_threshold_rad_s": 0.004,
         },
     }
@@ -177,7 +179,7 @@ ROBUST_START = MappingProxyType(
 #: from each end of the gravity model's range, ``bench/intrinsic_feasibility.py`` reproduces it): below
 #: 1, no controller it finds meets every margin with the fixed 0.1 s delay. It ends with the gravity model
 #: off: the model acts on the vestibular estimate, whose filter lags. A lower bound of what is reachable.
-REACHABLE = MappingProxyType({IndependentChannel.NAME: 0.8378, DEC.NAME: 0.8296})
+REACHABLE = MappingProxyType({IndependentChannel.NAME: 0.8390, DEC.NAME: 0.8304})
 
 _ANKLE_K, _ANKLE_B = 90.0, 60.0
 _HIP_SHARE = 118.0 / 608.0  # gravity stiffness above the hip / above the ankle, default robot
@@ -191,8 +193,8 @@ FIXED = MappingProxyType(
     }
 )
 _FIXED_KIND = {
-    IndependentChannel.NAME: {"gravity_compensation": 0.0},
-    DEC.NAME: {"gravity_compensation": (1.0, 1.0), "tilt_gain": 1.0},
+    IndependentChannel.NAME: {"gravity_compensation": 0.0, "ki": ((0.0, 0.0), (0.0, 0.0))},
+    DEC.NAME: {"gravity_compensation": (1.0, 1.0), "tilt_gain": 1.0, "ki": (0.0, 0.0)},
 }
 
 

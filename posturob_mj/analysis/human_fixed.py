@@ -32,6 +32,11 @@ FIXED_SOURCES = MappingProxyType(
             "the upright posture the linear form assumes); the ankle's (element 0) is free"
         ),
         "tilt_gain": "whole: Mergner 2010's DEC compensates its tilt estimate",
+        "ki": (
+            "0, no integral: Peterka 2002's independent-channel model and the parameter sets system "
+            "identification fits (PMC5664365 Table 1, Pasma et al. 2018 Table 3) have none; free, the "
+            "population means' profiles did not identify it"
+        ),
     }
 )
 #: Where a value differs by controller, its source for that controller.
