@@ -371,10 +371,19 @@ def main() -> int:
         tmp.replace(args.out)
 
     if "fit" in rec:
+        # The fit lies on the held constraints' boundary, and in this process's fresh form cache a DEC's
+        # can read a rounding outside them (its FRFs differ by up to 2e-6 relative): one round from the
+        # last point inside them next to it (near_start) ends within 1e-4 of its cost (1.3e-5 measured).
         fit = human_fit.fit_subject(
-            group.mean(), group.sd(), args.kind, start=rec["fit"]["values"], restarts=0, polish=0
+            group.mean(),
+            group.sd(),
+            args.kind,
+            start=rec["fit"]["values"],
+            restarts=0,
+            polish=0,
+            near_start=True,
         )
-        if not math.isclose(fit.cost, rec["fit"]["cost"], rel_tol=1e-6):
+        if not math.isclose(fit.cost, rec["fit"]["cost"], rel_tol=1e-4):
             print(f"--resume: {args.out}'s fit is not reproduced by this code", file=sys.stderr)
             return 2
     else:

@@ -65,6 +65,11 @@ def _fit(group, args) -> None:
     for key, fit in population_fit._run_tasks(mean_tasks, args.workers, None, None):
         results[key] = fit
         record(key, fit)
+    joints = {k: results[("mean", k, "joint")] for k in kinds}
+    held_tasks = [t for t in population_fit._heldout_mean_tasks(group, kinds, joints) if t[0] not in done]
+    for key, fit in population_fit._run_tasks(_held(held_tasks, args.hold), args.workers, None, None):
+        results[key] = fit
+        record(key, fit)
     if args.means_only:
         return
     means = {(k, w): results[("mean", k, w)] for k in kinds for w in ("joint", "heldout")}

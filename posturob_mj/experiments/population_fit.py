@@ -197,16 +197,16 @@ def _task(
     H: np.ndarray,
     sd: np.ndarray,
     what: str,
-    start: dict | None,
+    start: dict | list[dict],
     iterations: int = MEAN_ITERATIONS,
     restarts: int = MEAN_RESTARTS,
     polish: int = MEAN_POLISH,
     hold: dict | None = None,
 ) -> human_fit.SubjectFit:
-    """One fit from ``start``: ``what`` is ``joint`` (both amplitudes), ``heldout`` (0.5 deg) or
-    ``unconstrained`` (both, no margin constraints); ``hold``, free parameters held at given values
-    (:func:`~posturob_mj.analysis.human_fit.fit_subject`). A start outside the constraints is searched
-    from the last point inside them on the segment to it from
+    """One fit from ``start`` (or the best from each of a list of starts): ``what`` is ``joint`` (both
+    amplitudes), ``heldout`` (0.5 deg) or ``unconstrained`` (both, no margin constraints); ``hold``, free
+    parameters held at given values (:func:`~posturob_mj.analysis.human_fit.fit_subject`). A start outside
+    the constraints is searched from the last point inside them on the segment to it from
     :func:`~posturob_mj.analysis.human_fit.robust_start` (``near_start``): a mean's fit lies on their
     boundary, and evaluated again in a fresh form cache its slack can read a rounding below the search's
     tolerance (the eyes-open mean's held-out DEC: -2e-8), which without it sent every subject's search to
@@ -219,7 +219,9 @@ def _task(
         "near_start": True,
         "hold": hold,
     }
-    starts = human_fit.starts_for(kind, start)
+    starts = [
+        s for one in (start if isinstance(start, list) else [start]) for s in human_fit.starts_for(kind, one)
+    ]
     if what == "heldout":
         kw["amplitudes_deg"] = (0.5,)
     elif what == "unconstrained":
@@ -273,21 +275,42 @@ def _run_tasks(tasks: list, workers: int, scheduler: str | None, progress) -> It
 
 def _mean_tasks(group, kinds, bootstrap: int, seed: int) -> list:
     """The first fits of :func:`fit_population` as ``(key, args of _task)``: per kind the mean's joint
-    and held-out fits and the bootstrap's resampled means, each from
+    fit and the bootstrap's resampled means, each from
     :data:`~posturob_mj.analysis.human_fit.ROBUST_START` (inside the held constraints)."""
     sd = group.sd()
     H_mean = group.mean()
     tasks = []
     for kind in kinds:
         start = dict(human_fit.ROBUST_START[kind])
-        for what in ("joint", "heldout"):
-            tasks.append((("mean", kind, what), (kind, H_mean, sd, what, start)))
+        tasks.append((("mean", kind, "joint"), (kind, H_mean, sd, "joint", start)))
         rng = np.random.default_rng(seed)
         for b in range(bootstrap):
             idx = rng.integers(0, len(group.subjects), len(group.subjects))
             H_b = group.h[idx].mean(axis=0)
             tasks.append((("boot", kind, b), (kind, H_b, sd, "joint", start, MEAN_ITERATIONS)))
     return tasks
+
+
+def _heldout_mean_tasks(group, kinds, joints: dict) -> list:
+    """The mean's fits to 0.5 deg alone as ``(key, args of _task)``, each from
+    :data:`~posturob_mj.analysis.human_fit.ROBUST_START` and from the mean's joint fit of its kind
+    (``joints[kind]``), which meets the held-out fit's constraints (those of its 0.5 deg regime and the
+    limits, a subset of the joint fit's). From ``ROBUST_START`` alone a DEC's search can end with its tilt
+    threshold above both ramp velocities, which a 0.5 deg response cannot tell apart, at a 0.5 deg error
+    above the joint fit's own (``docs/human-data.md``)."""
+    return [
+        (
+            ("mean", kind, "heldout"),
+            (
+                kind,
+                group.mean(),
+                group.sd(),
+                "heldout",
+                [dict(human_fit.ROBUST_START[kind]), dict(joints[kind].values)],
+            ),
+        )
+        for kind in kinds
+    ]
 
 
 def _subject_tasks(group, kinds, subjects, relaxed: bool, means: dict) -> list:
@@ -364,15 +387,17 @@ def fit_population(
     n = workers if workers is not None else sweep.default_workers()
     first = _mean_tasks(group, kinds, bootstrap, seed)
     chosen = [s for s in group.subjects if subjects is True or (subjects and s in subjects)]
-    total = len(first) + len(kinds) * (1 + len(chosen) * (3 if relaxed else 2))
+    total = len(first) + len(kinds) * (2 + len(chosen) * (3 if relaxed else 2))
 
     def shown(offset):
         return (lambda done, _n: progress(offset + done, total)) if progress else None
 
     results = dict(_run_tasks(first, n, scheduler, shown(0)))
+    heldout = _heldout_mean_tasks(group, kinds, {k: results[("mean", k, "joint")] for k in kinds})
+    results.update(_run_tasks(heldout, n, scheduler, shown(len(first))))
     means = {(k, w): results[("mean", k, w)] for k in kinds for w in ("joint", "heldout")}
     second = _subject_tasks(group, kinds, chosen, relaxed, means)  # from the mean's fits
-    results.update(_run_tasks(second, n, scheduler, shown(len(first))))
+    results.update(_run_tasks(second, n, scheduler, shown(len(first) + len(heldout))))
     mean = {kind: _mean_entry(group, kind, results, bootstrap, profile) for kind in kinds}
     rows = []
     for s in chosen:
