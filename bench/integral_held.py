@@ -77,6 +77,27 @@ def _with_integral(bounds: dict) -> dict:
 
 #: ``human_fit.FREE`` as those fits had it.
 FREE_WITH_INTEGRAL = {kind: _with_integral(bounds) for kind, bounds in human_fit.FREE.items()}
+#: ``human_fit.ROBUST_START`` as those fits had it (the search of ``bench/intrinsic_feasibility.py`` with
+#: the integral free; its worst ratios 0.8378 and 0.8296).
+ROBUST_START_WITH_INTEGRAL = {
+    "independent_channel": {
+        "w_vest": 0.0,
+        "kp.0": 944.95,
+        "kd.0": 330.28,
+        "ki.0": 8.73,
+        "kp.1": 189.99,
+        "kd.1": 11.45,
+    },
+    "dec": {
+        "gravity_compensation.0": 0.0,
+        "kp.0": 927.74,
+        "kd.0": 323.58,
+        "ki.0": 8.39,
+        "kp.1": 73.87,
+        "kd.1": 13.56,
+        "tilt_threshold_rad_s": 0.004,
+    },
+}
 
 
 def free_mean(eyes: str, kind: str) -> dict:

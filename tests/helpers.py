@@ -139,6 +139,12 @@ def interruptible() -> None:
 #: 5e-4 of the leading digit's unit; 1e-3 of the value covers it (and the rounding of a leading 1).
 QUOTED_REL = 1e-3
 
+#: The relative tolerance of a fit's recorded errors against the errors of its recorded parameters on a
+#: fresh evaluator: the search's evaluator computed them after its whole path, and its forms then differ
+#: from a fresh one's by up to 1.3e-5 relative in the errors (measured on the fits with no integral: the
+#: eyes-closed DEC mean 1.2e-6, two DEC half-means 1.3e-5; the independent channel's not at all).
+SEARCH_REL = 5e-5
+
 
 def quoted_section(page: str, name: str) -> str:
     """``page``'s text from its first mention of ``name`` (a file it quotes) to the next bold heading or

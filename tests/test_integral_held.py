@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from comtest_octave import population_csv
-from helpers import bench_script
+from helpers import SEARCH_REL, bench_script
 
 from posturob_mj.analysis import fit, human_fit, population
 from posturob_mj.analysis.loop_response import Evaluator
@@ -55,8 +55,8 @@ def test_the_pages_table_is_the_records(eyes):
 @pytest.mark.parametrize("eyes", EYES)
 def test_the_records_fits_hold_the_cited_values_and_score_what_it_says(eyes):
     """Every held fit has ``ki.0`` exactly at its cited value (0 or 77), lies inside the held constraints,
-    and its parameters give back the recorded errors on the lab's mean (1e-5 relative, as the halves'
-    record: the DEC's form cache) and its recorded cost (``human_fit.search_cost``)."""
+    and its parameters give back the recorded errors on the lab's mean (``SEARCH_REL``: the search's form
+    cache) and its recorded cost (``human_fit.search_cost``)."""
     held, means = bench_script("integral_held"), bench_script("population_means")
     data = json.loads((FITS / f"population_integral_held_{eyes}.json").read_text())
     group = population.read(population_csv()).group(data["eyes"])
@@ -69,8 +69,8 @@ def test_the_records_fits_hold_the_cited_values_and_score_what_it_says(eyes):
         assert r["values"]["ki.0"] == r["heldout_values"]["ki.0"] == r["ki.0"]
         assert r["meets_held"] and r["heldout_meets_held"]
         err, within = human_fit._errors(means.frf(r["kind"], r["values"], ev), group.mean(), group.sd())
-        np.testing.assert_allclose(err, r["error"], rtol=1e-5)
-        np.testing.assert_allclose(within, r["within_sd"], rtol=1e-5)
+        np.testing.assert_allclose(err, r["error"], rtol=SEARCH_REL)
+        np.testing.assert_allclose(within, r["within_sd"], rtol=SEARCH_REL)
         assert human_fit.search_cost(r["error"]) == pytest.approx(r["cost"], rel=1e-12)
 
 
@@ -86,8 +86,8 @@ def test_the_subjects_table_is_the_records_and_the_files_with_the_integral_free(
 @pytest.mark.parametrize("eyes", EYES)
 def test_the_subjects_fits_have_no_integral_and_score_what_the_record_says(eyes):
     """All 49 subjects per controller, each joint fit with ``ki.0`` exactly 0 and inside the held
-    constraints; every fifth subject's recorded errors are its parameters' on its own FRF (1e-5
-    relative, as above; the SD is the group's)."""
+    constraints; every fifth subject's recorded errors are its parameters' on its own FRF
+    (``SEARCH_REL``, as above; the SD is the group's)."""
     means = bench_script("population_means")
     data = json.loads((FITS / f"population_eyes_{eyes}_no_integral.json").read_text())
     assert data["eyes"] == eyes
@@ -100,4 +100,4 @@ def test_the_subjects_fits_have_no_integral_and_score_what_the_record_says(eyes)
             r = subjects[who]
             h = means.frf(kind, r["values"], ev)
             err, _ = human_fit._errors(h, group.h[group.subjects.index(who)], group.sd())
-            np.testing.assert_allclose(err, r["error"], rtol=1e-5, err_msg=f"{kind} {who}")
+            np.testing.assert_allclose(err, r["error"], rtol=SEARCH_REL, err_msg=f"{kind} {who}")

@@ -108,12 +108,11 @@ def test_the_dec_searched_on_the_robot_as_built_stands_it_but_misses_the_band_at
 
 PUBLISHED_SHARE = ROOT / "docs" / "fits" / "population_mean_dec_published_share.toml"
 #: docs/human-data.md's figures of the DEC fitted to the eyes-closed mean at the published share (2 cycles;
-#: the eyes-closed refit with the refined grid margins, whose DEC mean is the better of its two starts):
-#: robot -> amplitude -> (share of the 14 bins up to 1 Hz within one SD; share of the 7 trunk bins within
-#: the subjects' range).
+#: the refit with no integral): robot -> amplitude -> (share of the 14 bins up to 1 Hz within one SD; share
+#: of the 7 trunk bins within the subjects' range).
 PUBLISHED_SHARE_DOCUMENTED = {
-    "ideal": {0.5: (10 / 14, 7 / 7), 1.0: (5 / 14, 7 / 7)},
-    "posturob2": {0.5: (2 / 14, 5 / 7), 1.0: (1 / 14, 7 / 7)},
+    "ideal": {0.5: (9 / 14, 7 / 7), 1.0: (2 / 14, 7 / 7)},
+    "posturob2": {0.5: (3 / 14, 6 / 7), 1.0: (2 / 14, 7 / 7)},
 }
 
 
@@ -124,8 +123,8 @@ def test_the_mean_dec_at_the_published_share_on_the_robots(robot, group):
     (``bench/population_means.py --toml closed``): it stands 0.5, 1 and 2 deg; its shares of bins within
     one SD and of trunk bins within the subjects' range are the page's to one bin (the sensors' noise is
     seeded, the runs are the page's 2 cycles), below the 80 % asked at 1 deg; its leg's gain per degree at
-    0.05-0.3 Hz falls from 0.5 to 1 deg and from 1 to 2 deg (measured 0.60 and 0.63-0.66 on the ideal
-    robot, 0.73-0.84 and 0.75-0.89 on the robot as built; the humans' 0.76-0.86 from 0.5 to 1 deg)."""
+    0.05-0.3 Hz falls from 0.5 to 1 deg and from 1 to 2 deg (measured 0.59-0.61 and 0.63-0.66 on the ideal
+    robot, 0.71-0.77 and 0.77-0.86 on the robot as built; the humans' 0.76-0.86 from 0.5 to 1 deg)."""
     bench = bench_script("population_dec_robots")
     controller = bench.controller_table(PUBLISHED_SHARE)
     leg = {}

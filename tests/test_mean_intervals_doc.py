@@ -11,9 +11,7 @@ import math
 from pathlib import Path
 
 import pytest
-from helpers import QUOTED_REL, numbers_in, quoted_section, table_row
-
-from posturob_mj.analysis import human_fit
+from helpers import QUOTED_REL, bench_script, numbers_in, quoted_section, table_row
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGE = (ROOT / "docs" / "human-data-history.md").read_text()
@@ -60,7 +58,7 @@ def test_the_page_quotes_the_files(path):
         assert numbers_in(" ".join(cells[5:7])) == pytest.approx([st["cpu_s"], st["wall_s"]], abs=0.5 + 1e-9)
         assert numbers_in(cells[7]) == pytest.approx([st["load_1min"]], abs=0.05 + 1e-9), cells
     prof, boot = rec.get("profile", {}), rec.get("bootstrap", {})
-    bounds = human_fit.FREE[rec["kind"]]
+    bounds = bench_script("integral_held").FREE_WITH_INTEGRAL[rec["kind"]]  # the fits of that time's
     for name, value in rec["fit"]["values"].items():
         if name not in prof.get("scaled", {}) and name not in boot.get("ci95", {}):
             continue

@@ -215,24 +215,25 @@ def test_a_fit_does_not_depend_on_the_fits_its_process_ran_before(pop):
     assert np.array_equal(again.error, first.error)
 
 
-#: The eyes-closed mean's held joint fits (``docs/fits/population_means_published_share.json``: the refit
-#: with the refined grid margins, ``bench/population_refit.py closed``, 2026-12-24 21:41 UTC on 07c1d93),
-#: the start of every eyes-closed subject's joint fit: on the held constraints' boundary (phase margin
-#: 22.13 deg and lower gain margin 0.678 bind), where SLSQP alone does not move. (The means of the grid
-#: before its refinement lie outside by the refined lower gain margin, the DEC's by 0.0086 of its slack,
-#: the independent channel's by 2e-6, so SLSQP moves from them into the constraints: 0.015 and 0.32 of a
-#: bound.)
+#: The eyes-closed mean's held joint fits with the integral gain free (``docs/fits/
+#: population_means_integral_free.json``: the refit with the refined grid margins, ``bench/population_refit.py
+#: closed``, 2026-12-24 21:41 UTC on 07c1d93), the start of every eyes-closed subject's joint fit then: on
+#: the held constraints' boundary (phase margin 22.13 deg and lower gain margin 0.678 bind), where SLSQP
+#: alone does not move. (The means of the grid before its refinement lie outside by the refined lower
+#: gain margin, the DEC's by 0.0086 of its slack, the independent channel's by 2e-6, so SLSQP moves from
+#: them into the constraints: 0.015 and 0.32 of a bound. From the means with no integral SLSQP alone
+#: moves np GK's DEC 0.46 of a bound.)
 MEAN_CLOSED = {
     kind: rec["values"]
-    for kind, rec in json.loads(
-        (ROOT / "docs" / "fits" / "population_means_published_share.json").read_text()
-    )["eyes_closed"].items()
+    for kind, rec in json.loads((ROOT / "docs" / "fits" / "population_means_integral_free.json").read_text())[
+        "eyes_closed"
+    ].items()
 }
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", human_fit.KINDS)
-def test_a_subjects_search_leaves_the_means_fit_where_the_subject_asks_for_another(pop, kind):
+def test_a_subjects_search_leaves_the_means_fit_where_the_subject_asks_for_another(pop, kind, monkeypatch):
     """np GK eyes closed, joint fit, from the mean's held fit: SLSQP alone (the subjects' rounds without
     their polish, the search before it had one) stays within 1e-3 of every bound of its start (measured:
     2e-4 DEC, 0 independent channel); the subjects' search ends inside the held constraints (the fit's own
@@ -241,6 +242,9 @@ def test_a_subjects_search_leaves_the_means_fit_where_the_subject_asks_for_anoth
     earlier refit's).
     2 is 2000 times the search's own convergence step (``CONVERGED_COST``) and under a quarter of either
     gain measured: it fails for a search that stays at its start, and for none that gets most of the way."""
+    held = bench_script("integral_held")  # the fits of that time: the integral free
+    monkeypatch.setattr(human_fit, "FREE", held.FREE_WITH_INTEGRAL)
+    monkeypatch.setattr(human_fit, "ROBUST_START", held.ROBUST_START_WITH_INTEGRAL)
     group = pop.group("closed")
     i = group.subjects.index("np  GK")
     H, sd, start = group.h[i], group.sd(), MEAN_CLOSED[kind]
@@ -291,8 +295,11 @@ def test_a_start_a_rounding_outside_the_constraints_is_searched_from_next_to_it(
     interpolated over a finer grid): the population fit's task searches from next to it and ends with a
     0.5 deg error no larger than the start's (1.884 SD; measured 1.874), not from ``ROBUST_START`` (where
     it ended at 2.465, 2026-12-24 12:38 UTC). The error is compared to the start's plus 1e-9, the rounding
-    of the same sum. The fit of that run had the ankle's integral gain free, and so has this one."""
-    monkeypatch.setattr(human_fit, "FREE", bench_script("integral_held").FREE_WITH_INTEGRAL)
+    of the same sum. The fit of that run had the ankle's integral gain free and the ``ROBUST_START`` of the
+    time, and so has this one."""
+    held = bench_script("integral_held")
+    monkeypatch.setattr(human_fit, "FREE", held.FREE_WITH_INTEGRAL)
+    monkeypatch.setattr(human_fit, "ROBUST_START", held.ROBUST_START_WITH_INTEGRAL)
     group = pop.group("open")
     i = group.subjects.index("np  BS")
     H, sd, start = group.h[i], group.sd(), MEAN_OPEN_DEC_HELDOUT

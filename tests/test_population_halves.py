@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 from comtest_octave import population_csv
-from helpers import bench_script
+from helpers import SEARCH_REL, bench_script
 
 from posturob_mj.analysis import human_fit, population
 from posturob_mj.analysis.loop_response import Evaluator
@@ -28,8 +28,7 @@ def test_the_records_halves_and_scores_are_the_lab_data_and_its_parameters():
     """The splits are ``split``'s for the record's seed, two disjoint halves of the 49 subjects each;
     every fit's FRF, computed again from its recorded parameters on the linear loop, scores on the other
     half (and, fitted, on its own) what the record says, and so does the floor (the halves' means apart):
-    to 1e-5 relative: the table shows 3 digits, and the DEC's FRF from a fresh evaluator's form cache
-    differs from the search's by up to 2e-6 relative (measured; the independent channel's not at all)."""
+    to ``SEARCH_REL`` (the search's form cache; the table shows 3 digits)."""
     halves, means = bench_script("population_halves"), bench_script("population_means")
     data = json.loads(RECORD.read_text())
     group = population.read(population_csv()).group(data["eyes"])
@@ -49,4 +48,6 @@ def test_the_records_halves_and_scores_are_the_lab_data_and_its_parameters():
             (r["floor"], halves.score(fitted.mean(), other)),
         ):
             for key in ("error", "within_sd"):
-                np.testing.assert_allclose(computed[key], record[key], rtol=1e-5, err_msg=str(r["split"]))
+                np.testing.assert_allclose(
+                    computed[key], record[key], rtol=SEARCH_REL, err_msg=str(r["split"])
+                )

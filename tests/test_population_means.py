@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from comtest_octave import population_csv
-from helpers import bench_script
+from helpers import SEARCH_REL, bench_script
 
 from posturob_mj.analysis import human_fit, population
 from posturob_mj.analysis.loop_response import Evaluator
@@ -34,16 +34,16 @@ def test_the_page_holds_the_scripts_table(eyes):
 @pytest.mark.parametrize("eyes", ["closed", "open"])
 def test_the_figures_frfs_give_back_the_files_errors(eyes):
     """The FRFs the figure draws (:func:`frf` of the file's parameters) give the errors and the shares of
-    bins within one SD that the file records against the 49 subjects' mean: the errors to 1e-6 relative
-    (the linear forms' cache agrees with the direct forms to 1e-11, and the error is an RMS of those FRFs),
-    the shares exactly (counts of 14 bins). So the lines of the figure are the fits the table describes."""
+    bins within one SD that the file records against the 49 subjects' mean: the errors to ``SEARCH_REL``
+    (the search's own forms, after its path, differ from a fresh evaluator's by that much), the shares
+    exactly (counts of 14 bins). So the lines of the figure are the fits the table describes."""
     bench = bench_script("population_means")
     group = population.read(population_csv()).group(eyes)
     ev = Evaluator()
     for kind, rec in bench.means(eyes).items():
         h = bench.frf(kind, rec["values"], ev)
         err, within = human_fit._errors(h, group.mean(), group.sd())
-        assert err == pytest.approx(rec["error"], rel=1e-6), kind
+        assert err == pytest.approx(rec["error"], rel=SEARCH_REL), kind
         assert np.array_equal(within, rec["within_sd"]), kind
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from comtest_octave import population_csv
-from helpers import bench_script
+from helpers import SEARCH_REL, bench_script
 
 from posturob_mj.analysis import human_fit, population
 from posturob_mj.analysis.loop_response import Evaluator
@@ -76,16 +76,16 @@ def test_the_page_holds_the_scripts_tables(tables):
 @pytest.mark.slow
 def test_the_mean_fits_rows_reproduce_their_recorded_errors(tables):
     """The script's FRFs of the mean fits give back the errors and shares within one SD the file records
-    (the same loop, the same population), eyes closed and open: the errors to 1e-6 relative, the linear
-    forms' cache agreeing with the direct forms to 1e-11 and the fit's error being a mean of squares of
-    those FRFs; the shares exactly (counts of 14 bins)."""
+    (the same loop, the same population), eyes closed and open: the errors to ``SEARCH_REL`` (the search's
+    own forms, after its path, differ from a fresh evaluator's by that much), the fit's error being a mean
+    of squares of those FRFs; the shares exactly (counts of 14 bins)."""
     bench, _, rows, _ = tables
     for eyes in bench.EYES:
         ours = [r for r in rows[eyes] if r["set"].startswith("ours") and "medians" not in r["set"]]
         assert len(ours) == len(human_fit.KINDS)
         means = json.loads(bench.MEANS.read_text())[f"eyes_{eyes}"]
         for kind, r in zip(human_fit.KINDS, ours, strict=True):
-            assert r["error"] == pytest.approx(means[kind]["error"], rel=1e-6), (eyes, kind)
+            assert r["error"] == pytest.approx(means[kind]["error"], rel=SEARCH_REL), (eyes, kind)
             assert list(r["within"]) == means[kind]["within_sd"], (eyes, kind)
 
 
