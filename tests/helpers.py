@@ -140,9 +140,12 @@ def interruptible() -> None:
 QUOTED_REL = 1e-3
 
 #: The relative tolerance of a fit's recorded errors against the errors of its recorded parameters on a
-#: fresh evaluator: the search's evaluator computed them after its whole path, and its forms then differ
-#: from a fresh one's by up to 1.3e-5 relative in the errors (measured on the fits with no integral: the
-#: eyes-closed DEC mean 1.2e-6, two DEC half-means 1.3e-5; the independent channel's not at all).
+#: fresh evaluator. The search's evaluator answered from form-cache models built at other gains of its
+#: path; a DEC's linear form is central differences through its law, and such a model agrees with the
+#: direct form to the cache's check, 1e-6 of each matrix's largest entry (``analysis/form_cache.py``),
+#: which the loop's FRF near its resonance amplifies: up to 1.3e-5 relative in the errors (measured on the
+#: fits with no integral: the eyes-closed DEC mean 1.2e-6, two DEC half-means 1.3e-5; the independent
+#: channel's, whose form is exact, not at all).
 SEARCH_REL = 5e-5
 
 
