@@ -49,9 +49,11 @@ def test_the_profile_refuses_a_mean_of_one():
 @pytest.mark.slow
 def test_the_population_fit_reports_the_mean_s_profile_intervals(monkeypatch):
     """fit_population(profile=...) puts the mean's profile intervals into the summary (population.json):
-    finite, holding the fitted value, with the misfit. The mean's fit is cut to one round of 2 SLSQP
-    iterations without the polish here, and so is each of the profile's inner fits, with two bisections
-    of each crossing (the report is under test, not the optimum)."""
+    finite, of positive width, holding the fitted value, with the misfit. The mean's fit is cut to one
+    round of 30 SLSQP iterations without the polish here (with 2, as the inner fits, it stops far from the
+    optimum, and the profile's least point, found away from it, is then the whole interval), each of the
+    profile's inner fits to one round of 2, with two bisections of each crossing (the report is under
+    test, not the optimum)."""
     import functools
 
     from comtest_octave import population_csv
@@ -61,7 +63,7 @@ def test_the_population_fit_reports_the_mean_s_profile_intervals(monkeypatch):
 
     group = population.read(population_csv()).group("closed")
     task = population_fit._task
-    monkeypatch.setattr(population_fit, "_task", lambda *a: task(*a[:5], 2, 1, 0))
+    monkeypatch.setattr(population_fit, "_task", lambda *a: task(*a[:5], 30, 1, 0))
     cut = functools.partial(profile.profile, max_nfev=2, restarts=1, polish=0, bisections=2)
     monkeypatch.setattr(population_fit.profile_intervals, "profile", cut)
     result = population_fit.fit_population(
@@ -71,6 +73,7 @@ def test_the_population_fit_reports_the_mean_s_profile_intervals(monkeypatch):
     p = entry["profile"]
     lo, hi = p["parameters"]["w_vest"]["ci95_scaled"]
     assert math.isfinite(lo) and math.isfinite(hi) and lo < hi
+    assert lo <= entry["values"]["w_vest"] <= hi
     assert p["misfit"] > 1.0  # the model does not describe the mean to its error (measured ~190)
     assert set(p["parameters"]) == {"w_vest"}
 
