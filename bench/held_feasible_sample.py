@@ -1,23 +1,25 @@
-"""How large the set of controllers inside the held constraints is, and whether a subject's held fit is
-the best of it a search can reach: a random walk inside the set (hit and run), every subject's cost at each
+"""How large the set of controllers inside the held constraints is, and whether a subject's held fit is the
+best of it a search can reach: a random walk inside the set (hit and run), every subject's cost at each
 point it visits, then a search from each chosen subject's best point.
 
-Every point is checked with the fit's own constraints (:class:`posturob_mj.analysis.human_fit._Problem`:
-the grid margins and their slacks, every margin at the share of its bound of :func:`~posturob_mj.analysis.
+Every point is checked with the fit's own constraints (:class:`posturob_mj.analysis.human_fit._Problem`: the
+grid margins and their slacks, every margin at the share of its bound of :func:`~posturob_mj.analysis.
 human_fit.held_share`, 0.736: PM >= 22.08 deg, GM_upper >= 1.472, GM_lower <= 0.679, aimed 0.2 % inside).
 The model's FRFs at a point do not depend on the subject, so the walk serves every subject of both eyes
 conditions at once: a subject's cost at a point is ``0.5 sum |h - H|^2 / sd^2`` over both amplitudes,
 markers and bins (``sd`` its group's), the cost of ``fit_subject``. The walk: from the mean's held fit
-(``bench/population_refit.py``'s log), ``--steps`` times a random direction in the free parameters scaled
-to their bounds, the chord of the set along it found by bisection (``--bisect`` steps each way), a point
-drawn uniformly on it. It prints the walk's extent per parameter (the range of the points inside, as a share
-of the parameter's bound) and, per subject, the least cost the walk found against its cost in the shipped
-population file (``docs/fits/population_eyes_<eyes>.csv``: ``11 (e_0.5^2 + e_1^2)``, the RMS errors over
-the 22 values of each amplitude). With ``--polish N`` it then runs the fit's own search
-(``_Problem.search``: SLSQP rounds and the penalty Nelder-Mead polish, the mean's budgets) from the best
-walk point of the N subjects the walk improves most, eyes closed, checks its end with
-:func:`~posturob_mj.analysis.human_fit.meets_held`'s test and sets its cost against the population fit's
-own search of the subject from the log's mean (``population_fit._task``, the subjects' budgets).
+(``bench/population_refit.py``'s log; where it reads a rounding outside the constraints, from the last point
+inside on the segment to it from ``ROBUST_START``, as ``fit_subject``'s ``near_start``), ``--steps`` times a
+random direction in the free parameters scaled to their bounds, the chord of the set along it found by
+bisection (``--bisect`` steps each way), a point drawn uniformly on it. It prints the walk's extent per
+parameter (the range of the points inside, as a share of the parameter's bound) and, per subject, the least
+cost the walk found against its cost in the shipped population file
+(``docs/fits/population_eyes_<eyes>.csv``: ``11 (e_0.5^2 + e_1^2)``, the RMS errors over the 22 values of
+each amplitude). With ``--polish N`` it then runs the fit's own search (``_Problem.search``: SLSQP rounds
+and the penalty Nelder-Mead polish, the mean's budgets) from the best walk point of the N subjects the walk
+improves most, eyes closed, checks its end with :func:`~posturob_mj.analysis.human_fit.meets_held`'s test
+and sets its cost against the population fit's own search of the subject from the log's mean
+(``population_fit._task``, the subjects' budgets).
 
 Run: ``.venv/bin/python bench/held_feasible_sample.py KIND --refit-log LOG.pkl --steps 600 --polish 6
 --out POINTS.npz`` (``LOG.pkl``: an eyes-closed log of ``bench/population_refit.py`` with the mean's fits).
@@ -27,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import time
 from pathlib import Path
 
@@ -131,7 +134,17 @@ def main(argv=None) -> None:
     mean = read_log(args.refit_log)[("mean", kind, "joint")]
     walk = Walk(kind, closed.mean(), closed.sd())
     t0, c0 = time.time(), time.process_time()
-    walk.run(walk.problem.scaled(mean.values), args.steps, args.bisect, np.random.default_rng(args.seed))
+    # The mean's fit lies on the constraints' boundary; in this fresh form cache a DEC's can read a
+    # rounding outside them: the walk then starts next to it, as fit_subject's near_start does.
+    robust = functools.partial(
+        human_fit.robust_start,
+        kind,
+        human_fit.MIN_PHASE_MARGIN_DEG,
+        human_fit.MIN_GAIN_MARGIN,
+        walk.problem.ev,
+    )
+    start = walk.problem.start_point(mean.values, robust, near_start=True)
+    walk.run(start, args.steps, args.bisect, np.random.default_rng(args.seed))
     Z, Hs = np.array(walk.z), np.array(walk.h)
     load = open("/proc/loadavg").read().split()[0]
     print(
