@@ -34,6 +34,7 @@ Run: ``.venv/bin/python bench/integral_held.py --write docs/fits/population_inte
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import json
 import pickle
@@ -100,6 +101,18 @@ ROBUST_START_WITH_INTEGRAL = {
 }
 
 
+@contextlib.contextmanager
+def integral_free():
+    """``human_fit``'s ``FREE`` and ``ROBUST_START`` as the fits with the integral free had them, within
+    the block (a held parameter must be a free one; those fits started from that ``ROBUST_START``)."""
+    saved = human_fit.FREE, human_fit.ROBUST_START
+    human_fit.FREE, human_fit.ROBUST_START = FREE_WITH_INTEGRAL, ROBUST_START_WITH_INTEGRAL
+    try:
+        yield
+    finally:
+        human_fit.FREE, human_fit.ROBUST_START = saved
+
+
 def free_mean(eyes: str, kind: str) -> dict:
     """The mean fit's entry of ``kind`` with the integral free (values, errors, shares within one SD)."""
     return json.loads(FREE_MEANS.read_text())[f"eyes_{eyes}"][kind]
@@ -109,10 +122,9 @@ def fit_held(eyes: str, kind: str, ki: float, amplitudes_deg: tuple = population
     """The mean's fit of ``kind`` at ``amplitudes_deg`` with ``ki.0`` held at ``ki`` (module docstring):
     its :class:`~posturob_mj.analysis.human_fit.SubjectFit` and the CPU time it took [s]."""
     group = population.read(lab_file()).group(eyes)
-    starts = human_fit.starts_for(kind, human_fit.ROBUST_START[kind]) + [free_mean(eyes, kind)["values"]]
     t0 = time.process_time()
-    saved, human_fit.FREE = human_fit.FREE, FREE_WITH_INTEGRAL  # a held parameter is a free one
-    try:
+    with integral_free():
+        starts = human_fit.starts_for(kind, human_fit.ROBUST_START[kind]) + [free_mean(eyes, kind)["values"]]
         fit = human_fit.fit_from_starts(
             group.mean(),
             group.sd(),
@@ -125,8 +137,6 @@ def fit_held(eyes: str, kind: str, ki: float, amplitudes_deg: tuple = population
             polish=population_fit.MEAN_POLISH,
             near_start=True,
         )
-    finally:
-        human_fit.FREE = saved
     return fit, time.process_time() - t0
 
 

@@ -215,6 +215,14 @@ def test_a_fit_does_not_depend_on_the_fits_its_process_ran_before(pop):
     assert np.array_equal(again.error, first.error)
 
 
+@pytest.fixture
+def integral_free():
+    """``human_fit``'s free parameters and ``ROBUST_START`` as the fits with the integral gain free had
+    them (``bench/integral_held.py``), for the tests of those fits' starts."""
+    with bench_script("integral_held").integral_free():
+        yield
+
+
 #: The eyes-closed mean's held joint fits with the integral gain free (``docs/fits/
 #: population_means_integral_free.json``: the refit with the refined grid margins, ``bench/population_refit.py
 #: closed``, 2026-12-24 21:41 UTC on 07c1d93), the start of every eyes-closed subject's joint fit then: on
@@ -233,7 +241,7 @@ MEAN_CLOSED = {
 
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", human_fit.KINDS)
-def test_a_subjects_search_leaves_the_means_fit_where_the_subject_asks_for_another(pop, kind, monkeypatch):
+def test_a_subjects_search_leaves_the_means_fit_where_the_subject_asks_for_another(pop, kind, integral_free):
     """np GK eyes closed, joint fit, from the mean's held fit: SLSQP alone (the subjects' rounds without
     their polish, the search before it had one) stays within 1e-3 of every bound of its start (measured:
     2e-4 DEC, 0 independent channel); the subjects' search ends inside the held constraints (the fit's own
@@ -242,9 +250,6 @@ def test_a_subjects_search_leaves_the_means_fit_where_the_subject_asks_for_anoth
     earlier refit's).
     2 is 2000 times the search's own convergence step (``CONVERGED_COST``) and under a quarter of either
     gain measured: it fails for a search that stays at its start, and for none that gets most of the way."""
-    held = bench_script("integral_held")  # the fits of that time: the integral free
-    monkeypatch.setattr(human_fit, "FREE", held.FREE_WITH_INTEGRAL)
-    monkeypatch.setattr(human_fit, "ROBUST_START", held.ROBUST_START_WITH_INTEGRAL)
     group = pop.group("closed")
     i = group.subjects.index("np  GK")
     H, sd, start = group.h[i], group.sd(), MEAN_CLOSED[kind]
@@ -288,7 +293,7 @@ MEAN_OPEN_DEC_HELDOUT = {
 
 
 @pytest.mark.slow
-def test_a_start_a_rounding_outside_the_constraints_is_searched_from_next_to_it(pop, monkeypatch):
+def test_a_start_a_rounding_outside_the_constraints_is_searched_from_next_to_it(pop, integral_free):
     """np BS eyes open, the DEC fitted to 0.5 deg alone from the mean's held-out fit, which lies outside the
     held constraints by a rounding (its least slack between -1e-5 and the tolerance ``_FEASIBLE``: -2e-8 by
     the grid it was fitted with, -1.4e-6 by the refined one, whose crossings near the margins are
@@ -297,9 +302,6 @@ def test_a_start_a_rounding_outside_the_constraints_is_searched_from_next_to_it(
     it ended at 2.465, 2026-12-24 12:38 UTC). The error is compared to the start's plus 1e-9, the rounding
     of the same sum. The fit of that run had the ankle's integral gain free and the ``ROBUST_START`` of the
     time, and so has this one."""
-    held = bench_script("integral_held")
-    monkeypatch.setattr(human_fit, "FREE", held.FREE_WITH_INTEGRAL)
-    monkeypatch.setattr(human_fit, "ROBUST_START", held.ROBUST_START_WITH_INTEGRAL)
     group = pop.group("open")
     i = group.subjects.index("np  BS")
     H, sd, start = group.h[i], group.sd(), MEAN_OPEN_DEC_HELDOUT

@@ -15,8 +15,6 @@ from pathlib import Path
 import numpy as np
 from helpers import bench_script
 
-from posturob_mj.analysis import human_fit
-
 ROOT = Path(__file__).resolve().parents[1]
 FITS = ROOT / "docs" / "fits"
 PAGE = (ROOT / "docs" / "human-data.md").read_text()
@@ -75,10 +73,10 @@ def test_the_tables_costs_and_held_out_comparison_are_the_files():
         assert median == np.float64(float(f"{np.median(d):.3g}"))
 
 
-def test_the_page_holds_the_spread_under_the_larger_budget(monkeypatch):
+def test_the_page_holds_the_spread_under_the_larger_budget():
     """The page's spread of each parameter over the 49 subjects under 10 rounds is
     ``bench/population_tables.py``'s rendering of the file, character for character (its free parameters
     those of the fits of the time, the integral gain among them)."""
     tables = bench_script("population_tables")
-    monkeypatch.setattr(human_fit, "FREE", bench_script("integral_held").FREE_WITH_INTEGRAL)
-    assert tables.spreads(tables.read(FITS / "population_eyes_closed_subject_rounds10.csv")) in PAGE
+    with bench_script("integral_held").integral_free():
+        assert tables.spreads(tables.read(FITS / "population_eyes_closed_subject_rounds10.csv")) in PAGE
