@@ -13,12 +13,20 @@ intrinsic stiffness and intrinsic damping a log-uniform factor 0.5 to 2 on its d
 ``translation_gain`` uniform in 0 to 1.5), keeps the first N whose loop is stable with at least 30 ms of
 delay margin in both regimes of the dead zones (as it is and :meth:`DEC.without_thresholds`), and runs
 each under the 220 N pulse of ``push_pulses``: ``python bench/push_pulse_limits.py --random 46 [--seed S]``.
+
+``--controller FILE`` bisects the ``[controller]`` of an experiment file instead (a fitted DEC, for one),
+and ``--robot PRESET`` runs on that ``[robot] preset`` (default the ideal robot, as the cases are run):
+``python bench/push_pulse_limits.py --controller docs/fits/population_mean_dec_published_share.toml
+--robot posturob2``.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+import tomllib
+from pathlib import Path
 
 import numpy as np
 
@@ -69,10 +77,11 @@ for delay_ms in (0, 50, 100, 200):
     }
 
 
-def falls(amplitude_N: float, controller: dict) -> bool:
+def falls(amplitude_N: float, controller: dict, robot: str = "ideal") -> bool:
     scen = Scenario.from_dict(
         {
             "name": "pulse",
+            "robot": {"preset": robot},
             "duration_s": 4.0,
             "engine": "mujoco",
             "foot": "contact",
@@ -87,11 +96,11 @@ def falls(amplitude_N: float, controller: dict) -> bool:
     return any(e.kind == "fall" for e in scen.run().trajectory.events)
 
 
-def largest(controller: dict, hi: float = 400.0, resolution_N: float = 2.0) -> float:
+def largest(controller: dict, hi: float = 400.0, resolution_N: float = 2.0, robot: str = "ideal") -> float:
     lo = 0.0
     while hi - lo > resolution_N:
         mid = 0.5 * (lo + hi)
-        lo, hi = (lo, mid) if falls(mid, controller) else (mid, hi)
+        lo, hi = (lo, mid) if falls(mid, controller, robot) else (mid, hi)
     return lo
 
 
@@ -152,13 +161,23 @@ def main(argv=None) -> int:
     ap.add_argument("--match", default="", help="only the cases whose name contains this")
     ap.add_argument("--random", type=int, default=0, metavar="N", help="N random DECs instead (docstring)")
     ap.add_argument("--seed", type=int, default=0, help="seed of --random")
+    ap.add_argument("--controller", type=Path, metavar="FILE", help="a file's [controller] instead")
+    ap.add_argument("--robot", default="ideal", help="the [robot] preset to run on (default ideal)")
     args = ap.parse_args(argv)
     if args.random:
         random_search(args.random, args.seed)
         return 0
-    for name in [n for n in CASES if args.match in n]:
+    cases = {name: CASES[name] for name in CASES if args.match in name}
+    if args.controller:
+        try:
+            cases = {str(args.controller): tomllib.loads(args.controller.read_text())["controller"]}
+        except (OSError, tomllib.TOMLDecodeError, KeyError) as err:
+            print(f"--controller {args.controller}: {err!r}", file=sys.stderr)
+            return 2
+    for name, controller in cases.items():
         t0 = time.perf_counter()
-        print(f"{name:45s} {largest(CASES[name]):6.0f} N  ({time.perf_counter() - t0:.0f} s)", flush=True)
+        limit = largest(controller, robot=args.robot)
+        print(f"{name:45s} {limit:6.0f} N on {args.robot}  ({time.perf_counter() - t0:.0f} s)", flush=True)
     return 0
 
 

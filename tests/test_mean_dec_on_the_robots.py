@@ -139,3 +139,24 @@ def test_the_mean_dec_at_the_published_share_on_the_robots(robot, group):
         leg[amp] = np.asarray(f["leg_gain"])
     assert PUBLISHED_SHARE_DOCUMENTED[robot][1.0][0] < 0.8
     assert np.all(leg[1.0] < leg[0.5]) and np.all(leg[2.0] < leg[1.0]), leg
+
+
+#: docs/human-data.md's single-pulse limits of that DEC (``bench/push_pulse_limits.py --controller FILE
+#: --robot R``, bisection to 2 N): robot -> (a pulse it stands, one it falls at). Each bracket is the measured
+#: limit less and more about 10 %: MuJoCo is deterministic here, and the margin is for another platform's
+#: arithmetic, not for noise.
+PUBLISHED_SHARE_PULSES_N = {"ideal": (56.0, 70.0), "posturob2": (120.0, 150.0)}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", sorted(PUBLISHED_SHARE_PULSES_N))
+def test_the_mean_dec_s_largest_push(robot):
+    """One 0.2 s raised-cosine push on the torso at 1 s, quiet stance, as ``push_pulse_limits.py`` pushes:
+    the eyes-closed mean DEC stands about 62 N on the ideal robot, below the least a human is estimated to
+    stand (73 N, ``docs/controllers.md``), and about 134 N on the robot as built, within the humans'
+    100-184 N; both below ``push_pulses``' 220 N."""
+    bench = bench_script("push_pulse_limits")
+    controller = bench_script("population_dec_robots").controller_table(PUBLISHED_SHARE)
+    stands, falls_at = PUBLISHED_SHARE_PULSES_N[robot]
+    assert not bench.falls(stands, controller, robot)
+    assert bench.falls(falls_at, controller, robot)
