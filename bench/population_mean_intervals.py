@@ -120,6 +120,8 @@ def _profile(rec, group, fit, names, save, steps=None) -> None:
         done["runs"][name] = {
             "n_fits": p.n_fits,
             "n_unconverged": p.n_unconverged,
+            "capped": list(p.capped[name]),
+            "n_no_point": p.runs[name][3],
             "n_unmoved": p.n_unmoved,
             "cpu_s": cpu,
             "wall_s": wall,
@@ -215,13 +217,28 @@ def _rough(prof: dict, name: str) -> bool:
     return profile.rough(deltas, prof["thresholds"][1])
 
 
+def capped(run: dict) -> list | None:
+    """The values of a run's inner fits that stopped at their round cap; None where the file does not say
+    (runs before they were recorded, whose count held the fits that saw no point inside too)."""
+    if "capped" in run:
+        return run["capped"]
+    return [] if run["n_unconverged"] == 0 else None
+
+
+def n_capped_outside(run: dict, iv: profile.Interval) -> int:
+    """``profile.capped_outside`` of a run; where its file does not say which were capped, all of them."""
+    values = capped(run)
+    return run["n_unconverged"] if values is None else profile.capped_outside(iv, values)
+
+
 def markdown_scaled(rec: dict) -> str:
     """The page's table of a profile that bisected the scaled threshold only (``--scaled-only``): one row
     per parameter profiled, with what its inner fits did and ``profile.verdict`` of its interval."""
     prof, boot = rec["profile"], rec.get("bootstrap", {})
     lines = [
         "| parameter | fitted | 95 % profile, scaled by the misfit | its ends "
-        "| inner fits: at a cap / did not move / all | bootstrap 95 % | verdict |",
+        "| inner fits: at their cap (outside the interval) / no point inside / did not move / all "
+        "| bootstrap 95 % | verdict |",
         "|---|---|---|---|---|---|---|",
     ]
     for name, value in rec["fit"]["values"].items():
@@ -236,9 +253,12 @@ def markdown_scaled(rec: dict) -> str:
             _g(value),
             "empty" if not math.isfinite(iv.lo) else f"{_g(iv.lo)} to {_g(iv.hi)}",
             "/".join(sc["ends"]),
-            f"{run['n_unconverged']} / {run.get('n_unmoved', 0)} / {run['n_fits']}",
+            f"{run['n_unconverged']} ({n_capped_outside(run, iv)}) / {run.get('n_no_point', '-')} / "
+            f"{run.get('n_unmoved', 0)} / {run['n_fits']}",
             f"{_g(ci[0])} to {_g(ci[1])}" if ci else "-",
-            profile.verdict(iv, human_fit.FREE[rec["kind"]][name], run["n_unconverged"], _rough(prof, name)),
+            profile.verdict(
+                iv, human_fit.FREE[rec["kind"]][name], n_capped_outside(run, iv), _rough(prof, name)
+            ),
         ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)

@@ -11,7 +11,7 @@ import math
 from pathlib import Path
 
 import pytest
-from helpers import QUOTED_REL, numbers_in, quoted_section, table_row
+from helpers import QUOTED_REL, bench_script, numbers_in, quoted_section, table_row
 
 from posturob_mj.analysis import human_fit, profile
 
@@ -33,8 +33,10 @@ def test_there_are_profiles_to_check():
 
 @pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
 def test_the_page_quotes_the_profiles(path):
-    """Every parameter's row is the file's, to the page's 4 significant digits (:data:`REL`), and its
-    verdict is :func:`~posturob_mj.analysis.profile.verdict`'s on the file's interval."""
+    """Every parameter's row is the file's, to the page's 4 significant digits (:data:`REL`), its inner
+    fits' stops the file's, and its verdict :func:`~posturob_mj.analysis.profile.verdict`'s on the file's
+    interval, with the inner fits at their round cap held outside it."""
+    bench = bench_script("population_mean_intervals")
     rec = json.loads(path.read_text())
     section = _section(path)
     prof = rec["profile"]
@@ -49,17 +51,19 @@ def test_the_page_quotes_the_profiles(path):
         else:
             assert cells[2] == "empty", cells
         assert cells[3] == "/".join(sc["ends"]), cells
-        assert numbers_in(cells[4]) == [run["n_unconverged"], run["n_unmoved"], run["n_fits"]], cells
+        iv = profile.Interval(lo, hi, *sc["ends"])
+        outside = bench.n_capped_outside(run, iv)
+        want = [run["n_unconverged"], outside, run["n_no_point"], run["n_unmoved"], run["n_fits"]]
+        assert numbers_in(cells[4]) == want, cells
         boot = rec.get("bootstrap", {}).get("ci95", {}).get(name)
         if boot:
             assert numbers_in(cells[5]) == pytest.approx(boot, rel=REL, abs=1e-12), cells
         else:
             assert cells[5] == "-", cells  # no bootstrap in the file: the page quotes none
-        iv = profile.Interval(lo, hi, *sc["ends"])
         bound = human_fit.FREE[rec["kind"]][name]
         deltas = [(v, d - prof["p_min"]) for v, d in prof["points"][name]]
         rough = profile.rough(deltas, prof["thresholds"][1])
-        assert cells[6] == profile.verdict(iv, bound, run["n_unconverged"], rough), cells
+        assert cells[6] == profile.verdict(iv, bound, outside, rough), cells
 
 
 @pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])

@@ -76,6 +76,13 @@ def test_the_population_fit_reports_the_mean_s_profile_intervals(monkeypatch):
     assert lo <= entry["values"]["w_vest"] <= hi
     assert p["misfit"] > 1.0  # the model does not describe the mean to its error (measured ~190)
     assert set(p["parameters"]) == {"w_vest"}
+    # Each inner fit stops one way; those at their one-round cap say where they were held.
+    w = p["parameters"]["w_vest"]
+    n_fits, n_cap, n_unmoved, n_no_point = w["runs"]
+    assert n_cap + n_unmoved + n_no_point <= n_fits and len(w["capped"]) == n_cap
+    iv = profile.Interval(lo, hi, *w["ends_scaled"])
+    # Measured: 8 of 17 at the cap, two of them held below the scaled interval: not quotable.
+    assert profile.capped_outside(iv, w["capped"]) > 0 and w["verdict"] == "not quotable"
 
 
 def test_an_inner_fit_from_outside_the_constraints_starts_on_the_way_to_its_start():
@@ -152,8 +159,19 @@ def test_a_profile_is_rough_where_it_falls_going_out_by_more_than_the_threshold(
     assert profile.rough(deltas, 682.0) is expected
 
 
+def test_only_the_capped_inner_fits_outside_an_interval_count():
+    """An inner fit at its round cap reads an upper bound of the profile: held inside the interval it
+    leaves the interval at least as wide as read; held outside it, it could hide a wider one. An empty
+    interval counts them all."""
+    iv = profile.Interval(0.72, 0.98, "likelihood", "likelihood")
+    assert profile.capped_outside(iv, []) == 0
+    assert profile.capped_outside(iv, [0.72, 0.8, 0.98]) == 0  # the ends are inside
+    assert profile.capped_outside(iv, [0.7, 0.8, 0.99]) == 2
+    assert profile.capped_outside(profile.Interval(math.nan, math.nan, "empty", "empty"), [0.8]) == 1
+
+
 @pytest.mark.parametrize(
-    "iv, caps, is_rough, expected",
+    "iv, n_capped_outside, is_rough, expected",
     [
         (profile.Interval(0.72, 0.98, "likelihood", "likelihood"), 0, False, "identified"),
         (profile.Interval(0.72, 0.98, "likelihood", "likelihood"), 1, False, "not quotable"),
@@ -166,7 +184,7 @@ def test_a_profile_is_rough_where_it_falls_going_out_by_more_than_the_threshold(
     ],
     ids=["identified", "cap", "rough", "factor 20", "at its bound", "bound, wide", "empty", "not its end"],
 )
-def test_the_verdict_rule(iv, caps, is_rough, expected):
+def test_the_verdict_rule(iv, n_capped_outside, is_rough, expected):
     """:func:`~posturob_mj.analysis.profile.verdict` on a parameter of range 0-1 (``docs/human-data.md``,
     *The population means' intervals*, states the rule)."""
-    assert profile.verdict(iv, (0.0, 1.0), caps, is_rough) == expected
+    assert profile.verdict(iv, (0.0, 1.0), n_capped_outside, is_rough) == expected

@@ -37,7 +37,7 @@ import numpy as np
 
 from posturob_mj.analysis import human_fit
 
-__all__ = ["CHI2_1_95", "Interval", "Profile", "profile", "as_dict", "verdict", "rough"]
+__all__ = ["CHI2_1_95", "Interval", "Profile", "profile", "as_dict", "verdict", "rough", "capped_outside"]
 
 #: The 0.95 quantile of chi-squared with one degree of freedom.
 CHI2_1_95 = 3.841458820694124
@@ -72,14 +72,18 @@ class Profile:
     n_fits : int
         Inner fits run.
     n_unconverged : int
-        Inner fits whose search stopped at its round cap (or saw no point inside the constraints,
-        :attr:`~posturob_mj.analysis.human_fit.SubjectFit.stop`): their -2 log L may lie above the
-        profile's.
+        Inner fits whose search stopped at its round cap
+        (:attr:`~posturob_mj.analysis.human_fit.SubjectFit.stop`): their -2 log L is an upper bound of
+        the profile's there.
     n_unmoved : int
         Inner fits whose first round did not lower the cost from their start (``did not move``): the
         neighbour's optimum, moved to the new value, is a fixed point of the search there.
     runs : dict of str to tuple of int
-        Per parameter: its inner fits, of which at a cap, of which did not move.
+        Per parameter: its inner fits, of which at their round cap, of which did not move, of which saw
+        no point inside the constraints (``no point inside``: read as outside them, a ``constraint``
+        end where it is the next point out).
+    capped : dict of str to tuple of float
+        Per parameter: the values it was held at in the inner fits that stopped at their round cap.
     kind : str
         The fit's controller (its parameters' bounds: :data:`posturob_mj.analysis.human_fit.FREE`).
     points : dict of str to list of (float, float)
@@ -102,6 +106,7 @@ class Profile:
     n_unmoved: int = 0
     runs: dict = dataclasses.field(default_factory=dict)
     kind: str = ""
+    capped: dict = dataclasses.field(default_factory=dict)
 
 
 def profile(
@@ -161,15 +166,19 @@ def profile(
     # The inner fits hold the default margin constraints where the fit held them (fit.held).
     kw = {"amplitudes_deg": fit.amplitudes_deg, "evaluator": ev, "max_nfev": max_nfev, "near_start": True}
     kw.update(restarts=restarts, polish=polish)
-    runs = {name: [0, 0, 0] for name in names}  # inner fits, of which at a cap, of which did not move
+    runs = {name: [0, 0, 0, 0] for name in names}  # inner fits: all, at the cap, did not move, none inside
+    capped = {name: [] for name in names}
 
     def m2ll(name: str, value: float, start: dict) -> tuple[float, dict]:
         """-2 log L of the inner fit with ``name`` held at ``value`` (inf outside the constraints), from
         ``start``."""
         inner = human_fit.fit_subject(H, sd, fit.kind, start=start, hold={name: value}, **kw)
         runs[name][0] += 1
-        runs[name][1] += inner.stop in ("round cap", "no point inside")
+        runs[name][1] += inner.stop == "round cap"
         runs[name][2] += inner.stop == "did not move"
+        runs[name][3] += inner.stop == "no point inside"
+        if inner.stop == "round cap":
+            capped[name].append(float(value))
         v = to_m2ll * inner.cost if human_fit.meets_held(inner) else math.inf
         best[0] = min(best[0], v)
         return v, inner.values
@@ -182,10 +191,12 @@ def profile(
             steps = (first_step, bisections, thresholds if plain else thresholds[1:])
             points[name] += _side(m2ll, name, fit, side, bounds[name], thresholds[1], steps, best)
         points[name].sort()
-    return _read(points, best[0], m2ll_fit, dof, thresholds, runs, fit.kind)
+    return _read(points, best[0], m2ll_fit, dof, thresholds, runs, fit.kind, capped)
 
 
-def _read(points: dict, p_min: float, m2ll_fit: float, dof: int, thresholds, runs, kind: str) -> Profile:
+def _read(
+    points: dict, p_min: float, m2ll_fit: float, dof: int, thresholds, runs, kind: str, capped: dict
+) -> Profile:
     """The :class:`Profile` of ``points`` (absolute -2 log L) read against ``p_min``, the least found."""
     bounds = human_fit.FREE[kind]
     intervals, scaled, deltas = {}, {}, {}
@@ -195,8 +206,11 @@ def _read(points: dict, p_min: float, m2ll_fit: float, dof: int, thresholds, run
         scaled[name] = _interval(deltas[name], thresholds[1], bounds[name])
     n = [sum(r[i] for r in runs.values()) for i in range(3)]
     runs = {k: tuple(r) for k, r in runs.items()}
+    capped = {k: tuple(v) for k, v in capped.items()}
     shortfall = m2ll_fit - p_min
-    return Profile(intervals, scaled, p_min / dof, dof, n[0], deltas, shortfall, n[1], n[2], runs, kind)
+    return Profile(
+        intervals, scaled, p_min / dof, dof, n[0], deltas, shortfall, n[1], n[2], runs, kind, capped
+    )
 
 
 def _side(m2ll, name, fit, side, bound, last, steps, best) -> list[tuple[float, float]]:
@@ -273,9 +287,19 @@ def rough(deltas: Sequence, threshold: float) -> bool:
     return False
 
 
-def verdict(iv: Interval, bound: tuple, n_unconverged: int = 0, is_rough: bool = False) -> str:
+def capped_outside(iv: Interval, capped: Sequence[float]) -> int:
+    """How many of the values ``capped`` (held in inner fits that stopped at their round cap) lie outside
+    ``iv`` (all of them where it is empty). Such a fit's -2 log L is an upper bound of the profile's: one
+    inside the interval leaves it at least as wide as read, one outside could hide a wider one."""
+    if not (math.isfinite(iv.lo) and math.isfinite(iv.hi)):
+        return len(capped)
+    return sum(not (iv.lo <= v <= iv.hi) for v in capped)
+
+
+def verdict(iv: Interval, bound: tuple, n_capped_outside: int = 0, is_rough: bool = False) -> str:
     """What an interval says of its parameter, so that no interval quoted spans orders of magnitude (for
-    bounded parameters): ``not quotable`` where an inner fit stopped at its cap, the profile is
+    bounded parameters): ``not quotable`` where an inner fit held outside it stopped at its round cap
+    (``n_capped_outside``, :func:`capped_outside`), the profile is
     ``is_rough`` (:func:`rough`: the profile then measures the search) or an end is not the profile's
     (another fit's value, with no profile beyond it); ``identified`` where it ends clear
     of the parameter's ``bound`` and its ends lie within a factor of 10; ``at its bound`` where an end is
@@ -284,7 +308,7 @@ def verdict(iv: Interval, bound: tuple, n_unconverged: int = 0, is_rough: bool =
     its ends)."""
     if not (math.isfinite(iv.lo) and math.isfinite(iv.hi)):
         return "not identified"
-    if n_unconverged or is_rough or not {iv.lo_end, iv.hi_end} <= {"likelihood", "constraint", "bound"}:
+    if n_capped_outside or is_rough or not {iv.lo_end, iv.hi_end} <= {"likelihood", "constraint", "bound"}:
         return "not quotable"
     if "bound" in (iv.lo_end, iv.hi_end):
         return "at its bound" if iv.hi - iv.lo < 0.1 * (bound[1] - bound[0]) else "not identified"
@@ -293,7 +317,8 @@ def verdict(iv: Interval, bound: tuple, n_unconverged: int = 0, is_rough: bool =
 
 def as_dict(p: Profile) -> dict:
     """``p`` in JSON types: per parameter its intervals (``ci95``, ``ci95_scaled``), ends, inner fits
-    (``runs``: fits, at a cap, did not move) and the scaled interval's :func:`verdict`."""
+    (``runs``: fits, at their round cap, did not move, no point inside; ``capped``: the values of those at
+    the cap) and the scaled interval's :func:`verdict`."""
     out: dict = {
         "misfit": p.misfit,
         "dof": p.dof,
@@ -312,8 +337,10 @@ def as_dict(p: Profile) -> dict:
             "ends_scaled": [sc.lo_end, sc.hi_end],
         }
         if name in p.runs:
+            capped = p.capped.get(name, ())
             out["parameters"][name]["runs"] = list(p.runs[name])
+            out["parameters"][name]["capped"] = list(capped)
             bound = human_fit.FREE[p.kind][name]
             is_rough = rough(p.points[name], CHI2_1_95 * max(1.0, p.misfit))
-            out["parameters"][name]["verdict"] = verdict(sc, bound, p.runs[name][1], is_rough)
+            out["parameters"][name]["verdict"] = verdict(sc, bound, capped_outside(sc, capped), is_rough)
     return out
