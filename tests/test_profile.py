@@ -159,6 +159,26 @@ def test_a_profile_is_rough_where_it_falls_going_out_by_more_than_the_threshold(
     assert profile.rough(deltas, 682.0) is expected
 
 
+def test_an_inner_fit_that_saw_no_point_inside_is_searched_again_from_farther_out():
+    """One side's points at 1-4 from the fit at 0: the inner fit at 2 found no point inside the
+    constraints where the one at 3 did, so it is searched again from 3's values (and reads 30 there); the
+    one at 4 has no farther point to start from and stays outside; one at -1, searched again and still
+    outside, stays ``inf``."""
+    calls = []
+
+    def m2ll(name, value, start):
+        calls.append((value, start))
+        return (30.0, "from 3") if value == 2.0 else (math.inf, None)
+
+    pts = [(3.0, 50.0, "v3"), (1.0, 10.0, "v1"), (4.0, math.inf, None), (2.0, math.inf, None)]
+    out = profile._backfill(m2ll, "x", 0.0, pts)
+    assert [(v, d) for v, d, _ in out] == [(1.0, 10.0), (2.0, 30.0), (3.0, 50.0), (4.0, math.inf)]
+    assert calls == [(2.0, "v3")]
+    calls.clear()
+    out = profile._backfill(m2ll, "x", 0.0, [(-1.0, math.inf, None), (-2.0, 80.0, "v-2")])
+    assert [(v, d) for v, d, _ in out] == [(-1.0, math.inf), (-2.0, 80.0)] and calls == [(-1.0, "v-2")]
+
+
 def test_only_the_capped_inner_fits_outside_an_interval_count():
     """An inner fit at its round cap reads an upper bound of the profile: held inside the interval it
     leaves the interval at least as wide as read; held outside it, it could hide a wider one. An empty

@@ -217,7 +217,7 @@ def _side(m2ll, name, fit, side, bound, last, steps, best) -> list[tuple[float, 
     """The profile's points on one ``side`` of the fit: steps out (the first ``steps[0]`` of the range),
     doubling, until -2 log L exceeds the best seen by the threshold ``last`` (or leaves the constraints,
     or reaches the bound), then the crossing of each threshold of ``steps[2]`` bisected ``steps[1]``
-    times."""
+    times, then :func:`_backfill`."""
     first, bisections, thresholds = steps
     edge = bound[0] if side < 0 else bound[1]
     v0, start = float(fit.values[name]), dict(fit.values)
@@ -232,7 +232,7 @@ def _side(m2ll, name, fit, side, bound, last, steps, best) -> list[tuple[float, 
         if d - best[0] > last or at_bound:
             break
         start, step = values, 2.0 * step
-    out = [(v, d) for v, d, _ in seen[1:]]
+    out = seen[1:]
     for threshold in thresholds:
         i = next((k for k, s in enumerate(seen) if s[1] - best[0] > threshold), None)
         if i is None:
@@ -242,12 +242,28 @@ def _side(m2ll, name, fit, side, bound, last, steps, best) -> list[tuple[float, 
         for _ in range(bisections):
             mid = 0.5 * (a + b)
             d, values = m2ll(name, mid, start_a)
-            out.append((mid, d))
+            out.append((mid, d, values))
             if d - best[0] <= threshold:
                 a, start_a = mid, values
             else:
                 b = mid
-    return out
+    return [(v, d) for v, d, _ in _backfill(m2ll, name, v0, out)]
+
+
+def _backfill(m2ll, name, v0, points: list) -> list:
+    """``points`` (``(value, -2 log L, values)`` on one side of ``v0``) with each inner fit that found no
+    point inside the constraints (``inf``) searched again from the nearest point farther out that did.
+    Each inner fit starts from its neighbour nearer the fit, so one that fails where a farther one finds a
+    point inside shows its own search failing, not the constraints; from the other side it is a
+    neighbour's start like any other. The result replaces the ``inf`` where it lies inside."""
+    points = sorted(points, key=lambda p: abs(p[0] - v0))
+    for i in range(len(points) - 2, -1, -1):
+        v, d, _ = points[i]
+        if math.isinf(d) and math.isfinite(points[i + 1][1]):
+            d2, values2 = m2ll(name, v, points[i + 1][2])
+            if math.isfinite(d2):
+                points[i] = (v, d2, values2)
+    return points
 
 
 def _interval(deltas: list, threshold: float, bound: tuple) -> Interval:
