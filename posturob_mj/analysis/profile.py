@@ -45,6 +45,8 @@ CHI2_1_95 = 3.841458820694124
 _FIRST_STEP = 1e-3
 #: Bisection steps between the last point inside a threshold and the first beyond it.
 _BISECTIONS = 5
+#: The inner fits' stops counted per parameter (:attr:`Profile.runs`' order after the count of all).
+_COUNTED_STOPS = ("round cap", "did not move", "no point inside")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -166,19 +168,16 @@ def profile(
     # The inner fits hold the default margin constraints where the fit held them (fit.held).
     kw = {"amplitudes_deg": fit.amplitudes_deg, "evaluator": ev, "max_nfev": max_nfev, "near_start": True}
     kw.update(restarts=restarts, polish=polish)
-    runs = {name: [0, 0, 0, 0] for name in names}  # inner fits: all, at the cap, did not move, none inside
-    capped = {name: [] for name in names}
+    runs, capped = {n: [0] * 4 for n in names}, {n: [] for n in names}  # Profile.runs, Profile.capped
 
     def m2ll(name: str, value: float, start: dict) -> tuple[float, dict]:
         """-2 log L of the inner fit with ``name`` held at ``value`` (inf outside the constraints), from
         ``start``."""
         inner = human_fit.fit_subject(H, sd, fit.kind, start=start, hold={name: value}, **kw)
         runs[name][0] += 1
-        runs[name][1] += inner.stop == "round cap"
-        runs[name][2] += inner.stop == "did not move"
-        runs[name][3] += inner.stop == "no point inside"
-        if inner.stop == "round cap":
-            capped[name].append(float(value))
+        for i, stop in enumerate(_COUNTED_STOPS, 1):
+            runs[name][i] += inner.stop == stop
+        capped[name] += [float(value)] if inner.stop == "round cap" else []
         v = to_m2ll * inner.cost if human_fit.meets_held(inner) else math.inf
         best[0] = min(best[0], v)
         return v, inner.values
