@@ -355,7 +355,11 @@ def main() -> int:
     )
     args = ap.parse_args()
     if args.markdown:
-        print(markdown(json.loads(args.out.read_text())))
+        rec = json.loads(args.out.read_text())
+        if "profile" in rec and "scaled" not in rec["profile"]:
+            print(f"--markdown: {args.out}'s profile is still running (no intervals yet)", file=sys.stderr)
+            return 2
+        print(markdown(rec))
         return 0
     if args.bootstrap < 0:
         print(f"--bootstrap: expected >= 0, got {args.bootstrap}", file=sys.stderr)
