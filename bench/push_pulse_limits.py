@@ -30,6 +30,9 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from population_dec_robots import controller_table  # noqa: E402
+
 from posturob_mj.control import stability
 from posturob_mj.control.dec import DEC
 from posturob_mj.experiments.scenario import Scenario
@@ -170,7 +173,7 @@ def main(argv=None) -> int:
     cases = {name: CASES[name] for name in CASES if args.match in name}
     if args.controller:
         try:
-            cases = {str(args.controller): tomllib.loads(args.controller.read_text())["controller"]}
+            cases = {str(args.controller): controller_table(args.controller)}
         except (OSError, tomllib.TOMLDecodeError, KeyError) as err:
             print(f"--controller {args.controller}: {err!r}", file=sys.stderr)
             return 2
