@@ -21,6 +21,14 @@ starts end in different minima, and the inner fits, each from its neighbour, exp
 its inner fits' rounds (``profile.profile``'s ``first_step``, ``bisections``, ``plain``, ``restarts``); a
 file profiled ``--scaled-only`` prints one table, with each parameter's ``profile.verdict``.
 
+``--subject NAME`` fits and profiles one subject's FRF instead (against the population's SD, as
+``posturob-mj fit`` fits a subject), from its joint fit in a population file (``--subject-fits``, default
+the shipped ``docs/fits/population_eyes_EYES.csv``) with the mean's budgets. Its N is 1, and the interval
+to read is the scaled one: scaled by the misfit, the threshold is ``chi2_1(0.95)`` times the least cost
+over its degrees of freedom, whatever noise level N sets, so the residuals stand in for the subject's
+unknown measurement noise (taken as independent across bins, which the models' systematic misfit is not).
+``--table FILE ...`` prints those files' scaled intervals and verdicts side by side.
+
 Run: ``nice -n 19 .venv/bin/python bench/population_mean_intervals.py closed dec --out FILE.json
 [--profile] [--bootstrap N]``; ``--resume`` keeps what FILE.json already holds and runs the rest.
 Profiles in several processes: copy FILE.json (with its fit) once per group of parameters, run each copy
@@ -30,6 +38,7 @@ Profiles in several processes: copy FILE.json (with its fit) once per group of p
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import math
 import os
@@ -79,9 +88,11 @@ def _timed(fn, *args, **kwargs):
     return out, time.process_time() - t, time.time() - w, max(load, _load())
 
 
-def _fits(rec, group, kind, save) -> human_fit.SubjectFit:
-    """Each start's fit (recorded); the better, as fit_from_starts picks it."""
-    H, sd, n = group.mean(), group.sd(), len(group.subjects)
+def _fits(rec, target, kind, save, start) -> human_fit.SubjectFit:
+    """Each start's fit (recorded) to ``target`` (``H, sd, n``) from ``human_fit.starts_for(kind,
+    start)``; the better, as fit_from_starts picks it. A start outside the held constraints is searched
+    from the last point inside them next to it (``near_start``: a subject's fit lies on their boundary)."""
+    H, sd, n = target
     kw = {
         "max_nfev": population_fit.MEAN_ITERATIONS,
         "restarts": population_fit.MEAN_RESTARTS,
@@ -89,9 +100,11 @@ def _fits(rec, group, kind, save) -> human_fit.SubjectFit:
     }
     rec["budgets"] = kw
     fits = []
-    for st in human_fit.starts_for(kind, human_fit.ROBUST_START[kind]):
+    for st in human_fit.starts_for(kind, start):
         ev = population_fit._evaluator()
-        fit, cpu, wall, load = _timed(human_fit.fit_subject, H, sd, kind, start=st, evaluator=ev, **kw)
+        fit, cpu, wall, load = _timed(
+            human_fit.fit_subject, H, sd, kind, start=st, evaluator=ev, near_start=True, **kw
+        )
         fits.append(fit)
         rec.setdefault("starts", []).append({"start": st, **_fit_record(fit, H, sd, n, cpu, wall, load)})
         save()
@@ -101,11 +114,11 @@ def _fits(rec, group, kind, save) -> human_fit.SubjectFit:
     return best
 
 
-def _profile(rec, group, fit, names, save, steps=None) -> None:
-    """The profiles of ``names`` (free parameters), one at a time, after those already done (``steps``:
-    ``profile.profile``'s ``first_step``, ``bisections``, ``plain``, ``restarts``); then the intervals of
-    every one done against the least found."""
-    H, sd, n = group.mean(), group.sd(), len(group.subjects)
+def _profile(rec, target, fit, names, save, steps=None) -> None:
+    """The profiles of ``names`` (free parameters) of ``fit`` to ``target`` (``H, sd, n``), one at a
+    time, after those already done (``steps``: ``profile.profile``'s ``first_step``, ``bisections``,
+    ``plain``, ``restarts``); then the intervals of every one done against the least found."""
+    H, sd, n = target
     done = rec.setdefault("profile", {"points": {}, "runs": {}})
     steps = steps or {}
     done.setdefault("steps", steps)
@@ -168,6 +181,18 @@ def _hull(deltas: list, starts: list, name: str, p_min: float, threshold: float,
         else:
             ends.append((pts[i][0], "bound" if math.isclose(pts[i][0], edge) else "likelihood"))
     return profile.Interval(ends[0][0], ends[1][0], ends[0][1], ends[1][1])
+
+
+def subject_fit(path: Path, subject: str, kind: str) -> tuple[dict, float]:
+    """The free parameters of ``subject``'s joint fit of ``kind`` in the population file ``path``
+    (``posturob-mj fit --out``'s ``population.csv``) and its cost ``0.5 sum z^2``
+    (``human_fit.search_cost`` of its fit errors)."""
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            if row["subject"] == subject and row["controller"] == kind:
+                error = [float(row[f"fit_error_{a:g}deg"]) for a in population.AMPLITUDES_DEG]
+                return {n: float(row[n]) for n in human_fit.FREE[kind]}, human_fit.search_cost(error)
+    raise ValueError(f"{path}: no {kind} fit of {subject!r}")
 
 
 def _bootstrap(rec, group, kind, n_boot, save) -> None:
@@ -244,23 +269,64 @@ def markdown_scaled(rec: dict) -> str:
     for name, value in rec["fit"]["values"].items():
         if name not in prof["scaled"]:
             continue
-        sc, run = prof["scaled"][name], prof["runs"][name]
-        lo, hi = sc["ci95"]
-        iv = profile.Interval(math.nan if lo is None else lo, math.nan if hi is None else hi, *sc["ends"])
+        iv, verdict = scaled_verdict(rec, name)
+        run = prof["runs"][name]
         ci = boot.get("ci95", {}).get(name)
         cells = [
             f"`{name}`",
             _g(value),
-            "empty" if not math.isfinite(iv.lo) else f"{_g(iv.lo)} to {_g(iv.hi)}",
-            "/".join(sc["ends"]),
+            _span(iv),
+            "/".join(prof["scaled"][name]["ends"]),
             f"{run['n_unconverged']} ({n_capped_outside(run, iv)}) / {run.get('n_no_point', '-')} / "
             f"{run.get('n_unmoved', 0)} / {run['n_fits']}",
             f"{_g(ci[0])} to {_g(ci[1])}" if ci else "-",
-            profile.verdict(
-                iv, human_fit.FREE[rec["kind"]][name], n_capped_outside(run, iv), _rough(prof, name)
-            ),
+            verdict,
         ]
         lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def scaled_verdict(rec: dict, name: str) -> tuple[profile.Interval, str]:
+    """The scaled interval of ``name`` in a profiled file and its ``profile.verdict``."""
+    prof = rec["profile"]
+    sc, run = prof["scaled"][name], prof["runs"][name]
+    lo, hi = sc["ci95"]
+    iv = profile.Interval(math.nan if lo is None else lo, math.nan if hi is None else hi, *sc["ends"])
+    bound = human_fit.FREE[rec["kind"]][name]
+    return iv, profile.verdict(iv, bound, n_capped_outside(run, iv), _rough(prof, name))
+
+
+def _span(iv: profile.Interval) -> str:
+    return "empty" if not math.isfinite(iv.lo) else f"{_g(iv.lo)} to {_g(iv.hi)}"
+
+
+def markdown_subjects(recs: list[dict]) -> str:
+    """The page's table of subjects' profiles (``--subject`` files, one kind): one row per parameter,
+    one column per subject, each cell its fitted value, scaled interval and verdict; then each fit's
+    cost, its misfit and how far it lies above the least -2 log L found (``shortfall``)."""
+    kinds = {r["kind"] for r in recs}
+    if len(kinds) != 1:
+        raise ValueError(f"--table: expected files of one controller, got {sorted(kinds)}")
+    lines = [
+        "| parameter | " + " | ".join(r["subject"] for r in recs) + " |",
+        "|---" * (len(recs) + 1) + "|",
+    ]
+    for name in human_fit.FREE[kinds.pop()]:
+        cells = []
+        for r in recs:
+            if name not in r["profile"]["scaled"]:
+                cells.append("-")
+                continue
+            iv, verdict = scaled_verdict(r, name)
+            ends = "" if iv.lo_end == iv.hi_end == "likelihood" else f" ({iv.lo_end}/{iv.hi_end})"
+            cells.append(f"{_g(r['fit']['values'][name])}: {_span(iv)}{ends}, {verdict}")
+        lines.append(f"| `{name}` | " + " | ".join(cells) + " |")
+    for what, cell in (
+        ("cost 0.5 sum z^2 (start's)", lambda r: f"{r['fit']['cost']:.4g} ({r['start_cost']:.4g})"),
+        ("misfit (-2 log L / dof)", lambda r: f"{r['profile']['misfit']:.3g}"),
+        ("shortfall [-2 log L]", lambda r: f"{r['profile']['shortfall']:.3g}"),
+    ):
+        lines.append(f"| {what} | " + " | ".join(cell(r) for r in recs) + " |")
     return "\n".join(lines)
 
 
@@ -353,7 +419,39 @@ def main() -> int:
         help="merge the profiles and bootstrap of PART files (copies of --out, each run in its own process) "
         "into --out, then read the intervals (with --profile)",
     )
+    ap.add_argument(
+        "--subject",
+        metavar="NAME",
+        help="one subject's FRF instead of the mean (N = 1: read the scaled intervals), its fit from its "
+        "row of --subject-fits",
+    )
+    ap.add_argument(
+        "--subject-fits",
+        type=Path,
+        metavar="CSV",
+        help="the population file whose subject's joint fit starts --subject's "
+        "(default docs/fits/population_eyes_EYES.csv)",
+    )
+    ap.add_argument(
+        "--table",
+        nargs="+",
+        type=Path,
+        metavar="FILE",
+        help="print the subjects' table of these --subject files (their scaled intervals and verdicts)",
+    )
     args = ap.parse_args()
+    if args.table:
+        try:
+            recs = [json.loads(f.read_text()) for f in args.table]
+        except (OSError, ValueError) as err:
+            print(f"--table: {err}", file=sys.stderr)
+            return 2
+        running = [str(f) for f, r in zip(args.table, recs) if "scaled" not in r.get("profile", {})]
+        if running or not all("subject" in r for r in recs):
+            print(f"--table: expected profiled --subject files, got {running or args.table}", file=sys.stderr)
+            return 2
+        print(markdown_subjects(recs))
+        return 0
     if args.markdown:
         rec = json.loads(args.out.read_text())
         if "profile" in rec and "scaled" not in rec["profile"]:
@@ -372,9 +470,29 @@ def main() -> int:
     if args.out.exists() and not (args.resume or args.merge):
         print(f"--out {args.out}: exists; use --resume to continue it", file=sys.stderr)
         return 2
+    if args.subject is not None and args.bootstrap:
+        print("--bootstrap: a bootstrap over subjects needs the mean, not --subject", file=sys.stderr)
+        return 2
     shared = Path(os.environ.get("POSTUROB_SHARED", ROOT.parent / "shared"))
-    group = population.read(shared / "comtest" / "np_gain_phase" / "np_gain_phase.csv").group(args.eyes)
+    pop = population.read(shared / "comtest" / "np_gain_phase" / "np_gain_phase.csv")
+    group = pop.group(args.eyes)
+    target = (group.mean(), group.sd(), len(group.subjects))
+    start = human_fit.ROBUST_START[args.kind]
+    if args.subject is not None:
+        try:
+            (subject,) = pop.identify([args.subject])
+            fits = args.subject_fits or ROOT / "docs" / "fits" / f"population_eyes_{args.eyes}.csv"
+            start, start_cost = subject_fit(fits, subject, args.kind)
+        except (OSError, ValueError) as err:
+            print(f"--subject: {err}", file=sys.stderr)
+            return 2
+        target = (group.h[group.subjects.index(subject)], group.sd(), 1)
     rec = json.loads(args.out.read_text()) if args.resume or args.merge else {}
+    if rec and rec.get("subject") != (None if args.subject is None else subject):
+        print(
+            f"--out {args.out}: holds {rec.get('subject', 'the mean')}, not {args.subject}", file=sys.stderr
+        )
+        return 2
     if args.merge:
         try:
             merge(rec, [json.loads(f.read_text()) for f in args.merge])
@@ -385,7 +503,9 @@ def main() -> int:
     rec.setdefault("runs", []).append(
         {"started": _utc(), "commit": commit.stdout.strip(), "load_1min": _load()}
     )
-    rec.update(eyes=args.eyes, kind=args.kind, n_subjects=len(group.subjects))
+    rec.update(eyes=args.eyes, kind=args.kind, n_subjects=target[2])
+    if args.subject is not None:
+        rec.update(subject=subject, start_cost=start_cost, start_from=str(fits))
 
     def save():
         rec["runs"][-1]["ended"] = _utc()
@@ -399,8 +519,7 @@ def main() -> int:
         # can read a rounding outside them (its FRFs differ by up to 2e-6 relative): one round from the
         # last point inside them next to it (near_start) ends within 1e-4 of its cost (1.3e-5 measured).
         fit = human_fit.fit_subject(
-            group.mean(),
-            group.sd(),
+            *target[:2],
             args.kind,
             start=rec["fit"]["values"],
             restarts=0,
@@ -411,12 +530,12 @@ def main() -> int:
             print(f"--resume: {args.out}'s fit is not reproduced by this code", file=sys.stderr)
             return 2
     else:
-        fit = _fits(rec, group, args.kind, save)
+        fit = _fits(rec, target, args.kind, save, start)
     print(f"{_utc()} fit: cost {rec['fit']['cost']:.4f} converged {rec['fit']['converged']}", flush=True)
     if args.profile:
         steps = {"first_step": args.first_step, "bisections": args.bisections, "plain": not args.scaled_only}
         steps["restarts"] = args.inner_rounds
-        _profile(rec, group, fit, names, save, steps)
+        _profile(rec, target, fit, names, save, steps)
         print(f"{_utc()} profile: shortfall {rec['profile']['shortfall']:.3g}", flush=True)
     if args.bootstrap:
         _bootstrap(rec, group, args.kind, args.bootstrap, save)

@@ -41,9 +41,35 @@ def test_the_profile_interval_holds_the_truth_and_is_narrow():
     assert outside and all(d > profile.CHI2_1_95 or math.isinf(d) for d in outside)
 
 
-def test_the_profile_refuses_a_mean_of_one():
+@pytest.mark.slow
+def test_one_subject_s_scaled_interval_does_not_depend_on_n():
+    """A subject's FRF is profiled with N = 1 (``bench/population_mean_intervals.py --subject``): the
+    interval scaled by the misfit is the same as at N = 49 wherever the misfit is above 1 at both, as the
+    module says, since every point, threshold and step then scales with N alike. The target is the
+    independent channel's FRF at ROBUST_START with its gains 5 % higher and an SD of 0.05 (misfit well
+    above 1 at N = 1); the profile of the trunk's ``kp.1`` is cut to one round per inner fit and two
+    bisections (the equality is under test, not the optimum). Equal to 1e-9 relative: the same inner
+    fits, their -2 log L 49 times larger."""
+    kind = IndependentChannel.NAME
+    ev = human_fit.Evaluator()
+    truth = dict(human_fit.ROBUST_START[kind])
+    ctrls = human_fit.regimes(kind, truth, human_fit.AMPLITUDES_DEG)
+    H = 1.05 * np.stack([ev.frf(ev.form(c)) for c in ctrls[:2]])
+    sd = np.full(H.shape, 0.05)
+    fit = human_fit.fit_subject(H, sd, kind, evaluator=ev, start=truth, max_nfev=20, restarts=2)
+    kw = {"names": ["kp.1"], "restarts": 1, "polish": 0, "bisections": 2, "plain": False}
+    one, many = (profile.profile(H, sd, n, fit, evaluator=ev, **kw) for n in (1, 49))
+    assert one.misfit > 1.0
+    a, b = one.scaled["kp.1"], many.scaled["kp.1"]
+    assert math.isfinite(a.lo) and a.hi > a.lo
+    assert (a.lo, a.hi) == pytest.approx((b.lo, b.hi), rel=1e-9)
+    assert (a.lo_end, a.hi_end) == (b.lo_end, b.hi_end)
+
+
+@pytest.mark.parametrize("n", [0, 1.5, -1])
+def test_the_profile_refuses_a_mean_of_no_whole_number_of_subjects(n):
     with pytest.raises(ValueError, match="n_subjects"):
-        profile.profile(np.zeros((2, 2, 11)), np.ones((2, 2, 11)), 1, None)
+        profile.profile(np.zeros((2, 2, 11)), np.ones((2, 2, 11)), n, None)
 
 
 @pytest.mark.slow

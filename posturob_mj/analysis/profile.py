@@ -135,7 +135,10 @@ def profile(
         The group's mean FRF and its SD (the subjects'), as :func:`~posturob_mj.analysis.human_fit.
         fit_subject` takes them.
     n_subjects : int
-        :math:`N`: the mean's error is ``sd / sqrt(N)``.
+        :math:`N`: the mean's error is ``sd / sqrt(N)``. 1 profiles one subject's FRF: the population's
+        SD is then no measure of that FRF's own error, and the interval to read is the scaled one, whose
+        threshold (the least cost over its degrees of freedom, times :math:`\\chi^2_{1,0.95}`) does not
+        depend on :math:`N` wherever the misfit is above 1.
     fit : SubjectFit
         The fit to ``H`` (its margin constraints are held in every inner fit, at its share ``held``).
     names : sequence of str, optional
@@ -153,8 +156,8 @@ def profile(
         constraints with the parameter held at its new value, from the last point inside them on the
         segment to it from the robust start (``fit_subject(near_start=True)``).
     """
-    if n_subjects < 2:
-        raise ValueError(f"n_subjects: expected at least 2, got {n_subjects!r}")
+    if not (n_subjects >= 1 and n_subjects == int(n_subjects)):
+        raise ValueError(f"n_subjects: expected a whole number of at least 1, got {n_subjects!r}")
     H, sd = np.asarray(H, complex), np.asarray(sd, float)
     ev = evaluator if evaluator is not None else human_fit.Evaluator()
     bounds = human_fit.FREE[fit.kind]
