@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import functools
 import time
 from pathlib import Path
 
@@ -59,12 +58,8 @@ class Walk:
     """Points of the held constraints' set of ``kind`` (the fit's own test), with the model's FRFs."""
 
     def __init__(self, kind: str, H: np.ndarray, sd: np.ndarray):
-        ev = population_fit._evaluator()
-        held = human_fit.held_share(kind, human_fit.MIN_PHASE_MARGIN_DEG, human_fit.MIN_GAIN_MARGIN, ev)
-        self.held = held
-        pm = human_fit.MIN_PHASE_MARGIN_DEG * held
-        gm = max(1.0, human_fit.MIN_GAIN_MARGIN * held)
-        self.problem = human_fit._Problem(kind, H, sd, [0, 1], ev, pm, gm)
+        self.problem = human_fit._Problem.held(kind, H, sd, [0, 1], population_fit._evaluator())
+        self.held = self.problem.share
         self.z, self.h = [], []
         self.count = 0
 
@@ -136,14 +131,7 @@ def main(argv=None) -> None:
     t0, c0 = time.time(), time.process_time()
     # The mean's fit lies on the constraints' boundary; in this fresh form cache a DEC's can read a
     # rounding outside them: the walk then starts next to it, as fit_subject's near_start does.
-    robust = functools.partial(
-        human_fit.robust_start,
-        kind,
-        human_fit.MIN_PHASE_MARGIN_DEG,
-        human_fit.MIN_GAIN_MARGIN,
-        walk.problem.ev,
-    )
-    start = walk.problem.start_point(mean.values, robust, near_start=True)
+    start = walk.problem.start_point(mean.values, near_start=True)
     walk.run(start, args.steps, args.bisect, np.random.default_rng(args.seed))
     Z, Hs = np.array(walk.z), np.array(walk.h)
     load = open("/proc/loadavg").read().split()[0]
@@ -179,7 +167,7 @@ def main(argv=None) -> None:
     for j in np.argsort(-gain)[: args.polish]:
         s = closed.subjects[j]
         ev = population_fit._evaluator()
-        p = human_fit._Problem(kind, closed.h[j], sd, [0, 1], ev, walk.problem.min_pm, walk.problem.min_gm)
+        p = human_fit._Problem.held(kind, closed.h[j], sd, [0, 1], ev)
         c1 = time.process_time()
         z, converged = p.search(
             Z[best[j]], population_fit.MEAN_ITERATIONS, args.rounds, population_fit.MEAN_POLISH

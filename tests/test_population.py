@@ -306,8 +306,7 @@ def test_a_start_a_rounding_outside_the_constraints_is_searched_from_next_to_it(
     i = group.subjects.index("np  BS")
     H, sd, start = group.h[i], group.sd(), MEAN_OPEN_DEC_HELDOUT
     ev = population_fit._evaluator()
-    held = human_fit.held_share("dec", human_fit.MIN_PHASE_MARGIN_DEG, human_fit.MIN_GAIN_MARGIN, ev)
-    problem = human_fit._Problem("dec", H, sd, [0], ev, 30.0 * held, max(1.0, 2.0 * held))
+    problem = human_fit._Problem.held("dec", H, sd, [0], ev)
     least = float(np.min(problem.cached(problem.scaled(start))[1]))
     assert -1e-5 < least < human_fit._FEASIBLE
     _, h, _ = problem.evaluate(problem.scaled(start))  # the start's FRFs, as the fit computes them

@@ -587,20 +587,14 @@ def fit_subject(
     fit_idx = _amp_index(amplitudes_deg)
     ev = evaluator if evaluator is not None else Evaluator()
     ev.forget_forms()  # a form cache left by earlier fits moves the search's path where the cost is flat
-    held = held_share(kind, min_phase_margin_deg, min_gain_margin, ev)
-    pm, gm = (
-        min_phase_margin_deg * held,
-        max(1.0, min_gain_margin * held) if min_gain_margin > 1 else min_gain_margin,
-    )
-    problem = _Problem(kind, H, sd, fit_idx, ev, pm, gm, hold)
-    robust = functools.partial(robust_start, kind, min_phase_margin_deg, min_gain_margin, ev)
-    z = problem.start_point(start or start_values(kind), robust, near_start)
+    problem = _Problem.held(kind, H, sd, fit_idx, ev, min_phase_margin_deg, min_gain_margin, hold)
+    z = problem.start_point(start or start_values(kind), near_start)
     z, stop = problem.search(z, max_nfev, restarts, polish)
     values, h, margins = problem.evaluate(z)
     feasible = all(_meets(m, min_phase_margin_deg, min_gain_margin) for m in margins)
     err = _errors(h, H, sd)
     return SubjectFit(
-        kind, tuple(amplitudes_deg), values, h, *err, margins, feasible, problem.count, held, stop
+        kind, tuple(amplitudes_deg), values, h, *err, margins, feasible, problem.count, problem.share, stop
     )
 
 
@@ -621,20 +615,43 @@ class _Problem:
         self.lo = np.array([bounds[n][0] for n in self.names])
         self.scale = np.array([bounds[n][1] for n in self.names]) - self.lo
         self.count, self.best, self._cache = 0, (math.inf, None), {}
+        self.share, self.robust = 1.0, None
+
+    @classmethod
+    def held(
+        cls,
+        kind,
+        H,
+        sd,
+        fit_idx,
+        ev,
+        min_pm: float = MIN_PHASE_MARGIN_DEG,
+        min_gm: float = MIN_GAIN_MARGIN,
+        hold=None,
+    ) -> _Problem:
+        """The problem of a fit under the constraints ``min_pm`` [deg] and ``min_gm``, each held at the
+        share :func:`held_share` of its bound (``share``), with :func:`robust_start` for those bounds
+        (``robust``, :meth:`start_point`'s)."""
+        share = held_share(kind, min_pm, min_gm, ev)
+        gm = max(1.0, min_gm * share) if min_gm > 1 else min_gm
+        problem = cls(kind, H, sd, fit_idx, ev, min_pm * share, gm, hold)
+        problem.share = share
+        problem.robust = functools.partial(robust_start, kind, min_pm, min_gm, ev)
+        return problem
 
     def scaled(self, values: Mapping[str, float]) -> np.ndarray:
         x = np.array([values[n] for n in self.names], dtype=float)
         return np.clip((x - self.lo) / self.scale, 0.0, 1.0)
 
-    def start_point(self, values: Mapping[str, float], robust, near_start: bool) -> np.ndarray:
+    def start_point(self, values: Mapping[str, float], near_start: bool) -> np.ndarray:
         """Where the search starts (:func:`fit_subject`'s ``near_start``): ``values``, or where they lie
-        outside the constraints ``robust()``'s values or the last point inside on the segment from them;
-        where those lie outside too (a held value they do not meet), ``values``: the first SLSQP run and
-        its penalty polish find the way inside."""
+        outside the constraints :attr:`robust`'s values (:meth:`held`) or the last point inside on the
+        segment from them; where those lie outside too (a held value they do not meet), ``values``: the
+        first SLSQP run and its penalty polish find the way inside."""
         z = self.scaled(values)
         if self.inside(z):
             return z
-        r = self.scaled(robust())
+        r = self.scaled(self.robust())
         if not near_start:
             return r
         return self.last_inside(r, z) if self.inside(r) else z
