@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -64,6 +65,40 @@ def test_one_subject_s_scaled_interval_does_not_depend_on_n():
     assert math.isfinite(a.lo) and a.hi > a.lo
     assert (a.lo, a.hi) == pytest.approx((b.lo, b.hi), rel=1e-9)
     assert (a.lo_end, a.hi_end) == (b.lo_end, b.hi_end)
+
+
+@pytest.mark.slow
+def test_an_inner_fit_that_saw_no_point_inside_reads_outside(monkeypatch):
+    """An inner fit whose search saw no point inside the constraints it aims at (``no point inside``)
+    is read as outside them (``inf``), as the profile counts it, even where its end meets the margins
+    themselves (``meets_held``): here every inner fit above the fitted ``kp.1`` is marked so, and its
+    ends met the margins, so the points above read ``inf``, the interval's upper end is the constraints'
+    and the count of such fits is the number of those points. The target and budgets are those of the
+    test above (the reading is under test, not the optimum)."""
+    kind = IndependentChannel.NAME
+    ev = human_fit.Evaluator()
+    truth = dict(human_fit.ROBUST_START[kind])
+    ctrls = human_fit.regimes(kind, truth, human_fit.AMPLITUDES_DEG)
+    H = 1.05 * np.stack([ev.frf(ev.form(c)) for c in ctrls[:2]])
+    sd = np.full(H.shape, 0.05)
+    fit = human_fit.fit_subject(H, sd, kind, evaluator=ev, start=truth, max_nfev=20, restarts=2)
+    real, marked = human_fit.fit_subject, []
+
+    def fit_subject(*args, hold, **kwargs):
+        inner = real(*args, hold=hold, **kwargs)
+        if hold["kp.1"] > fit.values["kp.1"]:
+            marked.append(human_fit.meets_held(inner))
+            return dataclasses.replace(inner, stop="no point inside")
+        return inner
+
+    monkeypatch.setattr(human_fit, "fit_subject", fit_subject)
+    kw = {"names": ["kp.1"], "restarts": 1, "polish": 0, "bisections": 2, "plain": False}
+    p = profile.profile(H, sd, 1, fit, evaluator=ev, **kw)
+    above = [d for v, d in p.points["kp.1"] if v > fit.values["kp.1"]]
+    assert marked and all(marked)
+    assert above and all(math.isinf(d) for d in above)
+    assert p.scaled["kp.1"].hi_end == "constraint"
+    assert p.runs["kp.1"][3] == len(marked) == len(above)
 
 
 @pytest.mark.parametrize("n", [0, 1.5, -1])

@@ -181,7 +181,11 @@ def profile(
         for i, stop in enumerate(_COUNTED_STOPS, 1):
             runs[name][i] += inner.stop == stop
         capped[name] += [float(value)] if inner.stop == "round cap" else []
-        v = to_m2ll * inner.cost if human_fit.meets_held(inner) else math.inf
+        # A search that saw no point inside the constraints it aims at (0.2 % inside the margins) returns
+        # its first SLSQP end, which may still meet the margins themselves: it did not search the set, so
+        # it is read as outside it, as it is counted.
+        inside = inner.stop != "no point inside" and human_fit.meets_held(inner)
+        v = to_m2ll * inner.cost if inside else math.inf
         best[0] = min(best[0], v)
         return v, inner.values
 
