@@ -1,12 +1,11 @@
 """``docs/human-data.md`` (*A larger budget for the subjects' searches*): its tables' costs and held-out
 comparisons are those of the per-subject files, the refit's (2 rounds a search) and the same subjects
-fitted with 10 rounds from the same means: of the fits with the integral gain free, all 49
-(``docs/fits/population_eyes_closed_integral_free.csv``, ``population_eyes_closed_subject_rounds10.csv``),
-and of the fits with none, every fifth (``population_eyes_closed.csv``,
-``population_eyes_closed_subject_rounds10_every5th.csv``). The table is
-``bench/subject_budget.py``'s, made from the runs' logs; this checks its figures against the files the
-logs wrote, and the page's spread of the parameters under 10 rounds (``bench/population_tables.py``'s
-rendering)."""
+fitted with 10 rounds from the same means, all 49 each: of the fits with the integral gain free
+(``docs/fits/population_eyes_closed_integral_free.csv``, ``population_eyes_closed_subject_rounds10.csv``)
+and of the fits with none (``population_eyes_closed.csv``,
+``population_eyes_closed_no_integral_subject_rounds10.csv``). The table is ``bench/subject_budget.py``'s,
+made from the runs' logs; this checks its figures against the files the logs wrote, and the page's
+spread of the parameters under 10 rounds (``bench/population_tables.py``'s rendering)."""
 
 from __future__ import annotations
 
@@ -45,7 +44,7 @@ def _cell(section: str, label: str) -> list[str]:
 
 
 #: The page's two tables (the paragraph that opens each), the files of their two budgets, and how many
-#: subjects each compares: the refit with the integral gain free, all 49; the refit with none, every fifth.
+#: subjects each compares: the refit with the integral gain free and the refit with none, all 49 each.
 TABLES = {
     "integral free": (
         "**A larger budget for the subjects' searches.**",
@@ -56,8 +55,8 @@ TABLES = {
     "no integral": (
         "**The larger budget on the fits with no integral",
         "population_eyes_closed.csv",
-        "population_eyes_closed_subject_rounds10_every5th.csv",
-        10,
+        "population_eyes_closed_no_integral_subject_rounds10.csv",
+        49,
     ),
 }
 
@@ -97,8 +96,10 @@ def test_the_tables_costs_and_held_out_comparison_are_the_files(table):
 
 def test_the_page_holds_the_spread_under_the_larger_budget():
     """The page's spread of each parameter over the 49 subjects under 10 rounds is
-    ``bench/population_tables.py``'s rendering of the file, character for character (its free parameters
-    those of the fits of the time, the integral gain among them)."""
+    ``bench/population_tables.py``'s rendering of each file, character for character (the fits with the
+    integral gain free with their free parameters of the time, the integral gain among them)."""
     tables = bench_script("population_tables")
     with bench_script("integral_held").integral_free():
         assert tables.spreads(tables.read(FITS / "population_eyes_closed_subject_rounds10.csv")) in PAGE
+    no_integral = FITS / "population_eyes_closed_no_integral_subject_rounds10.csv"
+    assert tables.spreads(tables.read(no_integral)) in PAGE
