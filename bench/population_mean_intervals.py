@@ -23,10 +23,11 @@ file profiled ``--scaled-only`` prints one table, with each parameter's ``profil
 
 ``--subject NAME`` fits and profiles one subject's FRF instead (against the population's SD, as
 ``posturob-mj fit`` fits a subject), from its joint fit in a population file (``--subject-fits``, default
-the shipped ``docs/fits/population_eyes_EYES.csv``) with the mean's budgets. Its N is 1, and the interval
-to read is the scaled one: scaled by the misfit, the threshold is ``chi2_1(0.95)`` times the least cost
-over its degrees of freedom, whatever noise level N sets, so the residuals stand in for the subject's
-unknown measurement noise (taken as independent across bins, which the models' systematic misfit is not).
+the shipped ``docs/fits/population_eyes_closed.csv`` or ``population_eyes_open.csv``) with the mean's
+budgets. Its N is 1, and the interval to read is the scaled one: its threshold, ``chi2_1(0.95)`` times
+the least -2 log L over its degrees of freedom, is the same whatever N, so the residuals stand in for the
+subject's unknown measurement noise (taken as independent across bins, which the models' systematic
+misfit is not).
 ``--table FILE ...`` prints those files' scaled intervals and verdicts side by side.
 
 Run: ``nice -n 19 .venv/bin/python bench/population_mean_intervals.py closed dec --out FILE.json
@@ -430,7 +431,7 @@ def main() -> int:
         type=Path,
         metavar="CSV",
         help="the population file whose subject's joint fit starts --subject's "
-        "(default docs/fits/population_eyes_EYES.csv)",
+        "(default the shipped docs/fits/population_eyes_closed.csv or population_eyes_open.csv)",
     )
     ap.add_argument(
         "--table",

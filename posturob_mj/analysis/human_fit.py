@@ -618,17 +618,7 @@ class _Problem:
         self.share, self.robust = 1.0, None
 
     @classmethod
-    def held(
-        cls,
-        kind,
-        H,
-        sd,
-        fit_idx,
-        ev,
-        min_pm: float = MIN_PHASE_MARGIN_DEG,
-        min_gm: float = MIN_GAIN_MARGIN,
-        hold=None,
-    ) -> _Problem:
+    def held(cls, kind, H, sd, fit_idx, ev, min_pm=MIN_PHASE_MARGIN_DEG, min_gm=MIN_GAIN_MARGIN, hold=None):
         """The problem of a fit under the constraints ``min_pm`` [deg] and ``min_gm``, each held at the
         share :func:`held_share` of its bound (``share``), with :func:`robust_start` for those bounds
         (``robust``, :meth:`start_point`'s)."""

@@ -135,10 +135,8 @@ def profile(
         The group's mean FRF and its SD (the subjects'), as :func:`~posturob_mj.analysis.human_fit.
         fit_subject` takes them.
     n_subjects : int
-        :math:`N`: the mean's error is ``sd / sqrt(N)``. 1 profiles one subject's FRF: the population's
-        SD is then no measure of that FRF's own error, and the interval to read is the scaled one, whose
-        threshold (the least cost over its degrees of freedom, times :math:`\\chi^2_{1,0.95}`) does not
-        depend on :math:`N` wherever the misfit is above 1.
+        :math:`N`: the mean's error is ``sd / sqrt(N)``. With 1 (one subject's FRF, for which the SD is
+        no error) read the scaled interval: it does not depend on :math:`N` where the misfit is above 1.
     fit : SubjectFit
         The fit to ``H`` (its margin constraints are held in every inner fit, at its share ``held``).
     names : sequence of str, optional
@@ -177,15 +175,7 @@ def profile(
         """-2 log L of the inner fit with ``name`` held at ``value`` (inf outside the constraints), from
         ``start``."""
         inner = human_fit.fit_subject(H, sd, fit.kind, start=start, hold={name: value}, **kw)
-        runs[name][0] += 1
-        for i, stop in enumerate(_COUNTED_STOPS, 1):
-            runs[name][i] += inner.stop == stop
-        capped[name] += [float(value)] if inner.stop == "round cap" else []
-        # A search that saw no point inside the constraints it aims at (0.2 % inside the margins) returns
-        # its first SLSQP end, which may still meet the margins themselves: it did not search the set, so
-        # it is read as outside it, as it is counted.
-        inside = inner.stop != "no point inside" and human_fit.meets_held(inner)
-        v = to_m2ll * inner.cost if inside else math.inf
+        v = _counted(inner, value, to_m2ll, runs[name], capped[name])
         best[0] = min(best[0], v)
         return v, inner.values
 
@@ -198,6 +188,21 @@ def profile(
             points[name] += _side(m2ll, name, fit, side, bounds[name], thresholds[1], steps, best)
         points[name].sort()
     return _read(points, best[0], m2ll_fit, dof, thresholds, runs, fit.kind, capped)
+
+
+def _counted(inner: human_fit.SubjectFit, value: float, to_m2ll: float, run: list, capped: list) -> float:
+    """``inner``'s -2 log L (``inf`` outside the constraints), its stop counted into ``run``
+    (:attr:`Profile.runs`' order) and its held ``value`` into ``capped`` where it stopped at its round cap.
+    A search that saw no point inside the constraints it aims at (0.2 % inside the margins) returns its
+    first SLSQP end, which may still meet the margins themselves: it did not search the set, so it is read
+    as outside it, as it is counted."""
+    run[0] += 1
+    for i, stop in enumerate(_COUNTED_STOPS, 1):
+        run[i] += inner.stop == stop
+    if inner.stop == "round cap":
+        capped.append(float(value))
+    inside = inner.stop != "no point inside" and human_fit.meets_held(inner)
+    return to_m2ll * inner.cost if inside else math.inf
 
 
 def _read(
