@@ -44,11 +44,17 @@ def test_a_closed_stream_counts_every_sample_it_could_not_send(tmp_path):
 
 
 @pytest.mark.slow
-def test_events_are_streamed(tmp_path, capsys):
-    """A push that lifts the heel: the stream carries the run's events as they are found."""
+def test_events_are_streamed(tmp_path, capsys, monkeypatch):
+    """A push that lifts the heel: the stream carries the run's events as they are found. The stream's
+    start-up and close are given minutes, as in test_twin's and test_viewer_render's live tests: on a
+    loaded machine its 2 s close dropped the whole stream once (nothing saved); this test is about what
+    a stream delivers."""
     from test_twin import _saving_viewer_server, _stored
 
     from posturob_mj.experiments.scenario import shipped
+
+    monkeypatch.setattr(LiveStream, "START_S", 300.0)
+    monkeypatch.setattr(LiveStream, "CLOSE_S", 120.0)
 
     source = tmp_path / "push.toml"
     source.write_text(shipped()["push_pulses"].read_text().replace("duration_s = 14.0", "duration_s = 10.5"))
@@ -65,6 +71,8 @@ def test_events_are_streamed(tmp_path, capsys):
 
     kinds = {e.kind for e in Trajectory.load_npz(out / "trajectory.npz").events}
     assert "heel_liftoff" in kinds  # the run has events to stream
+    live_view = json.loads((out / "summary.json").read_text())["live_view"]
+    assert live_view["viewer"] and live_view["handed"] > live_view["undelivered"], live_view
     stored = _stored(saved)
     assert "events/mujoco" in stored and len(stored["events/mujoco"][0]) >= len(kinds)
     assert any(k.startswith("events/mujoco/markers/") for k in stored)
