@@ -451,7 +451,11 @@ def main() -> int:
         if running or not all("subject" in r for r in recs):
             print(f"--table: expected profiled --subject files, got {running or args.table}", file=sys.stderr)
             return 2
-        print(markdown_subjects(recs))
+        try:
+            print(markdown_subjects(recs))
+        except ValueError as err:
+            print(err, file=sys.stderr)
+            return 2
         return 0
     if args.markdown:
         rec = json.loads(args.out.read_text())
@@ -506,7 +510,8 @@ def main() -> int:
     )
     rec.update(eyes=args.eyes, kind=args.kind, n_subjects=target[2])
     if args.subject is not None:
-        rec.update(subject=subject, start_cost=start_cost, start_from=str(fits))
+        where = fits.resolve().relative_to(ROOT) if fits.resolve().is_relative_to(ROOT) else fits
+        rec.update(subject=subject, start_cost=start_cost, start_from=str(where))
 
     def save():
         rec["runs"][-1]["ended"] = _utc()
