@@ -42,24 +42,31 @@ def test_the_profile_interval_holds_the_truth_and_is_narrow():
     assert outside and all(d > profile.CHI2_1_95 or math.isinf(d) for d in outside)
 
 
-@pytest.mark.slow
-def test_one_subject_s_scaled_interval_does_not_depend_on_n():
-    """A subject's FRF is profiled with N = 1 (``bench/population_mean_intervals.py --subject``): the
-    interval scaled by the misfit is the same as at N = 49 wherever the misfit is above 1 at both, as the
-    module says, since every point, threshold and step then scales with N alike. The target is the
-    independent channel's FRF at ROBUST_START with its gains 5 % higher and an SD of 0.05 (misfit well
-    above 1 at N = 1); the profile of the trunk's ``kp.1`` is cut to one round per inner fit and two
-    bisections (the equality is under test, not the optimum). Equal to 1e-9 relative: the same inner
-    fits, their -2 log L 49 times larger."""
+#: The inner fits of the two tests below: one round of SLSQP each, no polish, two bisections, the scaled
+#: threshold only, the trunk's ``kp.1`` (what the profile reads of them is under test, not the optimum).
+_CUT = {"names": ["kp.1"], "restarts": 1, "polish": 0, "bisections": 2, "plain": False}
+
+
+def _off_target():
+    """The independent channel's FRF at ROBUST_START with its gains 5 % higher, an SD of 0.05 (the misfit
+    of a fit well above 1 at N = 1), the fit to it from ROBUST_START, and the evaluator."""
     kind = IndependentChannel.NAME
     ev = human_fit.Evaluator()
     truth = dict(human_fit.ROBUST_START[kind])
     ctrls = human_fit.regimes(kind, truth, human_fit.AMPLITUDES_DEG)
     H = 1.05 * np.stack([ev.frf(ev.form(c)) for c in ctrls[:2]])
     sd = np.full(H.shape, 0.05)
-    fit = human_fit.fit_subject(H, sd, kind, evaluator=ev, start=truth, max_nfev=20, restarts=2)
-    kw = {"names": ["kp.1"], "restarts": 1, "polish": 0, "bisections": 2, "plain": False}
-    one, many = (profile.profile(H, sd, n, fit, evaluator=ev, **kw) for n in (1, 49))
+    return H, sd, human_fit.fit_subject(H, sd, kind, evaluator=ev, start=truth, max_nfev=20, restarts=2), ev
+
+
+@pytest.mark.slow
+def test_one_subject_s_scaled_interval_does_not_depend_on_n():
+    """A subject's FRF is profiled with N = 1 (``bench/population_mean_intervals.py --subject``): the
+    interval scaled by the misfit is the same as at N = 49 wherever the misfit is above 1 at both, as the
+    module says, since every point, threshold and step then scales with N alike (:func:`_off_target`,
+    :data:`_CUT`). Equal to 1e-9 relative: the same inner fits, their -2 log L 49 times larger."""
+    H, sd, fit, ev = _off_target()
+    one, many = (profile.profile(H, sd, n, fit, evaluator=ev, **_CUT) for n in (1, 49))
     assert one.misfit > 1.0
     a, b = one.scaled["kp.1"], many.scaled["kp.1"]
     assert math.isfinite(a.lo) and a.hi > a.lo
@@ -73,15 +80,8 @@ def test_an_inner_fit_that_saw_no_point_inside_reads_outside(monkeypatch):
     is read as outside them (``inf``), as the profile counts it, even where its end meets the margins
     themselves (``meets_held``): here every inner fit above the fitted ``kp.1`` is marked so, and its
     ends met the margins, so the points above read ``inf``, the interval's upper end is the constraints'
-    and the count of such fits is the number of those points. The target and budgets are those of the
-    test above (the reading is under test, not the optimum)."""
-    kind = IndependentChannel.NAME
-    ev = human_fit.Evaluator()
-    truth = dict(human_fit.ROBUST_START[kind])
-    ctrls = human_fit.regimes(kind, truth, human_fit.AMPLITUDES_DEG)
-    H = 1.05 * np.stack([ev.frf(ev.form(c)) for c in ctrls[:2]])
-    sd = np.full(H.shape, 0.05)
-    fit = human_fit.fit_subject(H, sd, kind, evaluator=ev, start=truth, max_nfev=20, restarts=2)
+    and the count of such fits is the number of those points (:func:`_off_target`, :data:`_CUT`)."""
+    H, sd, fit, ev = _off_target()
     real, marked = human_fit.fit_subject, []
 
     def fit_subject(*args, hold, **kwargs):
@@ -92,8 +92,7 @@ def test_an_inner_fit_that_saw_no_point_inside_reads_outside(monkeypatch):
         return inner
 
     monkeypatch.setattr(human_fit, "fit_subject", fit_subject)
-    kw = {"names": ["kp.1"], "restarts": 1, "polish": 0, "bisections": 2, "plain": False}
-    p = profile.profile(H, sd, 1, fit, evaluator=ev, **kw)
+    p = profile.profile(H, sd, 1, fit, evaluator=ev, **_CUT)
     above = [d for v, d in p.points["kp.1"] if v > fit.values["kp.1"]]
     assert marked and all(marked)
     assert above and all(math.isinf(d) for d in above)
