@@ -39,7 +39,6 @@ Profiles in several processes: copy FILE.json (with its fit) once per group of p
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import os
@@ -52,6 +51,9 @@ import numpy as np
 
 from posturob_mj.analysis import human_fit, population, profile
 from posturob_mj.experiments import population_fit
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from population_tables import read as read_population_csv  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -188,12 +190,11 @@ def subject_fit(path: Path, subject: str, kind: str) -> tuple[dict, float]:
     """The free parameters of ``subject``'s joint fit of ``kind`` in the population file ``path``
     (``posturob-mj fit --out``'s ``population.csv``) and its cost ``0.5 sum z^2``
     (``human_fit.search_cost`` of its fit errors)."""
-    with open(path, newline="") as f:
-        for row in csv.DictReader(f):
-            if row["subject"] == subject and row["controller"] == kind:
-                error = [float(row[f"fit_error_{a:g}deg"]) for a in population.AMPLITUDES_DEG]
-                return {n: float(row[n]) for n in human_fit.FREE[kind]}, human_fit.search_cost(error)
-    raise ValueError(f"{path}: no {kind} fit of {subject!r}")
+    row = read_population_csv(path).get(kind, {}).get(subject)
+    if row is None:
+        raise ValueError(f"{path}: no {kind} fit of {subject!r}")
+    error = [float(row[f"fit_error_{a:g}deg"]) for a in population.AMPLITUDES_DEG]
+    return {n: float(row[n]) for n in human_fit.FREE[kind]}, human_fit.search_cost(error)
 
 
 def _bootstrap(rec, group, kind, n_boot, save) -> None:
@@ -301,10 +302,21 @@ def _span(iv: profile.Interval) -> str:
     return "empty" if not math.isfinite(iv.lo) else f"{_g(iv.lo)} to {_g(iv.hi)}"
 
 
-def markdown_subjects(recs: list[dict]) -> str:
+def markdown_subjects(recs: list[dict], names: list[str] | None = None) -> str:
     """The page's table of subjects' profiles (``--subject`` files, one kind): one row per parameter,
     one column per subject, each cell its fitted value, scaled interval and verdict; then each fit's
-    cost, its misfit and how far it lies above the least -2 log L found (``shortfall``)."""
+    cost, its misfit and how far it lies above the least -2 log L found (``shortfall``).
+
+    Raises
+    ------
+    ValueError
+        Where a file (named by ``names``) is not a profiled ``--subject`` file, or the files are of more
+        than one controller.
+    """
+    names = names or [f"file {i}" for i in range(len(recs))]
+    unread = [n for n, r in zip(names, recs) if "subject" not in r or "scaled" not in r.get("profile", {})]
+    if unread:
+        raise ValueError(f"--table: expected profiled --subject files, got {', '.join(unread)}")
     kinds = {r["kind"] for r in recs}
     if len(kinds) != 1:
         raise ValueError(f"--table: expected files of one controller, got {sorted(kinds)}")
@@ -447,12 +459,8 @@ def main() -> int:
         except (OSError, ValueError) as err:
             print(f"--table: {err}", file=sys.stderr)
             return 2
-        running = [str(f) for f, r in zip(args.table, recs) if "scaled" not in r.get("profile", {})]
-        if running or not all("subject" in r for r in recs):
-            print(f"--table: expected profiled --subject files, got {running or args.table}", file=sys.stderr)
-            return 2
         try:
-            print(markdown_subjects(recs))
+            print(markdown_subjects(recs, [str(f) for f in args.table]))
         except ValueError as err:
             print(err, file=sys.stderr)
             return 2
