@@ -30,6 +30,11 @@ subject's unknown measurement noise (taken as independent across bins, which the
 misfit is not).
 ``--table FILE ...`` prints those files' scaled intervals and verdicts side by side.
 
+``--held-out`` fits and profiles the mean's 0.5 deg FRF alone, as the population fit's held-out mean is
+fitted (``population_fit._heldout_mean_tasks``: from ``ROBUST_START`` and from the mean's joint fit, here
+the one in the shipped ``docs/fits/population_profile_<eyes>_<kind>.json``); its -2 log L and degrees of
+freedom count the 0.5 deg bins alone.
+
 Run: ``nice -n 19 .venv/bin/python bench/population_mean_intervals.py closed dec --out FILE.json
 [--profile] [--bootstrap N]``; ``--resume`` keeps what FILE.json already holds and runs the rest.
 Profiles in several processes: copy FILE.json (with its fit) once per group of parameters, run each copy
@@ -91,10 +96,11 @@ def _timed(fn, *args, **kwargs):
     return out, time.process_time() - t, time.time() - w, max(load, _load())
 
 
-def _fits(rec, target, kind, save, start) -> human_fit.SubjectFit:
-    """Each start's fit (recorded) to ``target`` (``H, sd, n``) from ``human_fit.starts_for(kind,
-    start)``; the better, as fit_from_starts picks it. A start outside the held constraints is searched
-    from the last point inside them next to it (``near_start``: a subject's fit lies on their boundary)."""
+def _fits(rec, target, kind, save, starts, amplitudes) -> human_fit.SubjectFit:
+    """Each start's fit (recorded) to ``target`` (``H, sd, n``) at ``amplitudes`` [deg], from
+    ``human_fit.starts_for(kind, start)`` of each of ``starts``; the better, as fit_from_starts picks it.
+    A start outside the held constraints is searched from the last point inside them next to it
+    (``near_start``: a subject's fit lies on their boundary)."""
     H, sd, n = target
     kw = {
         "max_nfev": population_fit.MEAN_ITERATIONS,
@@ -103,10 +109,18 @@ def _fits(rec, target, kind, save, start) -> human_fit.SubjectFit:
     }
     rec["budgets"] = kw
     fits = []
-    for st in human_fit.starts_for(kind, start):
+    for st in [s for one in starts for s in human_fit.starts_for(kind, one)]:
         ev = population_fit._evaluator()
         fit, cpu, wall, load = _timed(
-            human_fit.fit_subject, H, sd, kind, start=st, evaluator=ev, near_start=True, **kw
+            human_fit.fit_subject,
+            H,
+            sd,
+            kind,
+            amplitudes_deg=amplitudes,
+            start=st,
+            evaluator=ev,
+            near_start=True,
+            **kw,
         )
         fits.append(fit)
         rec.setdefault("starts", []).append({"start": st, **_fit_record(fit, H, sd, n, cpu, wall, load)})
@@ -446,6 +460,12 @@ def main() -> int:
         "(default the shipped docs/fits/population_eyes_closed.csv or population_eyes_open.csv)",
     )
     ap.add_argument(
+        "--held-out",
+        action="store_true",
+        help="fit the mean's 0.5 deg FRF alone (its held-out fit), from ROBUST_START and from the mean's "
+        "joint fit in the shipped docs/fits/population_profile_EYES_KIND.json",
+    )
+    ap.add_argument(
         "--table",
         nargs="+",
         type=Path,
@@ -486,16 +506,30 @@ def main() -> int:
     if args.subject is not None and args.bootstrap:
         print("--bootstrap: a bootstrap over subjects needs the mean, not --subject", file=sys.stderr)
         return 2
+    if args.held_out and (args.subject is not None or args.bootstrap):
+        # A population file holds the subjects' held-out errors, not their parameters to start from.
+        print("--held-out: the mean's fit alone, without --subject or --bootstrap", file=sys.stderr)
+        return 2
     shared = Path(os.environ.get("POSTUROB_SHARED", ROOT.parent / "shared"))
     pop = population.read(shared / "comtest" / "np_gain_phase" / "np_gain_phase.csv")
     group = pop.group(args.eyes)
     target = (group.mean(), group.sd(), len(group.subjects))
-    start = human_fit.ROBUST_START[args.kind]
+    starts = [human_fit.ROBUST_START[args.kind]]
+    amplitudes = population.AMPLITUDES_DEG
+    if args.held_out:
+        joint = ROOT / "docs" / "fits" / f"population_profile_{args.eyes}_{args.kind}.json"
+        try:
+            starts.append(json.loads(joint.read_text())["fit"]["values"])
+        except (OSError, ValueError, KeyError) as err:
+            print(f"--held-out: no joint fit to start from in {joint} ({err})", file=sys.stderr)
+            return 2
+        amplitudes = (0.5,)
     if args.subject is not None:
         try:
             (subject,) = pop.identify([args.subject])
             fits = args.subject_fits or ROOT / "docs" / "fits" / f"population_eyes_{args.eyes}.csv"
             start, start_cost = subject_fit(fits, subject, args.kind)
+            starts = [start]
         except (OSError, ValueError) as err:
             print(f"--subject: {err}", file=sys.stderr)
             return 2
@@ -504,6 +538,11 @@ def main() -> int:
     if rec and rec.get("subject") != (None if args.subject is None else subject):
         print(
             f"--out {args.out}: holds {rec.get('subject', 'the mean')}, not {args.subject}", file=sys.stderr
+        )
+        return 2
+    if rec and tuple(rec.get("amplitudes_deg", population.AMPLITUDES_DEG)) != tuple(amplitudes):
+        print(
+            f"--out {args.out}: holds a fit at {rec['amplitudes_deg']} deg, not {amplitudes}", file=sys.stderr
         )
         return 2
     if args.merge:
@@ -516,7 +555,9 @@ def main() -> int:
     rec.setdefault("runs", []).append(
         {"started": _utc(), "commit": commit.stdout.strip(), "load_1min": _load()}
     )
-    rec.update(eyes=args.eyes, kind=args.kind, n_subjects=target[2])
+    rec.update(eyes=args.eyes, kind=args.kind, n_subjects=target[2], amplitudes_deg=list(amplitudes))
+    if args.held_out:
+        rec["start_from"] = str(joint.relative_to(ROOT))
     if args.subject is not None:
         where = fits.resolve().relative_to(ROOT) if fits.resolve().is_relative_to(ROOT) else fits
         rec.update(subject=subject, start_cost=start_cost, start_from=str(where))
@@ -535,6 +576,7 @@ def main() -> int:
         fit = human_fit.fit_subject(
             *target[:2],
             args.kind,
+            amplitudes_deg=amplitudes,
             start=rec["fit"]["values"],
             restarts=0,
             polish=0,
@@ -544,7 +586,7 @@ def main() -> int:
             print(f"--resume: {args.out}'s fit is not reproduced by this code", file=sys.stderr)
             return 2
     else:
-        fit = _fits(rec, target, args.kind, save, start)
+        fit = _fits(rec, target, args.kind, save, starts, amplitudes)
     print(f"{_utc()} fit: cost {rec['fit']['cost']:.4f} converged {rec['fit']['converged']}", flush=True)
     if args.profile:
         steps = {"first_step": args.first_step, "bisections": args.bisections, "plain": not args.scaled_only}
