@@ -540,10 +540,9 @@ def main() -> int:
             f"--out {args.out}: holds {rec.get('subject', 'the mean')}, not {args.subject}", file=sys.stderr
         )
         return 2
-    if rec and tuple(rec.get("amplitudes_deg", population.AMPLITUDES_DEG)) != tuple(amplitudes):
-        print(
-            f"--out {args.out}: holds a fit at {rec['amplitudes_deg']} deg, not {amplitudes}", file=sys.stderr
-        )
+    held = tuple(rec.get("amplitudes_deg", population.AMPLITUDES_DEG))
+    if rec and held != tuple(amplitudes):
+        print(f"--out {args.out}: holds a fit at {held} deg, not {tuple(amplitudes)}", file=sys.stderr)
         return 2
     if args.merge:
         try:
