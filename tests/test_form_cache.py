@@ -91,3 +91,18 @@ def test_a_law_not_affine_in_its_gains_is_answered_directly():
         c = _SquaredGain(kp=(100.0 + 50 * k, 25.0))
         assert _worst(cache.form(c), c.linear_form(params)) < 1e-12
     assert cache.n_direct >= 6
+
+
+@pytest.mark.parametrize("base", [DEC(), IndependentChannel(w_vest=0.8)], ids=["dec", "independent"])
+def test_a_model_built_where_a_gain_is_near_zero_holds_far_from_it(base):
+    """A search passes through points where a gain is tiny but not 0 (a trunk damping of 2e-8 N m s/rad
+    on a Nelder-Mead simplex's edge); a model built there must still give the direct form where that
+    gain is of its usual size, to the 1e-8 of the test above: its slope is taken over a step that the
+    direct forms' rounding does not swamp."""
+    params = Parameters()
+    cache = FormCache(params)
+    for k in range(3):  # the third request builds the structure's model here
+        c = dataclasses.replace(base, kp=(800.0 + 10 * k, 45.0), kd=(1.1, 1.8e-8))
+        cache.form(c)
+    far = dataclasses.replace(base, kp=(837.0, 45.4), kd=(227.7, 23.5))
+    assert _worst(cache.form(far), far.linear_form(params)) < 1e-8

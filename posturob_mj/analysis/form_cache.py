@@ -54,6 +54,12 @@ _CHECK_RTOL = 1e-6
 _BUILD_AFTER = 3
 #: Models kept before the cache starts again [1].
 _MAX_MODELS = 64
+#: The least size a slope's step takes a gain as, in the gain's own units (N m/rad, N m s/rad, a share):
+#: each slope is taken over a step of half the gain or of half this, the larger. A direct form's rounding
+#: (about 1e-8 of its entries) divided by the step is the slope's error, so a gain that a search passes
+#: near 0 (a damping of 2e-8 N m s/rad) must not set its own step: the model built there would be off by
+#: that rounding times the ratio of the gains where it is later asked, percents.
+_LEAST_STEP_SIZE = 1.0
 
 _MATRICES = ("A", "B", "C", "D", "D_passive")
 
@@ -77,6 +83,16 @@ def _zero(value):
     if isinstance(value, (tuple, list)):
         return tuple(_zero(v) for v in value)
     return 0.0
+
+
+def _check_value(x: float, share: float) -> float:
+    """Where a model's check takes a gain ``x``: 0 stays 0, a gain of at least :data:`_LEAST_STEP_SIZE`
+    moves down by ``share`` of itself, a smaller one up by ``share`` of that size."""
+    if x == 0.0:
+        return 0.0
+    if abs(x) >= _LEAST_STEP_SIZE:
+        return x * (1.0 - share)
+    return x + share * _LEAST_STEP_SIZE
 
 
 def _mats(form: LinearForm) -> list[np.ndarray]:
@@ -151,14 +167,15 @@ class FormCache:
         return dataclasses.replace(c, **{SCALE_FIELD: t}) if hasattr(ctrl, SCALE_FIELD) else c
 
     def _step(self, ctrl, fields, g, t, form0, i=None, t1=None) -> tuple[LinearForm | None, float]:
-        """The form with gain ``i`` (or the tilt gain, ``t1``) moved by half itself, and the move; ``None``
-        where that form has another shape (the step stays inside the field's bounds: down if up fails)."""
-        for factor in (1.5, 0.5):
+        """The form with gain ``i`` (or the tilt gain, ``t1``) moved by half itself or half
+        :data:`_LEAST_STEP_SIZE`, the larger, and the move; ``None`` where that form has another shape
+        (the step stays inside the field's bounds: down if up fails)."""
+        for sign in (1.0, -1.0):
             gi, ti = g.copy(), t if t1 is None else t1
             if i is not None:
-                gi[i] *= factor
+                gi[i] += sign * 0.5 * max(abs(g[i]), _LEAST_STEP_SIZE)
             else:
-                ti = t * factor
+                ti = t + sign * 0.5 * max(abs(t), _LEAST_STEP_SIZE)
             try:
                 f = self._direct(self._at(ctrl, fields, gi, ti))
             except ValueError:
@@ -197,8 +214,10 @@ class FormCache:
                 T = [((a - b) / d - s) / (t1 - t) for a, b, s in zip(_mats(f1), base1, S)]
             slopes.append((int(i), S, T))
         model = dataclasses.replace(none, Ft=Ft, slopes=tuple(slopes))
-        g_check = g * np.where(np.arange(g.size) % 2 == 0, 0.8, 0.6)
-        t_check = 0.7 * t
+        # The check moves every gain but a zero one (a zero is part of the structure) as far as a slope's
+        # step, so that a slope taken over too small a step would fail it too.
+        g_check = np.array([_check_value(x, 0.2 if k % 2 == 0 else 0.4) for k, x in enumerate(g)])
+        t_check = _check_value(t, 0.3)
         try:
             direct = self._direct(self._at(ctrl, fields, g_check, t_check))
         except ValueError:
