@@ -463,7 +463,7 @@ def main() -> int:
         "--held-out",
         action="store_true",
         help="fit the mean's 0.5 deg FRF alone (its held-out fit), from ROBUST_START and from the mean's "
-        "joint fit in the shipped docs/fits/population_profile_EYES_KIND.json",
+        "joint fit in the shipped docs/fits/population_profile_<eyes>_<kind>.json",
     )
     ap.add_argument(
         "--table",

@@ -1,6 +1,7 @@
 """The profile-likelihood intervals of the population means under the held share, as
 ``docs/human-data.md`` (*The population means' intervals*) quotes them, are the files the command it shows
 wrote (``bench/population_mean_intervals.py ... --scaled-only``, ``docs/fits/population_profile_<eyes>_<kind>
+.json``; with ``--held-out``, the means' fits to 0.5 deg alone, ``population_profile_heldout_<eyes>_<kind>
 .json``): each parameter's fitted value, interval scaled by the misfit, its ends, its inner fits' stops and
 the verdict of :func:`posturob_mj.analysis.profile.verdict` on it."""
 
@@ -84,8 +85,17 @@ def test_the_profiles_are_of_the_tabled_means(path):
     (``docs/fits/population_means_published_share.json``, the refit's ``summary.mean``): the same search
     of the same mean, on an empty form cache in both processes, so the same values. rel 1e-12: JSON keeps
     a float64 exactly, so they are equal; any other fit of the mean (the DEC's other start's minimum, a
-    search with other budgets) differs from it from the fourth digit on."""
+    search with other budgets) differs from it from the fourth digit on. A held-out profile's fit is the
+    refit's held-out mean, whose values that file does not keep: its error at the 1 deg it predicts is
+    the same (rel 1e-9, the error's rounding through the FRFs), and it started from the joint profile's
+    fit."""
     means = json.loads((ROOT / "docs" / "fits" / "population_means_published_share.json").read_text())
     rec = json.loads(path.read_text())
-    tabled = means[f"eyes_{rec['eyes']}"][rec["kind"]]["values"]
-    assert rec["fit"]["values"] == pytest.approx(tabled, rel=1e-12, abs=1e-15)
+    tabled = means[f"eyes_{rec['eyes']}"][rec["kind"]]
+    if rec.get("amplitudes_deg", [0.5, 1.0]) == [0.5]:
+        assert rec["fit"]["error"][1] == pytest.approx(tabled["heldout_error_1deg"], rel=1e-9)
+        joint = json.loads((ROOT / rec["start_from"]).read_text())
+        assert rec["start_from"] == f"docs/fits/population_profile_{rec['eyes']}_{rec['kind']}.json"
+        assert joint["fit"]["values"] in [s["start"] for s in rec["starts"]]
+    else:
+        assert rec["fit"]["values"] == pytest.approx(tabled["values"], rel=1e-12, abs=1e-15)
