@@ -87,13 +87,17 @@ def test_the_profiles_are_of_the_tabled_means(path):
     a float64 exactly, so they are equal; any other fit of the mean (the DEC's other start's minimum, a
     search with other budgets) differs from it from the fourth digit on. A held-out profile's fit is the
     refit's held-out mean, whose values that file does not keep: its error at the 1 deg it predicts is
-    the same (rel 1e-9, the error's rounding through the FRFs), and it started from the joint profile's
-    fit."""
+    the same to 0.01 SD, and it started from the joint profile's fit. The refit's held-out means were
+    searched on the form cache of before 7ad50a9; the same search on the mended cache ends within 0.002
+    SD of them (``docs/human-data.md``, *The form cache's slopes at gains near 0*: 2.136 against 2.138
+    eyes closed), and the other minima the held-out starts reach lie 0.09 SD or more away (eyes closed
+    2.049 against 2.138, eyes open 3.39 against 2.64), so 0.01 SD tells the same mean's fit from
+    another."""
     means = json.loads((ROOT / "docs" / "fits" / "population_means_published_share.json").read_text())
     rec = json.loads(path.read_text())
     tabled = means[f"eyes_{rec['eyes']}"][rec["kind"]]
     if rec.get("amplitudes_deg", [0.5, 1.0]) == [0.5]:
-        assert rec["fit"]["error"][1] == pytest.approx(tabled["heldout_error_1deg"], rel=1e-9)
+        assert rec["fit"]["error"][1] == pytest.approx(tabled["heldout_error_1deg"], abs=0.01)
         joint = json.loads((ROOT / rec["start_from"]).read_text())
         assert rec["start_from"] == f"docs/fits/population_profile_{rec['eyes']}_{rec['kind']}.json"
         assert joint["fit"]["values"] in [s["start"] for s in rec["starts"]]
