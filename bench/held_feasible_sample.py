@@ -28,12 +28,13 @@ Run: ``.venv/bin/python bench/held_feasible_sample.py KIND --refit-log LOG.pkl -
 from __future__ import annotations
 
 import argparse
-import csv
 import time
 from pathlib import Path
 
 import numpy as np
 from population_refit import read_group, read_log
+from population_tables import joint_cost
+from population_tables import read as read_population_csv
 
 from posturob_mj.analysis import human_fit, population
 from posturob_mj.control import stability
@@ -44,14 +45,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def _shipped_costs(eyes: str, kind: str) -> dict:
     """subject -> the cost of its joint fit in ``docs/fits/population_eyes_<eyes>.csv``."""
-    out = {}
-    with (ROOT / "docs" / "fits" / f"population_eyes_{eyes}.csv").open() as fh:
-        for r in csv.DictReader(fh):
-            if r["controller"] == kind:
-                out[r["subject"]] = human_fit.search_cost(
-                    [float(r["fit_error_0.5deg"]), float(r["fit_error_1deg"])]
-                )
-    return out
+    rows = read_population_csv(ROOT / "docs" / "fits" / f"population_eyes_{eyes}.csv")
+    return {s: joint_cost(r) for s, r in rows.get(kind, {}).items()}
 
 
 class Walk:

@@ -58,6 +58,7 @@ from posturob_mj.analysis import human_fit, population, profile
 from posturob_mj.experiments import population_fit
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from population_tables import joint_cost  # noqa: E402
 from population_tables import read as read_population_csv  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -207,8 +208,7 @@ def subject_fit(path: Path, subject: str, kind: str) -> tuple[dict, float]:
     row = read_population_csv(path).get(kind, {}).get(subject)
     if row is None:
         raise ValueError(f"{path}: no {kind} fit of {subject!r}")
-    error = [float(row[f"fit_error_{a:g}deg"]) for a in population.AMPLITUDES_DEG]
-    return {n: float(row[n]) for n in human_fit.FREE[kind]}, human_fit.search_cost(error)
+    return {n: float(row[n]) for n in human_fit.FREE[kind]}, joint_cost(row)
 
 
 def _bootstrap(rec, group, kind, n_boot, save) -> None:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from posturob_mj.analysis import human_fit
+from posturob_mj.analysis import human_fit, population
 from posturob_mj.experiments import curve_fit
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -57,6 +57,12 @@ def read(path: Path) -> dict[str, dict[str, dict]]:
         for r in csv.DictReader(fh):
             out.setdefault(r["controller"], {})[r["subject"]] = r
     return out
+
+
+def joint_cost(row: dict) -> float:
+    """The cost ``0.5 sum z^2`` of a population.csv row's joint fit (``human_fit.search_cost`` of its fit
+    errors at both amplitudes)."""
+    return human_fit.search_cost([float(row[f"fit_error_{a:g}deg"]) for a in population.AMPLITUDES_DEG])
 
 
 def _column(column: str, kind: str) -> str:

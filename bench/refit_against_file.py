@@ -22,15 +22,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from population_refit import read_log  # noqa: E402
+from population_tables import joint_cost  # noqa: E402
 from population_tables import read as read_population_csv  # noqa: E402
 
 from posturob_mj.analysis import human_fit  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def _joint_cost(row: dict) -> float:
-    return human_fit.search_cost([float(row["fit_error_0.5deg"]), float(row["fit_error_1deg"])])
 
 
 def compare(log: dict, rows: dict, kind: str) -> list[str]:
@@ -41,7 +38,7 @@ def compare(log: dict, rows: dict, kind: str) -> list[str]:
         f"held-out mean at 1 deg {mh.error[1]:.3f} SD"
     ]
     subjects = [s for s in rows[kind] if (s, kind, "joint") in log and (s, kind, "heldout") in log]
-    d_cost = np.array([log[(s, kind, "joint")].cost - _joint_cost(rows[kind][s]) for s in subjects])
+    d_cost = np.array([log[(s, kind, "joint")].cost - joint_cost(rows[kind][s]) for s in subjects])
     up = [s for s, d in zip(subjects, d_cost) if d > human_fit.CONVERGED_COST]
     down = int(np.sum(d_cost < -human_fit.CONVERGED_COST))
     up_stops = sorted({log[(s, kind, "joint")].stop for s in up})

@@ -23,7 +23,7 @@ def _fits_of(rows: dict, kind: str, subjects: list) -> dict:
         row = rows[kind][s]
         values = {n: float(row[n]) for n in bench.human_fit.FREE[kind]}
         joint = types.SimpleNamespace(
-            cost=bench._joint_cost(row),
+            cost=bench.joint_cost(row),
             error=np.array([float(row["fit_error_0.5deg"]), float(row["fit_error_1deg"])]),
             stop="converged",
             values=values,
